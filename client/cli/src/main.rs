@@ -1,0 +1,3 @@
+//! `prfit`: the command-line interface.
+
+fn main() {}

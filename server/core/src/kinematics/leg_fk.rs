@@ -1,0 +1,98 @@
+//! Forward kinematics of one leg on its MDH chain (SPEC.md §1.2, §2.1).
+//!
+//! All quantities are in the leg base frame `A_i` (= MDH frame 0).
+
+use nalgebra::{Matrix3, Matrix6, Vector3};
+
+use crate::robot::LegDh;
+
+/// Frames 0..6 of one leg: orientation and origin `O_j` in the leg base frame (m).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LegFrames {
+    /// `R_0_j`, j = 0..6.
+    pub rot: [Matrix3<f64>; 7],
+    /// `O_j`, j = 0..6 (m).
+    pub pos: [Vector3<f64>; 7],
+}
+
+impl Default for LegFrames {
+    fn default() -> Self {
+        Self { rot: [Matrix3::identity(); 7], pos: [Vector3::zeros(); 7] }
+    }
+}
+
+impl LegFrames {
+    /// Joint axis `z_j` of joint j = 1..6 (unit vector).
+    #[inline]
+    pub fn axis(&self, j: usize) -> Vector3<f64> {
+        self.rot[j].column(2).into_owned()
+    }
+}
+
+/// Computes all frames for joint angles `q` (rad):
+/// `T_{j−1,j} = Rx(α_j)·Tx(a_j)·Rz(q_j)·Tz(d_j)`, so `O_j = O_{j−1} + a_j x_{j−1} + d_j z_j`.
+#[inline]
+pub fn leg_fk(dh: &LegDh, q: &[f64; 6], out: &mut LegFrames) {
+    out.rot[0] = Matrix3::identity();
+    out.pos[0] = Vector3::zeros();
+    for j in 0..6 {
+        let (sa, ca) = dh.alpha[j].sin_cos();
+        let (sq, cq) = q[j].sin_cos();
+        // Rx(α)·Rz(q)
+        let local = Matrix3::new(cq, -sq, 0.0, ca * sq, ca * cq, -sa, sa * sq, sa * cq, ca);
+        let prev = out.rot[j];
+        let rot = prev * local;
+        let x_prev = prev.column(0).into_owned();
+        let z = rot.column(2).into_owned();
+        out.pos[j + 1] = out.pos[j] + x_prev * dh.a[j] + z * dh.d[j];
+        out.rot[j + 1] = rot;
+    }
+}
+
+/// Geometric Jacobian of frame 6 (SPEC.md §2.1): column j = `[z_j × (O_6 − O_j); z_j]`,
+/// mapping `q̇` to `[v_O6; ω_6]` in the leg base frame.
+#[inline]
+pub fn leg_jacobian(frames: &LegFrames) -> Matrix6<f64> {
+    let mut jac = Matrix6::zeros();
+    let o6 = frames.pos[6];
+    for j in 0..6 {
+        let z = frames.axis(j + 1);
+        let v = z.cross(&(o6 - frames.pos[j + 1]));
+        jac.fixed_view_mut::<3, 1>(0, j).copy_from(&v);
+        jac.fixed_view_mut::<3, 1>(3, j).copy_from(&z);
+    }
+    jac
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::LegChain;
+
+    fn test_leg() -> LegDh {
+        LegChain::Rrrs.mdh(&[0.2, 0.3, 0.25, 0.7, 1.1, 0.4, 0.05, 0.03, -0.04, 0.1])
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let dh = test_leg();
+        let q = [0.3, -0.4, 1.2, 0.5, -0.9, 0.2];
+        let mut f = LegFrames::default();
+        leg_fk(&dh, &q, &mut f);
+        let jac = leg_jacobian(&f);
+        let h = 1e-6;
+        for j in 0..6 {
+            let (mut qp, mut qm) = (q, q);
+            qp[j] += h;
+            qm[j] -= h;
+            let (mut fp, mut fm) = (LegFrames::default(), LegFrames::default());
+            leg_fk(&dh, &qp, &mut fp);
+            leg_fk(&dh, &qm, &mut fm);
+            let v = (fp.pos[6] - fm.pos[6]) / (2.0 * h);
+            let rd = (fp.rot[6] - fm.rot[6]) / (2.0 * h) * f.rot[6].transpose();
+            let w = Vector3::new(rd[(2, 1)], rd[(0, 2)], rd[(1, 0)]);
+            assert!((v - jac.fixed_view::<3, 1>(0, j)).norm() < 1e-8);
+            assert!((w - jac.fixed_view::<3, 1>(3, j)).norm() < 1e-8);
+        }
+    }
+}

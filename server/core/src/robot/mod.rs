@@ -1,0 +1,12 @@
+//! The robot model (SPEC.md §1): leg chains, couplings, structure names, the
+//! catalog, concrete robot geometry and the normalized parameter vector.
+
+pub mod chain;
+pub mod coupling;
+pub mod geometry;
+pub mod structure;
+
+pub use chain::{DhKind, DhParam, JointKind, LegChain, LegDh};
+pub use coupling::{BaseCoupling, CouplingParams, PlatformCoupling};
+pub use geometry::{GRAVITY_WORLD, Mounting, Robot, RobotDescription};
+pub use structure::Structure;

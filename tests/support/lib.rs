@@ -1,0 +1,1 @@
+//! Shared helpers of the prfit integration tests and benches.
