@@ -12,7 +12,9 @@
 //! * [`math`] — rotations, Euler angles, deterministic random streams.
 //! * [`robot`] — leg chains, couplings, structures, concrete robot geometry.
 //! * [`kinematics`] — leg forward/inverse kinematics, closure, Jacobians.
+//! * [`dynamics`] — inertial model, inverse dynamics, projection, stress.
 
+pub mod dynamics;
 pub mod kinematics;
 pub mod math;
 pub mod robot;

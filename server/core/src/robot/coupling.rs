@@ -59,7 +59,7 @@ fn attachment(i: usize, params: &CouplingParams, pairwise: bool) -> (Vector3<f64
     if pairwise {
         let k = i / 2;
         let beta = TAU * k as f64 / 3.0;
-        let sign = if i % 2 == 0 { -1.0 } else { 1.0 };
+        let sign = if i.is_multiple_of(2) { -1.0 } else { 1.0 };
         let local = Vector3::new(params.radius, sign * params.pair_distance / 2.0, 0.0);
         (rot_z(beta) * local, beta)
     } else {

@@ -125,3 +125,24 @@ impl Robot {
         t_0_e.compose(&self.t_p_e.inverse())
     }
 }
+
+/// Joint limits applied to every leg, joints 1..6 (rad).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointLimits {
+    /// Lower limits (rad).
+    pub lower: [f64; 6],
+    /// Upper limits (rad).
+    pub upper: [f64; 6],
+}
+
+impl JointLimits {
+    /// Whether every joint of every leg lies within the limits.
+    pub fn contains(&self, q: &[[f64; 6]; 6]) -> bool {
+        q.iter().all(|leg| self.contains_leg(leg))
+    }
+
+    /// Whether the joints of one leg lie within the limits.
+    pub fn contains_leg(&self, q: &[f64; 6]) -> bool {
+        (0..6).all(|j| q[j] >= self.lower[j] && q[j] <= self.upper[j])
+    }
+}

@@ -8,5 +8,5 @@ pub mod structure;
 
 pub use chain::{DhKind, DhParam, JointKind, LegChain, LegDh};
 pub use coupling::{BaseCoupling, CouplingParams, PlatformCoupling};
-pub use geometry::{GRAVITY_WORLD, Mounting, Robot, RobotDescription};
+pub use geometry::{GRAVITY_WORLD, JointLimits, Mounting, Robot, RobotDescription};
 pub use structure::Structure;
