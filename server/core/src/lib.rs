@@ -14,7 +14,9 @@
 //! * [`kinematics`] — leg forward/inverse kinematics, closure, Jacobians.
 //! * [`dynamics`] — inertial model, inverse dynamics, projection, stress.
 
+pub mod analysis;
 pub mod dynamics;
 pub mod kinematics;
 pub mod math;
 pub mod robot;
+pub mod task;

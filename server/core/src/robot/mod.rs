@@ -1,9 +1,12 @@
 //! The robot model (SPEC.md §1): leg chains, couplings, structure names, the
 //! catalog, concrete robot geometry and the normalized parameter vector.
 
+pub mod catalog;
 pub mod chain;
 pub mod coupling;
 pub mod geometry;
+pub mod params;
+pub mod robot_file;
 pub mod structure;
 
 pub use chain::{DhKind, DhParam, JointKind, LegChain, LegDh};

@@ -1,0 +1,3 @@
+//! The task (SPEC.md §4): reference points, trajectory, spaces and limits.
+
+pub mod trajectory;
