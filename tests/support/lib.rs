@@ -1,1 +1,5 @@
 //! Shared helpers of the prfit integration tests and benches.
+
+pub mod alloc_counter;
+pub mod robots;
+pub mod sample;

@@ -1,3 +1,78 @@
-//! `prfit`: the command-line interface.
+//! `prfit`: the command-line interface (INTERFACES.md §2–§5).
+//!
+//! A thin binary: [`Cli`] parses the command line and dispatches to one module per
+//! subcommand; each module turns its arguments into calls of `prfit_core` and prints
+//! the result. Failures travel back as [`CliError`] and end the process with one line
+//! on stderr and the exit status documented in `--help`.
+//!
+//! [`CliError`]: error::CliError
 
-fn main() {}
+mod error;
+mod eval;
+mod layout;
+mod lists;
+mod model;
+mod robot;
+mod table;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use error::CliError;
+
+/// Exit statuses of `prfit` and `prfit robot` (shown in `--help`).
+const EXIT_STATUS_HELP: &str = "\
+Exit status:
+  0  success
+  1  the pose is not reachable (inverse kinematics failed), or output could not be written
+  2  usage or input error (bad flag, unreadable or invalid robot, task or parameter file,
+     unknown structure, invalid pose)";
+
+/// Exit statuses of `prfit eval` and `prfit layout` (shown in `--help`).
+const MODEL_EXIT_STATUS_HELP: &str = "\
+Exit status:
+  0  success (invalid particles are results: stage `invalid_input` and the like)
+  1  output could not be written, or worker threads could not be started
+  2  usage or input error (bad flag, unknown or inadmissible structure, unreadable or invalid
+     task file, unreadable parameter file or a value that is not a number)";
+
+/// Synthesis and evaluation of 6-DoF fully parallel robots.
+#[derive(Debug, Parser)]
+#[command(name = "prfit", version, after_help = EXIT_STATUS_HELP)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// The subcommands, one module each.
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Kinematics and dynamics of one robot at one pose (INTERFACES.md §2).
+    #[command(after_help = EXIT_STATUS_HELP)]
+    Robot(robot::RobotArgs),
+    /// Fitness of normalized parameter vectors for one structure and task (INTERFACES.md §3).
+    #[command(after_help = MODEL_EXIT_STATUS_HELP)]
+    Eval(eval::EvalArgs),
+    /// Parameter vector, objectives, constraints and record layout of one structure and task
+    /// (INTERFACES.md §3).
+    #[command(after_help = MODEL_EXIT_STATUS_HELP)]
+    Layout(layout::LayoutArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Robot(args) => robot::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Layout(args) => layout::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        // The reader went away (`prfit ... | head`): nothing left to report.
+        Err(CliError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("prfit: {e}");
+            e.exit_code()
+        }
+    }
+}

@@ -13,10 +13,17 @@
 //! * [`robot`] — leg chains, couplings, structures, concrete robot geometry.
 //! * [`kinematics`] — leg forward/inverse kinematics, closure, Jacobians.
 //! * [`dynamics`] — inertial model, inverse dynamics, projection, stress.
+//! * [`collision`] — capsule bodies, pair list, self-collision measure, f3 distances.
+//! * [`evaluation`] — stages and penalty bands, objective normalization, constraint values, f1/f2 kernels.
+//! * [`pareto`] — Pareto dominance, non-dominated filtering, 2-D hypervolume.
 
 pub mod analysis;
+pub mod collision;
 pub mod dynamics;
+pub mod evaluation;
 pub mod kinematics;
 pub mod math;
+pub mod pareto;
 pub mod robot;
 pub mod task;
+mod toml_input;

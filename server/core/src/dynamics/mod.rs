@@ -1,6 +1,175 @@
 //! Dynamics (SPEC.md §3): inertial model, leg inverse dynamics, platform
 //! dynamics in Euler coordinates, subsystem projection and material stress.
+//!
+//! Composition per sample (legs i = 1..6, all inputs from the kinematics):
+//! 1. `τ_leg,i` = [`leg_inverse_dynamics`] and `M_leg,i` = [`leg_mass_matrix`] of the open leg
+//!    (leg base frame, gravity `g_i`);
+//! 2. `τ_plf` = [`platform_inverse_dynamics`], `M_plf` = [`platform_mass_matrix`] (frame 0);
+//! 3. `τ_x` = [`generalized_platform_force`], then [`platform_wrench`], [`actuator_torques`],
+//!    [`cartesian_mass_matrix`] and [`effective_mass`];
+//!    ([`pkm_inverse_dynamics`] and [`pkm_mass_matrix`] compose steps 1–3);
+//! 4. stress: [`coupling_wrench`] → [`leg_cut_wrenches`] → [`cuts_consistent`],
+//!    [`leg_stress_ratio`].
 
+pub mod crba;
 pub mod inertia;
+pub mod pkm;
+pub mod platform;
+pub mod projection;
+pub mod rnea;
+pub mod stress;
 
-pub use inertia::{InertialModel, Payload, TubeSection};
+#[cfg(test)]
+mod power_balance;
+
+pub use crba::leg_mass_matrix;
+pub use inertia::{
+    BodyInertia, InertialModel, Payload, RobotInertia, TubeCoefficients, TubeSection, leg_inertia,
+    platform_inertia, tube_inertia,
+};
+pub use pkm::{PkmDynamics, pkm_inverse_dynamics, pkm_mass_matrix};
+pub use platform::{platform_inverse_dynamics, platform_mass_matrix};
+pub use projection::{
+    actuation_jacobian, actuator_torques, cartesian_mass_matrix, effective_mass, generalized_platform_force,
+    platform_wrench, reduced_mass_matrix,
+};
+pub use rnea::{LegState, Wrench, leg_inverse_dynamics, leg_rnea};
+pub use stress::{
+    coupling_wrench, cut_consistency_residual, cuts_consistent, leg_cut_wrenches, leg_max_stress,
+    leg_stress_ratio,
+};
+
+/// Failure of a dynamics computation on numerically singular or non-finite input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DynamicsError {
+    /// `|cos φ2| < 1e-3`: the Euler-rate map `T(φ)` is singular (SPEC.md §1.1).
+    #[error("Euler-angle singularity: |cos φ2| < 1e-3")]
+    EulerSingularity,
+    /// The actuation Jacobian `J_qa_x,P` is singular.
+    #[error("singular actuation Jacobian J_qa_x")]
+    SingularActuation,
+    /// A leg Jacobian `Φ_q,i` is singular.
+    #[error("singular leg Jacobian Φ_q")]
+    SingularLeg,
+    /// A result is NaN or infinite.
+    #[error("non-finite dynamics result")]
+    NonFinite,
+}
+
+/// Solves `m·x = rhs` by partial-pivot LU. Non-finite input or output is
+/// [`DynamicsError::NonFinite`]; a pivot below `1e-15` times the largest one (numerically
+/// singular) is `singular`.
+fn solve6(
+    m: &nalgebra::Matrix6<f64>,
+    rhs: &nalgebra::Vector6<f64>,
+    singular: DynamicsError,
+) -> Result<nalgebra::Vector6<f64>, DynamicsError> {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !finite(m.as_slice()) || !finite(rhs.as_slice()) {
+        return Err(DynamicsError::NonFinite);
+    }
+    let lu = m.lu();
+    let pivots = lu.u().diagonal().abs();
+    if pivots.min() <= 1e-15 * pivots.max() {
+        return Err(singular);
+    }
+    let x = lu.solve(rhs).ok_or(singular)?;
+    if finite(x.as_slice()) { Ok(x) } else { Err(DynamicsError::NonFinite) }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Matrix6, Vector6};
+
+    use super::*;
+    use crate::kinematics::test_robots::{CASE_A_Q, case_a, case_a_pose, frames_of, polish};
+    use crate::kinematics::{PkmJacobians, leg_joint_motion};
+    use crate::math::Pose;
+
+    /// SPEC.md §8.3 tolerance `|a − e| ≤ 1e-6·max(1, |e|)`.
+    fn assert_close(actual: &[f64], expected: &[f64], what: &str) {
+        for (k, (a, e)) in actual.iter().zip(expected).enumerate() {
+            assert!((a - e).abs() <= 1e-6 * e.abs().max(1.0), "{what}[{k}]: {a} vs {e}");
+        }
+    }
+
+    /// Case A (SPEC.md §8.3): the composed dynamics pipeline at the reference pose, dynamic
+    /// and static, including the §3.5 consistency test of every leg.
+    #[test]
+    fn case_a_platform_wrench_and_actuator_torques() {
+        let robot = case_a();
+        let x = case_a_pose(); // T_P_E = I: platform and end-effector coordinates coincide.
+        let mut q = CASE_A_Q;
+        polish(&robot, &Pose::from_xyz_euler(&x), &mut q);
+        let frames = frames_of(&robot, &q);
+        let jac = PkmJacobians::new(&robot, &x, &frames).unwrap();
+        let j_p = jac.platform_blocks(&robot, &x);
+        let model = InertialModel::default();
+        let inertia = RobotInertia::new(&robot, &model);
+        let dynamic = ([0.1, -0.05, 0.2, 0.3, -0.2, 0.1], [1.0, 0.5, -2.0, 2.0, 1.0, -1.5]);
+        let expected = [
+            (
+                dynamic,
+                [3.59644683, 1.85866462, 32.9014249, 0.036373441, -0.0673269564, -0.000310720985],
+                [-2.69745329, -2.8520017, 1.44533647, -5.71246334, -5.87749563, 2.18120924],
+            ),
+            (
+                ([0.0; 6], [0.0; 6]),
+                [-0.472290188, -0.0449995775, 40.9302535, 0.0264171382, -0.110443898, 0.0138735576],
+                [-3.61179637, -3.86950672, 2.42513983, -7.59345518, -7.25076211, 3.65884129],
+            ),
+        ];
+        for ((xd, xdd), f_x_ref, tau_a_ref) in expected {
+            let mut states = [LegState::default(); 6];
+            let mut tau_leg = [Vector6::zeros(); 6];
+            let mut m_leg = [Matrix6::zeros(); 6];
+            for i in 0..6 {
+                let m = leg_joint_motion(&robot, &jac, i, &frames[i], &xd, &xdd);
+                states[i] = LegState { q: q[i], qd: m.qd.into(), qdd: m.qdd.into() };
+                let (dh, bodies) = (&robot.legs[i], &inertia.legs[i]);
+                tau_leg[i] = leg_inverse_dynamics(dh, bodies, &states[i], &robot.gravity_legs[i]);
+                m_leg[i] = leg_mass_matrix(dh, bodies, &q[i]);
+            }
+            let tau_plf = platform_inverse_dynamics(&inertia.platform, &x, &xd, &xdd, &robot.gravity_base);
+            let tau_x = generalized_platform_force(&j_p, &tau_leg, &tau_plf);
+            let f_x = platform_wrench(&tau_x, &x).unwrap();
+            let tau_a = actuator_torques(&j_p, &tau_x).unwrap();
+            assert_close(f_x.as_slice(), &f_x_ref, "F_x");
+            assert_close(tau_a.as_slice(), &tau_a_ref, "tau_a");
+            let m_x = cartesian_mass_matrix(&j_p, &m_leg, &platform_mass_matrix(&inertia.platform, &x), &x)
+                .unwrap();
+            assert_close(&[effective_mass(&m_x)], &[4.0333374], "m_eff");
+            for (r, row) in M_X.iter().enumerate() {
+                let actual: [f64; 6] = std::array::from_fn(|c| m_x[(r, c)]);
+                assert_close(&actual, row, "M_x row");
+            }
+            for i in 0..6 {
+                let w = coupling_wrench(&jac.phi_q[i], &tau_leg[i], tau_a[i]).unwrap();
+                let mut cuts = [Wrench::ZERO; 6];
+                let (dh, rot_0_a) = (&robot.legs[i], &robot.base_frames[i].rot);
+                leg_cut_wrenches(
+                    dh,
+                    &inertia.legs[i],
+                    &states[i],
+                    &robot.gravity_legs[i],
+                    rot_0_a,
+                    &w,
+                    &mut cuts,
+                );
+                assert!(cuts_consistent(&cuts, tau_a[i]), "leg {}", i + 1);
+                let ratio = leg_stress_ratio(dh, &cuts, &model.section, model.yield_strength);
+                assert!(ratio > 0.0 && ratio < 0.1, "leg {}: f_ms {ratio}", i + 1);
+            }
+        }
+    }
+
+    /// `M_x` of SPEC.md §8.3 (not symmetric).
+    const M_X: [[f64; 6]; 6] = [
+        [4.03194615, -0.00448561612, -0.00318081036, 0.00284035139, 0.0147149016, -0.00367998263],
+        [-0.00448561612, 3.94536361, 0.0189579618, -0.00737511211, -0.00345050962, 0.00650684473],
+        [-0.00318081036, 0.0189579618, 4.01445568, 0.00246026783, -0.0106389031, 0.00289945711],
+        [0.00284035139, -0.00737511211, 0.00246026783, 0.00662875962, 3.80418059e-05, -0.00150989179],
+        [0.0150532611, -0.0043196034, -0.0110638574, 0.000100733472, 0.00647172066, -0.00156194328],
+        [-0.000631544936, 0.00462699524, 0.001479252, -0.000352213877, 0.00106941788, 0.00841960769],
+    ];
+}

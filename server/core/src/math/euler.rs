@@ -89,9 +89,32 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v[2], v[1], v[2], 0.0, -v[0], -v[1], v[0], 0.0)
 }
 
-/// Rotation vector (axis·angle, rad) of a rotation matrix; robust near 0 and π.
+/// Rotation vector (axis·angle, rad) of a rotation matrix, accurate near 0 (relative precision)
+/// and near π (from the symmetric part).
 pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
-    nalgebra::Rotation3::from_matrix_unchecked(*r).scaled_axis()
+    // v = 2 sin θ · axis, cos θ = (tr R − 1)/2.
+    let v = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let s = 0.5 * v.norm();
+    let c = 0.5 * (r.trace() - 1.0);
+    let theta = s.atan2(c);
+    if c > -0.5 {
+        // θ < 120°: θ/sin θ is well conditioned (→ 1 for θ → 0).
+        if s > 0.0 { v * (0.5 * theta / s) } else { Vector3::zeros() }
+    } else {
+        // Near π: (R + Rᵀ)/2 − cos θ·I = (1 − cos θ)·a·aᵀ; take the column with the largest diagonal.
+        let b = (r + r.transpose()) * 0.5 - Matrix3::identity() * c;
+        let k = (0..3).fold(0, |k, i| if b[(i, i)] > b[(k, k)] { i } else { k });
+        let col = b.column(k).into_owned();
+        let n = col.norm();
+        if n.is_nan() || n <= 0.0 {
+            return Vector3::repeat(f64::NAN);
+        }
+        let mut axis = col / n;
+        if axis.dot(&v) < 0.0 {
+            axis = -axis;
+        }
+        axis * theta
+    }
 }
 
 #[cfg(test)]
@@ -117,5 +140,23 @@ mod tests {
         assert!((w - euler_xyz_matrix(&phi) * phid).norm() < 1e-9);
         let td = (euler_xyz_matrix(&(phi + phid * h)) - euler_xyz_matrix(&(phi - phid * h))) / (2.0 * h);
         assert!((td - euler_xyz_dot_matrix(&phi, &phid)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn rotation_vector_is_accurate_from_zero_to_pi() {
+        let axis = Vector3::new(0.3, -0.5, 0.8).normalize();
+        for angle in
+            [0.0, 1e-12, 3e-9, 1e-5, 0.7, 2.0, 3.0, std::f64::consts::PI - 1e-7, std::f64::consts::PI]
+        {
+            let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
+            let v = rotation_vector(r.matrix());
+            assert!((v - axis * angle).norm() <= 1e-15 + 1e-9 * angle, "angle {angle}: {v}");
+        }
+        // Near π the sign of the axis follows the skew part.
+        let r = nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(-axis),
+            std::f64::consts::PI - 1e-3,
+        );
+        assert!((rotation_vector(r.matrix()) + axis * (std::f64::consts::PI - 1e-3)).norm() < 1e-12);
     }
 }

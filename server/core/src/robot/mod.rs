@@ -6,10 +6,12 @@ pub mod chain;
 pub mod coupling;
 pub mod geometry;
 pub mod params;
+pub mod rank_check;
 pub mod robot_file;
 pub mod structure;
 
 pub use chain::{DhKind, DhParam, JointKind, LegChain, LegDh};
 pub use coupling::{BaseCoupling, CouplingParams, PlatformCoupling};
 pub use geometry::{GRAVITY_WORLD, JointLimits, Mounting, Robot, RobotDescription};
+pub use rank_check::{RankCheckReport, RankVerdict, numeric_rank_check};
 pub use structure::Structure;

@@ -1,0 +1,828 @@
+//! C ABI of the prfit client (SPEC.md §9.5, INTERFACES.md §4).
+//!
+//! A thin layer over the Rust client [`prfit_client::Client`]: an opaque connection handle, model
+//! loading, batch evaluation into caller-owned buffers, and a thread-local error message. The C
+//! header `include/prfit.h` is generated from this file by cbindgen (configuration
+//! `cbindgen.toml`); it is committed, and the test `tests/header.rs` fails when it is stale
+//! (`PRFIT_UPDATE_HEADER=1 cargo test -p prfit-c --test header` rewrites it). `cargo build` never
+//! runs cbindgen, so building stays offline and deterministic.
+//!
+//! # Contract of every entry point
+//!
+//! * No Rust allocation is visible to C except the handle of `prfit_client_new` (released by
+//!   `prfit_client_free`); strings returned by `prfit_status_name`/`prfit_stage_name` are static.
+//! * Every pointer argument is checked for NULL and alignment; slices passed to `prfit_evaluate`
+//!   must not overlap. Violations return `PRFIT_STATUS_INVALID_ARGUMENT` instead of reading or
+//!   writing. What cannot be checked (dangling pointers, buffers shorter than their stated
+//!   length, strings without a terminating NUL, one handle used by two threads at once) remains
+//!   the caller's responsibility, as in any C API.
+//! * Panics never cross the boundary: every entry point runs inside `catch_unwind` and reports
+//!   `PRFIT_STATUS_PANIC`; a handle whose call panicked is poisoned and refuses further calls.
+//! * Failures store their status and message in thread-local storage (`prfit_last_status`,
+//!   `prfit_last_error`); successful calls leave them unchanged (like `errno`).
+//!
+//! `unsafe` is confined to this crate (the workspace denies it): each block states why it is sound.
+#![allow(unsafe_code)]
+
+use std::any::Any;
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::ffi::{CStr, CString, c_char, c_int};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::ptr;
+use std::sync::{Once, OnceLock};
+use std::time::Duration;
+
+use prfit_client::prfit_schema::{self, BatchStatus, RecordLayout};
+use prfit_client::{Client, ClientError};
+
+// ---------------------------------------------------------------------------------------------
+// Constants exported to C
+// ---------------------------------------------------------------------------------------------
+
+/// Wire protocol version this library speaks (schema/README.md §7).
+pub const PRFIT_PROTOCOL_VERSION: u32 = 1;
+/// Per-call deadline used when `prfit_client_new` gets `deadline_s <= 0` or NaN, in s (SPEC.md §9.4).
+pub const PRFIT_DEFAULT_DEADLINE_S: f64 = 600.0;
+/// Largest accepted per-call deadline, s (one year).
+pub const PRFIT_MAX_DEADLINE_S: f64 = 31_536_000.0;
+/// Record index of `fval` (SPEC.md §9.3).
+pub const PRFIT_RECORD_FVAL: u32 = 0;
+/// Record index of `stage_code` (an exact integer, see `prfit_stage_name`).
+pub const PRFIT_RECORD_STAGE_CODE: u32 = 1;
+/// Record index of `assembly_mode` (an exact integer; NaN = none).
+pub const PRFIT_RECORD_ASSEMBLY_MODE: u32 = 2;
+/// Record index of `eval_us`, the evaluation time of the particle in µs (not reproducible).
+pub const PRFIT_RECORD_EVAL_US: u32 = 3;
+/// Record index of `obj_norm[0]`; `obj_phys` starts at `PRFIT_RECORD_OBJ_NORM + n_objectives`,
+/// `g` at `PRFIT_RECORD_OBJ_NORM + 2 * n_objectives`.
+pub const PRFIT_RECORD_OBJ_NORM: u32 = 4;
+/// Stage code of a valid particle (SPEC.md §5.2).
+pub const PRFIT_STAGE_VALID: u32 = 0;
+/// Stage code `invalid_input` (non-finite parameters; `fval` = 1e14), SPEC.md §5.2.
+pub const PRFIT_STAGE_INVALID_INPUT: u32 = 45;
+
+// ---------------------------------------------------------------------------------------------
+// Status codes
+// ---------------------------------------------------------------------------------------------
+
+/// Status of a `prfit_*` call (`int` return value). 0 is success; -1 ..= -10 mirror the wire
+/// status codes of the server (schema/README.md §3), -100 and below come from this library.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(i32)]
+pub enum PrfitStatus {
+    /// Success.
+    Ok = 0,
+    /// Server: inconsistent request (sizes, reserved fields, non-UTF-8 text).
+    Malformed = -1,
+    /// Server: the model id is not loaded. Models loaded through the same handle are reloaded
+    /// automatically once (server restart, LRU eviction) before this is reported.
+    UnknownModel = -2,
+    /// Server: protocol version mismatch between this library and the server.
+    ProtocolMismatch = -3,
+    /// Server: the batch arrived after its deadline and was not evaluated.
+    DeadlineExpired = -4,
+    /// Server: the server is shutting down.
+    ShuttingDown = -5,
+    /// Server: more particles than the server accepts per batch (`max_batch_particles`).
+    OversizedBatch = -6,
+    /// Server: `d` differs from the model dimension.
+    DimensionMismatch = -7,
+    /// Server: internal failure while building the response (e.g. shared memory exhausted).
+    Internal = -8,
+    /// Server: control command rejected (invalid JSON, unknown command or fields).
+    BadCommand = -9,
+    /// Server: `prfit_load_model` failed (unknown structure, invalid task or options).
+    ModelError = -10,
+    /// NULL or misaligned pointer, overlapping buffers, zero sizes, invalid UTF-8 or deadline.
+    InvalidArgument = -100,
+    /// `out_len` is smaller than `n * record_width`; nothing was sent.
+    BufferTooSmall = -101,
+    /// No server on the service (none appeared before the deadline, or none received the request).
+    NoServer = -102,
+    /// The server disconnected (died) before answering.
+    ServerGone = -103,
+    /// No response within the deadline; the request was abandoned.
+    Timeout = -104,
+    /// A shared-memory (iceoryx2) operation failed.
+    IpcError = -105,
+    /// The server's answer violates the protocol (sizes, ids, unknown status code, JSON).
+    ProtocolError = -106,
+    /// Internal error of this library (caught panic); the handle is unusable afterwards.
+    Panic = -107,
+}
+
+impl PrfitStatus {
+    /// Every status, success first.
+    const ALL: [PrfitStatus; 19] = [
+        Self::Ok,
+        Self::Malformed,
+        Self::UnknownModel,
+        Self::ProtocolMismatch,
+        Self::DeadlineExpired,
+        Self::ShuttingDown,
+        Self::OversizedBatch,
+        Self::DimensionMismatch,
+        Self::Internal,
+        Self::BadCommand,
+        Self::ModelError,
+        Self::InvalidArgument,
+        Self::BufferTooSmall,
+        Self::NoServer,
+        Self::ServerGone,
+        Self::Timeout,
+        Self::IpcError,
+        Self::ProtocolError,
+        Self::Panic,
+    ];
+
+    /// The C `int` of this status.
+    pub const fn code(self) -> c_int {
+        self as c_int
+    }
+
+    /// Status of a C `int`, `None` for codes this library does not define.
+    pub fn from_code(code: c_int) -> Option<Self> {
+        Self::ALL.iter().copied().find(|s| s.code() == code)
+    }
+
+    /// Status mirroring a wire status code of the server.
+    pub const fn from_batch(status: BatchStatus) -> Self {
+        match status {
+            BatchStatus::Ok => Self::Ok,
+            BatchStatus::Malformed => Self::Malformed,
+            BatchStatus::UnknownModel => Self::UnknownModel,
+            BatchStatus::ProtocolMismatch => Self::ProtocolMismatch,
+            BatchStatus::DeadlineExpired => Self::DeadlineExpired,
+            BatchStatus::ShuttingDown => Self::ShuttingDown,
+            BatchStatus::OversizedBatch => Self::OversizedBatch,
+            BatchStatus::DimensionMismatch => Self::DimensionMismatch,
+            BatchStatus::Internal => Self::Internal,
+            BatchStatus::BadCommand => Self::BadCommand,
+            BatchStatus::ModelError => Self::ModelError,
+        }
+    }
+
+    /// snake_case name (the wire name for server statuses, schema/README.md §3).
+    pub const fn name(self) -> &'static CStr {
+        match self {
+            Self::Ok => c"ok",
+            Self::Malformed => c"malformed",
+            Self::UnknownModel => c"unknown_model",
+            Self::ProtocolMismatch => c"protocol_mismatch",
+            Self::DeadlineExpired => c"deadline_expired",
+            Self::ShuttingDown => c"shutting_down",
+            Self::OversizedBatch => c"oversized_batch",
+            Self::DimensionMismatch => c"dimension_mismatch",
+            Self::Internal => c"internal",
+            Self::BadCommand => c"bad_command",
+            Self::ModelError => c"model_error",
+            Self::InvalidArgument => c"invalid_argument",
+            Self::BufferTooSmall => c"buffer_too_small",
+            Self::NoServer => c"no_server",
+            Self::ServerGone => c"server_gone",
+            Self::Timeout => c"timeout",
+            Self::IpcError => c"ipc_error",
+            Self::ProtocolError => c"protocol_error",
+            Self::Panic => c"panic",
+        }
+    }
+}
+
+// The wire statuses are mirrored code for code, and the exported record indices match the schema.
+const _: () = {
+    let mut i = 0;
+    while i < BatchStatus::ALL.len() {
+        let s = BatchStatus::ALL[i];
+        assert!(PrfitStatus::from_batch(s) as i32 == s.code());
+        i += 1;
+    }
+    assert!(PRFIT_PROTOCOL_VERSION == prfit_schema::PROTOCOL_VERSION);
+    assert!(PRFIT_RECORD_FVAL as usize == RecordLayout::FVAL);
+    assert!(PRFIT_RECORD_STAGE_CODE as usize == RecordLayout::STAGE_CODE);
+    assert!(PRFIT_RECORD_ASSEMBLY_MODE as usize == RecordLayout::ASSEMBLY_MODE);
+    assert!(PRFIT_RECORD_EVAL_US as usize == RecordLayout::EVAL_US);
+    assert!(PRFIT_RECORD_OBJ_NORM as usize == RecordLayout::FIXED);
+    assert!(PRFIT_STAGE_VALID == prfit_schema::STAGE_VALID);
+    assert!(PRFIT_STAGE_INVALID_INPUT == prfit_schema::STAGE_INVALID_INPUT);
+};
+
+// ---------------------------------------------------------------------------------------------
+// Errors
+// ---------------------------------------------------------------------------------------------
+
+/// A failed call: status and message for the thread-local error slot.
+#[derive(Debug, Clone, PartialEq)]
+struct Failure {
+    status: PrfitStatus,
+    message: String,
+}
+
+impl Failure {
+    fn new(status: PrfitStatus, message: impl Into<String>) -> Self {
+        Self { status, message: message.into() }
+    }
+
+    fn invalid(message: impl Into<String>) -> Self {
+        Self::new(PrfitStatus::InvalidArgument, message)
+    }
+
+    fn panic(payload: &(dyn Any + Send)) -> Self {
+        let what = payload
+            .downcast_ref::<&str>()
+            .copied()
+            .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
+            .unwrap_or("non-string payload");
+        Self::new(PrfitStatus::Panic, format!("internal error (panic): {what}"))
+    }
+}
+
+impl From<ClientError> for Failure {
+    fn from(e: ClientError) -> Self {
+        let status = match &e {
+            ClientError::InvalidServiceName(_) | ClientError::InvalidArgument(_) => {
+                PrfitStatus::InvalidArgument
+            }
+            ClientError::ServiceNotFound { .. } | ClientError::NoServer => PrfitStatus::NoServer,
+            ClientError::Ipc { .. } => PrfitStatus::IpcError,
+            ClientError::ServerGone => PrfitStatus::ServerGone,
+            ClientError::Timeout(_) => PrfitStatus::Timeout,
+            ClientError::Batch(s) => PrfitStatus::from_batch(*s),
+            ClientError::Command(body) => {
+                BatchStatus::from_code(body.code).map_or(PrfitStatus::ProtocolError, PrfitStatus::from_batch)
+            }
+            ClientError::UnknownStatus(_) | ClientError::Protocol(_) => PrfitStatus::ProtocolError,
+        };
+        Self::new(status, e.to_string())
+    }
+}
+
+thread_local! {
+    /// Status and message of the last failed call on this thread.
+    static LAST_ERROR: RefCell<(PrfitStatus, String)> = const { RefCell::new((PrfitStatus::Ok, String::new())) };
+}
+
+/// Stores `failure` as this thread's last error and returns its status code.
+fn fail(failure: Failure) -> c_int {
+    let code = failure.status.code();
+    let mut message = failure.message;
+    if message.contains('\0') {
+        message = message.replace('\0', "\u{fffd}");
+    }
+    // `try_with`/`try_borrow_mut`: never panic, even during thread teardown.
+    let _ = LAST_ERROR.try_with(|slot| {
+        if let Ok(mut slot) = slot.try_borrow_mut() {
+            *slot = (failure.status, message);
+        }
+    });
+    code
+}
+
+/// Runs `f`, converting its error or a panic into a stored failure and a status code.
+fn guard(f: impl FnOnce() -> Result<(), Failure>) -> c_int {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(Ok(())) => PrfitStatus::Ok.code(),
+        Ok(Err(e)) => fail(e),
+        Err(payload) => fail(Failure::panic(&*payload)),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Handle and argument checks
+// ---------------------------------------------------------------------------------------------
+
+/// Opaque connection to one `prfit-server` (`prfit_client` in C). Not thread-safe: use one
+/// handle per thread, or serialize calls; a handle may move between threads.
+pub struct PrfitClient {
+    client: Client,
+    /// Record width of every model loaded through this handle (buffer-size checks).
+    widths: BTreeMap<u64, usize>,
+    /// Set when a call panicked: the client state is unknown, further calls are refused.
+    poisoned: bool,
+}
+
+/// Runs `f` on the handle behind `client` under [`guard`] semantics, poisoning it on panic.
+///
+/// # Safety
+/// `client` is NULL or a live handle from `prfit_client_new` that no other thread uses meanwhile.
+unsafe fn with_client(
+    client: *mut PrfitClient,
+    f: impl FnOnce(&mut PrfitClient) -> Result<(), Failure>,
+) -> c_int {
+    // SAFETY: by the caller's contract the pointer is NULL or points to a live, exclusively used
+    // `PrfitClient` created by `Box::into_raw` (hence aligned and initialized).
+    let Some(handle) = (unsafe { client.as_mut() }) else {
+        return fail(Failure::invalid("client is NULL"));
+    };
+    if handle.poisoned {
+        return fail(Failure::new(
+            PrfitStatus::Panic,
+            "the client is unusable after an internal error; free it and connect again",
+        ));
+    }
+    match catch_unwind(AssertUnwindSafe(|| f(&mut *handle))) {
+        Ok(Ok(())) => PrfitStatus::Ok.code(),
+        Ok(Err(e)) => fail(e),
+        Err(payload) => {
+            handle.poisoned = true;
+            fail(Failure::panic(&*payload))
+        }
+    }
+}
+
+/// Reads an optional UTF-8 C string.
+///
+/// # Safety
+/// `p` is NULL or points to a NUL-terminated string that stays valid and unmodified for `'a`.
+unsafe fn c_str<'a>(p: *const c_char, what: &str) -> Result<Option<&'a str>, Failure> {
+    if p.is_null() {
+        return Ok(None);
+    }
+    // SAFETY: non-NULL, NUL-terminated and valid for `'a` by the caller's contract; `c_char` has
+    // alignment 1.
+    let s = unsafe { CStr::from_ptr(p) };
+    s.to_str().map(Some).map_err(|_| Failure::invalid(format!("{what} is not valid UTF-8")))
+}
+
+/// Fails unless `p` is aligned (and non-NULL if `required`).
+fn check_ptr<T>(p: *const T, what: &str, required: bool) -> Result<(), Failure> {
+    if p.is_null() {
+        return if required { Err(Failure::invalid(format!("{what} is NULL"))) } else { Ok(()) };
+    }
+    if !p.is_aligned() {
+        return Err(Failure::invalid(format!("{what} is not aligned for its type")));
+    }
+    Ok(())
+}
+
+/// Writes `v` through `p` unless it is NULL.
+///
+/// # Safety
+/// `p` is NULL or aligned and valid for a write of `T`.
+unsafe fn put<T>(p: *mut T, v: T) {
+    if !p.is_null() {
+        // SAFETY: non-NULL, aligned (checked by `check_ptr`) and writable by the caller's contract.
+        unsafe { p.write(v) }
+    }
+}
+
+/// Limits iceoryx2's own diagnostics on stderr to errors unless `IOX2_LOG_LEVEL` is set (the
+/// library reports failures through its status codes; the logger is private to this library).
+fn quiet_iceoryx2_logs() {
+    static INIT: Once = Once::new();
+    INIT.call_once(|| iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error));
+}
+
+/// Per-call deadline of a `deadline_s` argument (≤ 0 or NaN: the default).
+fn deadline_from_seconds(deadline_s: f64) -> Result<Duration, Failure> {
+    if deadline_s.is_nan() || deadline_s <= 0.0 {
+        return Ok(Duration::from_secs_f64(PRFIT_DEFAULT_DEADLINE_S));
+    }
+    if deadline_s > PRFIT_MAX_DEADLINE_S {
+        return Err(Failure::invalid(format!(
+            "deadline_s = {deadline_s} exceeds the maximum of {PRFIT_MAX_DEADLINE_S} s"
+        )));
+    }
+    Ok(Duration::from_secs_f64(deadline_s))
+}
+
+/// Number of `f64` elements `a × b` if it is a valid slice length (at most `isize::MAX` bytes).
+fn elements(a: usize, b: usize, what: &str) -> Result<usize, Failure> {
+    a.checked_mul(b)
+        .filter(|&n| n <= isize::MAX as usize / size_of::<f64>())
+        .ok_or_else(|| Failure::invalid(format!("{what} is too large")))
+}
+
+/// Whether `[a, a + a_len)` and `[b, b + b_len)` (in `f64`) share memory.
+fn overlaps(a: *const f64, a_len: usize, b: *const f64, b_len: usize) -> bool {
+    let (a0, b0) = (a.addr(), b.addr());
+    let (a1, b1) = (a0 + a_len * size_of::<f64>(), b0 + b_len * size_of::<f64>());
+    a0 < b1 && b0 < a1
+}
+
+// ---------------------------------------------------------------------------------------------
+// Entry points
+// ---------------------------------------------------------------------------------------------
+
+/// Connects to a prfit-server and returns a new handle, or NULL on failure (then
+/// `prfit_last_status`/`prfit_last_error` tell why, e.g. `PRFIT_STATUS_NO_SERVER`).
+///
+/// `service`: service-name prefix (NUL-terminated UTF-8); NULL = environment variable
+/// `PRFIT_SERVICE`, else `"prfit"`. `deadline_s`: deadline of every call on this handle in seconds
+/// (`<= 0` or NaN: `PRFIT_DEFAULT_DEADLINE_S`, at most `PRFIT_MAX_DEADLINE_S`); connecting waits
+/// up to this long for the server to appear. Release the handle with `prfit_client_free`.
+///
+/// # Safety
+/// `service` is NULL or a NUL-terminated string.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_client_new(service: *const c_char, deadline_s: f64) -> *mut PrfitClient {
+    let mut handle = ptr::null_mut();
+    guard(|| {
+        quiet_iceoryx2_logs();
+        // SAFETY: `service` is NULL or NUL-terminated by the caller's contract; it is only read
+        // during this call.
+        let service = unsafe { c_str(service, "service") }?;
+        let mut builder = Client::builder().deadline(deadline_from_seconds(deadline_s)?);
+        if let Some(s) = service {
+            builder = builder.service(s);
+        }
+        let client = builder.connect()?;
+        handle = Box::into_raw(Box::new(PrfitClient { client, widths: BTreeMap::new(), poisoned: false }));
+        Ok(())
+    });
+    handle
+}
+
+/// Closes the connection and frees the handle. NULL is ignored. The handle must not be used
+/// afterwards.
+///
+/// # Safety
+/// `client` is NULL or a handle from `prfit_client_new` that is not freed yet and not in use by
+/// another thread.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_client_free(client: *mut PrfitClient) {
+    if client.is_null() {
+        return;
+    }
+    guard(|| {
+        // SAFETY: `client` came from `Box::into_raw` in `prfit_client_new` and is freed exactly
+        // once (caller's contract).
+        drop(unsafe { Box::from_raw(client) });
+        Ok(())
+    });
+}
+
+/// Loads (compiles, or finds in the server's cache) a model and reports its shape.
+///
+/// `structure`: e.g. `"6-RUS:G6P4"` or `"null:17"`. `task`: `"hrc"` (also when NULL) or the text
+/// of a task TOML file. On success writes the model id (for `prfit_evaluate`) and, for each
+/// non-NULL pointer, the parameter count `dim`, the record width (`double`s per particle), and the
+/// numbers of objectives and constraints; on failure nothing is written. Model ids are stable
+/// across server restarts.
+///
+/// # Safety
+/// `client` is a live handle (or NULL); `structure` and `task` are NULL or NUL-terminated
+/// strings; every non-NULL output pointer is valid for one write of its type.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_load_model(
+    client: *mut PrfitClient,
+    structure: *const c_char,
+    task: *const c_char,
+    model_id: *mut u64,
+    dim: *mut u32,
+    record_width: *mut u32,
+    n_objectives: *mut u32,
+    n_constraints: *mut u32,
+) -> c_int {
+    let run = |c: &mut PrfitClient| {
+        // SAFETY: NULL or NUL-terminated strings, only read during this call.
+        let structure =
+            unsafe { c_str(structure, "structure") }?.ok_or_else(|| Failure::invalid("structure is NULL"))?;
+        // SAFETY: as above.
+        let task = unsafe { c_str(task, "task") }?.unwrap_or("hrc");
+        check_ptr(model_id, "model_id", true)?;
+        check_ptr(dim, "dim", false)?;
+        check_ptr(record_width, "record_width", false)?;
+        check_ptr(n_objectives, "n_objectives", false)?;
+        check_ptr(n_constraints, "n_constraints", false)?;
+
+        let model = c.client.load_model(structure, task, Default::default())?;
+        let d = u32::try_from(model.dim)
+            .map_err(|_| Failure::new(PrfitStatus::ProtocolError, "model dimension exceeds u32"))?;
+        c.widths.insert(model.model_id, model.record.width as usize);
+        // SAFETY: each pointer is NULL (skipped) or aligned (checked above) and writable by
+        // the caller's contract; `model_id` is non-NULL (checked above).
+        unsafe {
+            put(model_id, model.model_id);
+            put(dim, d);
+            put(record_width, model.record.width);
+            put(n_objectives, model.record.n_objectives);
+            put(n_constraints, model.record.n_constraints);
+        }
+        Ok(())
+    };
+    // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).
+    unsafe { with_client(client, run) }
+}
+
+/// Evaluates `n` particles of `d` normalized parameters and writes one record per particle.
+///
+/// `x`: `n * d` doubles, row-major (particle `i`, parameter `j` at `x[i * d + j]`), parameter order
+/// of the model layout. `out`: room for `out_len` doubles, at least `n * record_width`; record `i`
+/// is written to `out[i * record_width ...]`, nothing beyond. `x` and `out` must not overlap.
+/// Invalid particles (e.g. non-finite parameters) are not errors: their record says so
+/// (`stage_code`). Blocks until the records arrive or the handle's deadline passes.
+///
+/// # Safety
+/// `client` is a live handle (or NULL); `x` is valid for reading `n * d` doubles and `out` for
+/// writing `out_len` doubles (both may be NULL, which is reported as an invalid argument).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_evaluate(
+    client: *mut PrfitClient,
+    model_id: u64,
+    x: *const f64,
+    n: u32,
+    d: u32,
+    out: *mut f64,
+    out_len: usize,
+) -> c_int {
+    let run = |c: &mut PrfitClient| {
+        if n == 0 || d == 0 {
+            return Err(Failure::invalid(format!("empty batch (n = {n}, d = {d})")));
+        }
+        check_ptr(x, "x", true)?;
+        check_ptr(out, "out", true)?;
+        let n = n as usize;
+        let x_len = elements(n, d as usize, "n * d")?;
+        let out_used = match c.widths.get(&model_id) {
+            Some(&width) => {
+                let need = elements(n, width, "n * record_width")?;
+                if out_len < need {
+                    return Err(Failure::new(
+                        PrfitStatus::BufferTooSmall,
+                        format!("out has {out_len} doubles, {n} records of width {width} need {need}"),
+                    ));
+                }
+                need
+            }
+            // A model this handle did not load: the client checks the size on arrival.
+            None => elements(out_len, 1, "out_len")?,
+        };
+        if overlaps(x, x_len, out, out_used) {
+            return Err(Failure::invalid("x and out overlap"));
+        }
+        // SAFETY: `x` is non-NULL and aligned (checked), readable for `n * d` doubles by the
+        // caller's contract, and `x_len` bytes fit in `isize`. It does not overlap `out`
+        // (checked), so no `&mut` aliases it.
+        let xs = unsafe { std::slice::from_raw_parts(x, x_len) };
+        // SAFETY: `out` is non-NULL and aligned (checked), writable for `out_len ≥ out_used`
+        // doubles by the caller's contract, and disjoint from `xs` (checked).
+        let outs = unsafe { std::slice::from_raw_parts_mut(out, out_used) };
+        c.client.evaluate_into(model_id, xs, n, outs)?;
+        Ok(())
+    };
+    // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).
+    unsafe { with_client(client, run) }
+}
+
+/// Copies the message of the last failed call on this thread into `buf` and returns its full
+/// length in bytes (excluding the terminating NUL; 0 if no call failed yet).
+///
+/// At most `len - 1` bytes are copied (cut at a UTF-8 character boundary) and a NUL is always
+/// appended when `len > 0`. With `buf == NULL` or `len == 0` nothing is written, which queries the
+/// size: allocate the return value + 1 bytes for the whole message.
+///
+/// # Safety
+/// `buf` is NULL or valid for writing `len` bytes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_last_error(buf: *mut c_char, len: usize) -> usize {
+    catch_unwind(AssertUnwindSafe(|| {
+        LAST_ERROR
+            .try_with(|slot| {
+                let Ok(slot) = slot.try_borrow() else { return 0 };
+                let msg = slot.1.as_str();
+                if !buf.is_null() && len > 0 {
+                    let mut n = msg.len().min(len - 1);
+                    while !msg.is_char_boundary(n) {
+                        n -= 1;
+                    }
+                    // SAFETY: `buf` is writable for `len > n` bytes by the caller's contract; the
+                    // source is a live `String` that cannot overlap caller memory; `c_char` and `u8`
+                    // have the same size and alignment 1.
+                    unsafe {
+                        ptr::copy_nonoverlapping(msg.as_ptr(), buf.cast::<u8>(), n);
+                        buf.add(n).write(0);
+                    }
+                }
+                msg.len()
+            })
+            .unwrap_or(0)
+    }))
+    .unwrap_or(0)
+}
+
+/// Status of the last failed call on this thread (`PRFIT_STATUS_OK` if none failed yet); useful
+/// after `prfit_client_new` returned NULL.
+#[unsafe(no_mangle)]
+pub extern "C" fn prfit_last_status() -> c_int {
+    LAST_ERROR
+        .try_with(|slot| slot.try_borrow().map_or(PrfitStatus::Panic, |s| s.0))
+        .unwrap_or(PrfitStatus::Panic)
+        .code()
+}
+
+/// Static NUL-terminated snake_case name of a status code (`"ok"`, `"dimension_mismatch"`,
+/// `"timeout"`, ...), `"unknown"` for codes not in `prfit_status`. Never NULL; do not free.
+#[unsafe(no_mangle)]
+pub extern "C" fn prfit_status_name(status: c_int) -> *const c_char {
+    PrfitStatus::from_code(status).map_or(c"unknown", PrfitStatus::name).as_ptr()
+}
+
+/// Static NUL-terminated name of a stage code (record entry `PRFIT_RECORD_STAGE_CODE`, SPEC.md
+/// §5.2: 0 `"valid"`, ..., 45 `"invalid_input"`, 46 `"numeric_error"`), NULL for unknown codes.
+/// Do not free.
+#[unsafe(no_mangle)]
+pub extern "C" fn prfit_stage_name(code: u32) -> *const c_char {
+    static NAMES: OnceLock<Option<Box<[CString]>>> = OnceLock::new();
+    catch_unwind(|| {
+        let names = NAMES.get_or_init(|| {
+            prfit_schema::STAGE_NAMES.iter().map(|n| CString::new(*n).ok()).collect::<Option<Box<[_]>>>()
+        });
+        names.as_ref().and_then(|n| n.get(code as usize)).map_or(ptr::null(), |s| s.as_ptr())
+    })
+    .unwrap_or(ptr::null())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn last_error() -> String {
+        // SAFETY: querying the length only (NULL buffer).
+        let len = unsafe { prfit_last_error(ptr::null_mut(), 0) };
+        let mut buf = vec![0 as c_char; len + 1];
+        // SAFETY: `buf` is writable for `buf.len()` bytes.
+        let n = unsafe { prfit_last_error(buf.as_mut_ptr(), buf.len()) };
+        assert_eq!(n, len);
+        // SAFETY: `prfit_last_error` NUL-terminated the buffer.
+        unsafe { CStr::from_ptr(buf.as_ptr()) }.to_str().unwrap().to_owned()
+    }
+
+    fn static_str(p: *const c_char) -> &'static str {
+        assert!(!p.is_null());
+        // SAFETY: the library returns static NUL-terminated strings.
+        unsafe { CStr::from_ptr(p) }.to_str().unwrap()
+    }
+
+    #[test]
+    fn wire_statuses_are_mirrored_by_code_and_name() {
+        for s in BatchStatus::ALL {
+            let p = PrfitStatus::from_batch(s);
+            assert_eq!(p.code(), s.code());
+            assert_eq!(p.name().to_str().unwrap(), s.name());
+            assert_eq!(PrfitStatus::from_code(s.code()), Some(p));
+        }
+        for p in PrfitStatus::ALL {
+            assert_eq!(PrfitStatus::from_code(p.code()), Some(p));
+            assert_eq!(static_str(prfit_status_name(p.code())), p.name().to_str().unwrap());
+            if !matches!(p, PrfitStatus::Ok) && BatchStatus::from_code(p.code()).is_err() {
+                assert!(p.code() <= -100, "client-side {p:?} collides with the wire range");
+            }
+        }
+        assert_eq!(static_str(prfit_status_name(-11)), "unknown");
+        assert_eq!(static_str(prfit_status_name(1)), "unknown");
+    }
+
+    #[test]
+    fn stage_names_follow_the_schema() {
+        assert_eq!(static_str(prfit_stage_name(PRFIT_STAGE_VALID)), "valid");
+        assert_eq!(static_str(prfit_stage_name(PRFIT_STAGE_INVALID_INPUT)), "invalid_input");
+        assert_eq!(static_str(prfit_stage_name(46)), "numeric_error");
+        assert!(prfit_stage_name(47).is_null());
+        assert!(prfit_stage_name(u32::MAX).is_null());
+        // Static: the same pointer every call.
+        assert_eq!(prfit_stage_name(3), prfit_stage_name(3));
+    }
+
+    #[test]
+    fn null_pointers_are_invalid_arguments() {
+        let invalid = PrfitStatus::InvalidArgument.code();
+        let mut id = 0u64;
+        let mut x = [0.0; 4];
+        let mut out = [0.0; 16];
+        // SAFETY: all pointers are NULL or point to live locals of sufficient size.
+        unsafe {
+            let s = prfit_load_model(
+                ptr::null_mut(),
+                c"null:2".as_ptr(),
+                ptr::null(),
+                &mut id,
+                ptr::null_mut(),
+                ptr::null_mut(),
+                ptr::null_mut(),
+                ptr::null_mut(),
+            );
+            assert_eq!(s, invalid);
+            assert_eq!(prfit_last_status(), invalid);
+            assert_eq!(last_error(), "client is NULL");
+            let s = prfit_evaluate(ptr::null_mut(), 1, x.as_ptr(), 2, 2, out.as_mut_ptr(), 16);
+            assert_eq!(s, invalid);
+            prfit_client_free(ptr::null_mut());
+            // Misaligned pointers are caught before any access (the client is checked first, so
+            // exercise the helper directly).
+            let misaligned = x.as_mut_ptr().cast::<u8>().add(1).cast::<f64>();
+            assert!(check_ptr(misaligned.cast_const(), "x", true).is_err());
+            assert!(check_ptr(ptr::null::<f64>(), "x", false).is_ok());
+            assert!(check_ptr(ptr::null::<f64>(), "x", true).is_err());
+        }
+        assert_eq!(id, 0, "nothing is written on failure");
+    }
+
+    #[test]
+    fn last_error_truncates_at_character_boundaries_and_terminates() {
+        assert_eq!(fail(Failure::invalid("äbc")), PrfitStatus::InvalidArgument.code());
+        assert_eq!(last_error(), "äbc");
+        let mut buf = [0x55 as c_char; 3];
+        // SAFETY: `buf` is writable for 3 bytes.
+        let n = unsafe { prfit_last_error(buf.as_mut_ptr(), 2) };
+        assert_eq!(n, 4, "full length in bytes ('ä' is 2 bytes)");
+        // Room for 1 byte: 'ä' does not fit, so the message is cut to "" and terminated.
+        assert_eq!(buf[0], 0);
+        assert_eq!(buf[2], 0x55, "nothing written beyond len");
+        // SAFETY: as above.
+        let _ = unsafe { prfit_last_error(buf.as_mut_ptr(), 3) };
+        // SAFETY: NUL-terminated by the call.
+        assert_eq!(unsafe { CStr::from_ptr(buf.as_ptr()) }.to_str().unwrap(), "ä");
+        // Embedded NUL bytes cannot truncate the C string unexpectedly.
+        fail(Failure::invalid("a\0b"));
+        assert_eq!(last_error(), "a\u{fffd}b");
+    }
+
+    #[test]
+    fn last_error_is_per_thread() {
+        fail(Failure::new(PrfitStatus::Timeout, "main thread"));
+        let other = std::thread::spawn(|| (prfit_last_status(), last_error())).join().unwrap();
+        assert_eq!(other, (PrfitStatus::Ok.code(), String::new()));
+        assert_eq!(prfit_last_status(), PrfitStatus::Timeout.code());
+        assert_eq!(last_error(), "main thread");
+    }
+
+    #[test]
+    fn panics_become_status_codes() {
+        let s = guard(|| panic!("boom"));
+        assert_eq!(s, PrfitStatus::Panic.code());
+        assert_eq!(last_error(), "internal error (panic): boom");
+        assert_eq!(guard(|| Ok(())), PrfitStatus::Ok.code());
+        assert_eq!(last_error(), "internal error (panic): boom", "success leaves the error unchanged");
+    }
+
+    #[test]
+    fn client_errors_map_to_statuses() {
+        use prfit_schema::control::ErrorBody;
+        let cases = [
+            (ClientError::NoServer, PrfitStatus::NoServer),
+            (ClientError::ServerGone, PrfitStatus::ServerGone),
+            (ClientError::Timeout(Duration::from_secs(1)), PrfitStatus::Timeout),
+            (ClientError::Batch(BatchStatus::DimensionMismatch), PrfitStatus::DimensionMismatch),
+            (ClientError::UnknownStatus(-77), PrfitStatus::ProtocolError),
+            (ClientError::Command(ErrorBody::new(BatchStatus::ModelError, "x")), PrfitStatus::ModelError),
+            (
+                ClientError::Command(ErrorBody { code: -99, status: "?".into(), message: "?".into() }),
+                PrfitStatus::ProtocolError,
+            ),
+            (ClientError::InvalidServiceName(String::new()), PrfitStatus::InvalidArgument),
+        ];
+        for (e, want) in cases {
+            let msg = e.to_string();
+            assert_eq!(Failure::from(e), Failure::new(want, msg));
+        }
+    }
+
+    #[test]
+    fn deadlines_default_and_are_bounded() {
+        let default = Duration::from_secs_f64(PRFIT_DEFAULT_DEADLINE_S);
+        assert_eq!(deadline_from_seconds(0.0).unwrap(), default);
+        assert_eq!(deadline_from_seconds(-3.0).unwrap(), default);
+        assert_eq!(deadline_from_seconds(f64::NAN).unwrap(), default);
+        assert_eq!(deadline_from_seconds(2.5).unwrap(), Duration::from_millis(2500));
+        assert!(deadline_from_seconds(f64::INFINITY).is_err());
+        assert!(deadline_from_seconds(PRFIT_MAX_DEADLINE_S * 2.0).is_err());
+    }
+
+    #[test]
+    fn size_and_overlap_checks() {
+        assert!(elements(usize::MAX, 2, "n").is_err());
+        assert!(elements(isize::MAX as usize / 8 + 1, 1, "n").is_err());
+        assert_eq!(elements(3, 4, "n").unwrap(), 12);
+        let buf = [0.0f64; 8];
+        let p = buf.as_ptr();
+        // SAFETY: offsets within `buf`.
+        let (p2, p4) = unsafe { (p.add(2), p.add(4)) };
+        assert!(overlaps(p, 4, p2, 4));
+        assert!(!overlaps(p, 4, p4, 4), "adjacent ranges do not overlap");
+        assert!(!overlaps(p, 2, p4, 4));
+    }
+
+    #[test]
+    fn connecting_to_an_absent_service_returns_null_with_no_server() {
+        let service = CString::new(format!("prfit-c-unit-absent-{}", std::process::id())).unwrap();
+        let t = std::time::Instant::now();
+        // SAFETY: `service` is NUL-terminated.
+        let c = unsafe { prfit_client_new(service.as_ptr(), 0.1) };
+        assert!(c.is_null());
+        assert!(t.elapsed() < Duration::from_secs(5));
+        assert_eq!(prfit_last_status(), PrfitStatus::NoServer.code());
+        assert!(last_error().contains("no prfit-server"), "{}", last_error());
+        // An invalid deadline is rejected before connecting.
+        // SAFETY: as above.
+        let c = unsafe { prfit_client_new(service.as_ptr(), f64::INFINITY) };
+        assert!(c.is_null());
+        assert_eq!(prfit_last_status(), PrfitStatus::InvalidArgument.code());
+        // Non-UTF-8 service names are invalid arguments.
+        let bad = [0xffu8 as c_char, 0];
+        // SAFETY: `bad` is NUL-terminated.
+        let c = unsafe { prfit_client_new(bad.as_ptr(), 0.1) };
+        assert!(c.is_null());
+        assert_eq!(prfit_last_status(), PrfitStatus::InvalidArgument.code());
+    }
+}

@@ -1,0 +1,464 @@
+//! End-to-end tests of the C ABI (SPEC.md §9.5): `examples/evaluate.c` is compiled with the
+//! system C compiler (`$CC`, default `cc`) against the built library, shared and static, and run
+//! against a real `prfit-server`; the printed records must equal the `null:<d>` formula bit for
+//! bit. The FFI error paths are exercised against the same kind of server from Rust.
+//!
+//! The server binary is taken from this test's target directory (`target/<profile>/prfit-server`).
+//! `cargo test --workspace` builds it (the server's own integration tests need it); when running
+//! only this crate, build it first with the same profile (`cargo build -p prfit-server`).
+//!
+//! Calling the C ABI from Rust needs `unsafe`; each block states its pointer contract.
+#![allow(unsafe_code)]
+
+use std::ffi::{CStr, CString, c_char};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::ptr;
+use std::sync::OnceLock;
+
+use prfit::{
+    PrfitStatus, prfit_client_free, prfit_client_new, prfit_evaluate, prfit_last_error, prfit_last_status,
+    prfit_load_model,
+};
+
+/// `target/<profile>`: the parent of the `deps` directory holding this test executable.
+fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("current_exe");
+    exe.parent().and_then(Path::parent).expect("test executable lives in target/<profile>/deps").to_owned()
+}
+
+fn manifest_dir() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// An existing build artifact of the profile, or a clear failure telling how to build it.
+fn artifact(name: &str, build_hint: &str) -> PathBuf {
+    let path = profile_dir().join(name);
+    assert!(
+        path.is_file(),
+        "{} is missing: build it first with `{build_hint}` (same profile as this test)",
+        path.display()
+    );
+    path
+}
+
+fn server_binary() -> PathBuf {
+    artifact(&format!("prfit-server{}", std::env::consts::EXE_SUFFIX), "cargo build -p prfit-server")
+}
+
+/// Unique service prefix of one test.
+fn service(test: &str) -> String {
+    format!("prfit-c-test-{}-{test}", std::process::id())
+}
+
+/// Runs a compiler command and fails with its output if it does not succeed.
+fn compile(mut cmd: Command, what: &str) {
+    let out = cmd.output().unwrap_or_else(|e| panic!("cannot run the C compiler for {what}: {e}"));
+    assert!(
+        out.status.success(),
+        "compiling {what} failed ({:?}):\n{}{}",
+        cmd,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn c_compiler() -> String {
+    std::env::var("CC").unwrap_or_else(|_| "cc".to_owned())
+}
+
+/// How the example is linked against the library.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Link {
+    Shared,
+    Static,
+}
+
+/// The example compiled (once per test run) with `-Werror`, linked as `link`.
+fn example(link: Link) -> &'static Path {
+    static SHARED: OnceLock<PathBuf> = OnceLock::new();
+    static STATIC: OnceLock<PathBuf> = OnceLock::new();
+    let cell = if link == Link::Shared { &SHARED } else { &STATIC };
+    cell.get_or_init(|| {
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+        let exe = dir.join(format!("prfit-c-evaluate-{link:?}-{}", std::process::id()).to_lowercase());
+        let mut cmd = Command::new(c_compiler());
+        cmd.args(["-std=c11", "-Wall", "-Wextra", "-Wconversion", "-pedantic", "-Werror"])
+            .arg("-I")
+            .arg(manifest_dir().join("include"))
+            .arg(manifest_dir().join("examples/evaluate.c"))
+            .arg("-o")
+            .arg(&exe);
+        match link {
+            Link::Shared => {
+                let lib = artifact("libprfit.so", "cargo build -p prfit-c");
+                cmd.arg(&lib).arg(format!("-Wl,-rpath,{}", profile_dir().display())).arg("-lm");
+            }
+            Link::Static => {
+                // The native libraries documented in prfit.h (`--print native-static-libs`).
+                let lib = artifact("libprfit.a", "cargo build -p prfit-c");
+                cmd.arg(&lib).args(["-lgcc_s", "-lutil", "-lrt", "-lpthread", "-lm", "-ldl", "-lc"]);
+            }
+        }
+        compile(cmd, &format!("examples/evaluate.c ({link:?})"));
+        exe
+    })
+}
+
+/// A spawned `prfit-server` on its own service prefix; killed and reaped on drop.
+struct Server {
+    child: Child,
+    service: String,
+    log: PathBuf,
+}
+
+impl Server {
+    fn start(test: &str) -> Self {
+        let service = service(test);
+        let log = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{service}.log"));
+        let file = std::fs::File::create(&log).expect("server log file");
+        let child = Command::new(server_binary())
+            .args(["--service", &service, "--threads", "1"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(file)
+            .spawn()
+            .expect("spawn prfit-server");
+        Self { child, service, log }
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        if std::thread::panicking() {
+            eprintln!("prfit-server log ({}):\n{}", self.service, self.log());
+        }
+    }
+}
+
+/// Runs the example with `args`, optional stdin text and extra environment.
+fn run_example(exe: &Path, args: &[&str], stdin: Option<&str>, env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new(exe);
+    cmd.args(args)
+        .env_remove("PRFIT_SERVICE")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().expect("spawn the example");
+    let mut pipe = child.stdin.take().unwrap();
+    if let Some(text) = stdin {
+        pipe.write_all(text.as_bytes()).unwrap();
+    }
+    drop(pipe);
+    child.wait_with_output().unwrap()
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// One printed result line of the example.
+#[derive(Debug, PartialEq)]
+struct Line {
+    index: usize,
+    fval: f64,
+    stage: String,
+    mode: f64,
+    obj_norm: Vec<f64>,
+    obj_phys: Vec<f64>,
+    g: Vec<f64>,
+}
+
+fn parse_line(line: &str) -> Line {
+    let mut tokens = line.split_whitespace();
+    let index = tokens.next().unwrap().parse().unwrap();
+    let mut field = |key: &str| {
+        let t = tokens.next().unwrap_or_else(|| panic!("missing {key} in {line:?}"));
+        t.strip_prefix(key)
+            .and_then(|t| t.strip_prefix('='))
+            .unwrap_or_else(|| panic!("{key} in {line:?}"))
+            .to_owned()
+    };
+    let num = |s: &str| s.parse::<f64>().unwrap_or_else(|_| panic!("number {s:?}"));
+    let list = |s: String| s.split(',').map(num).collect::<Vec<_>>();
+    let fval = num(&field("fval"));
+    let stage = field("stage");
+    let mode = num(&field("mode"));
+    let (obj_norm, obj_phys, g) = (list(field("obj_norm")), list(field("obj_phys")), list(field("g")));
+    Line { index, fval, stage, mode, obj_norm, obj_phys, g }
+}
+
+/// The `null:<d>` record of `row` (SPEC.md §9.3), computed in the same order as the server.
+fn null_line(index: usize, row: &[f64]) -> Line {
+    let (mut sum_sq, mut sum_abs, mut max_abs, mut max) = (0.0_f64, 0.0_f64, 0.0_f64, f64::NEG_INFINITY);
+    for &x in row {
+        sum_sq += x * x;
+        sum_abs += x.abs();
+        max_abs = max_abs.max(x.abs());
+        max = max.max(x);
+    }
+    Line {
+        index,
+        fval: sum_sq,
+        stage: "0:valid".to_owned(),
+        mode: 0.0,
+        obj_norm: vec![sum_sq, sum_abs],
+        obj_phys: vec![sum_sq.sqrt(), max_abs],
+        g: vec![max - 1.0],
+    }
+}
+
+/// Bitwise comparison of the example's output with the formula.
+fn assert_null_output(out: &Output, rows: &[Vec<f64>]) {
+    assert!(out.status.success(), "example failed: {:?}\n{}", out.status, text(&out.stderr));
+    let stdout = text(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), rows.len(), "one line per particle:\n{stdout}");
+    for (i, (line, row)) in lines.iter().zip(rows).enumerate() {
+        let got = parse_line(line);
+        let want = null_line(i, row);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(got.index, want.index);
+        assert_eq!(got.stage, want.stage, "{line}");
+        assert_eq!(got.fval.to_bits(), want.fval.to_bits(), "fval of {line}");
+        assert_eq!(got.mode.to_bits(), want.mode.to_bits(), "mode of {line}");
+        assert_eq!(bits(&got.obj_norm), bits(&want.obj_norm), "obj_norm of {line}");
+        assert_eq!(bits(&got.obj_phys), bits(&want.obj_phys), "obj_phys of {line}");
+        assert_eq!(bits(&got.g), bits(&want.g), "g of {line}");
+    }
+}
+
+fn rows() -> Vec<Vec<f64>> {
+    vec![
+        vec![0.5, -0.25, 0.125],
+        vec![1.0 / 3.0, -0.7, 0.9],
+        vec![0.0, 0.0, 0.0],
+        vec![-1.0, 1.0, 0.3],
+        vec![1e-300, -2.5e-7, 0.999_999_999_999],
+    ]
+}
+
+/// `Debug` of f64 is the shortest exactly round-tripping decimal, which `strtod` reads back.
+fn csv(row: &[f64]) -> String {
+    row.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(",")
+}
+
+#[test]
+fn example_output_equals_the_null_formula() {
+    let server = Server::start("formula");
+    let rows = rows();
+    for link in [Link::Shared, Link::Static] {
+        let exe = example(link);
+        // Particles as arguments.
+        let args_rows: Vec<String> = rows.iter().map(|r| csv(r)).collect();
+        let mut args = vec!["-s", &server.service, "-d", "30", "null:3"];
+        args.extend(args_rows.iter().map(String::as_str));
+        assert_null_output(&run_example(exe, &args, None, &[]), &rows);
+
+        // Particles on stdin: comments, empty lines, blanks and commas mixed; service from the
+        // environment (NULL service in prfit_client_new).
+        let mut input = String::from("# x0 x1 x2\n\n");
+        for r in &rows {
+            input.push_str(&format!("{:?} , {:?}\t{:?}\n", r[0], r[1], r[2]));
+        }
+        let out =
+            run_example(exe, &["-d", "30", "null:3"], Some(&input), &[("PRFIT_SERVICE", &server.service)]);
+        assert_null_output(&out, &rows);
+    }
+}
+
+#[test]
+fn example_reports_failures_with_status_names() {
+    let server = Server::start("failures");
+    let exe = example(Link::Shared);
+    let s = server.service.as_str();
+
+    let out = run_example(exe, &["-s", s, "-d", "30", "no-such-structure:1", "0.5"], None, &[]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("load_model failed: model_error (-10)"), "{}", text(&out.stderr));
+
+    let out = run_example(exe, &["-s", s, "-d", "30", "null:3", "0.5,0.5"], None, &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("null:3 has dimension 3"), "{}", text(&out.stderr));
+
+    let out = run_example(exe, &["-s", s, "null:2"], Some("0.1 0.2\n0.3\n"), &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("stdin line 2: 1 values"), "{}", text(&out.stderr));
+
+    let out = run_example(exe, &["-s", s, "null:2", "0.1,abc"], None, &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("invalid number"), "{}", text(&out.stderr));
+
+    let absent = service("absent");
+    let out = run_example(exe, &["-s", &absent, "-d", "0.2", "null:2", "0.1,0.2"], None, &[]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("connect failed: no_server (-102)"), "{}", text(&out.stderr));
+    assert!(out.stdout.is_empty());
+}
+
+fn last_error() -> String {
+    let mut buf = [0 as c_char; 512];
+    // SAFETY: `buf` is writable for its length.
+    unsafe { prfit_last_error(buf.as_mut_ptr(), buf.len()) };
+    // SAFETY: NUL-terminated by `prfit_last_error`.
+    unsafe { CStr::from_ptr(buf.as_ptr()) }.to_string_lossy().into_owned()
+}
+
+#[test]
+fn ffi_calls_against_a_server() {
+    let server = Server::start("ffi");
+    let service = CString::new(server.service.clone()).unwrap();
+    let code = |s: PrfitStatus| s.code();
+    // SAFETY: every pointer below is NULL or points to a live local of sufficient size, and the
+    // handle is used by this thread only and freed once.
+    unsafe {
+        let c = prfit_client_new(service.as_ptr(), 30.0);
+        assert!(!c.is_null(), "connect: {}", last_error());
+
+        let (mut id, mut dim, mut width, mut n_obj, mut n_con) = (0u64, 0u32, 0u32, 0u32, 0u32);
+        let s = prfit_load_model(
+            c,
+            c"null:4".as_ptr(),
+            ptr::null(),
+            &mut id,
+            &mut dim,
+            &mut width,
+            &mut n_obj,
+            &mut n_con,
+        );
+        assert_eq!(s, 0, "{}", last_error());
+        assert_eq!((dim, width, n_obj, n_con), (4, 9, 2, 1));
+        // Optional outputs may be NULL; the id is stable.
+        let mut id2 = 0u64;
+        let s = prfit_load_model(
+            c,
+            c"null:4".as_ptr(),
+            c"hrc".as_ptr(),
+            &mut id2,
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+        );
+        assert_eq!((s, id2), (0, id));
+
+        // Two particles, the second non-finite; the buffer has room to spare behind the records.
+        let x = [0.5, -0.5, 0.25, 0.0, 0.1, f64::NAN, 0.2, 0.3];
+        let mut out = [-7.0; 20];
+        let s = prfit_evaluate(c, id, x.as_ptr(), 2, 4, out.as_mut_ptr(), out.len());
+        assert_eq!(s, 0, "{}", last_error());
+        let want = null_line(0, &x[..4]);
+        assert_eq!(out[0].to_bits(), want.fval.to_bits());
+        assert_eq!(
+            &out[4..9],
+            &[want.obj_norm[0], want.obj_norm[1], want.obj_phys[0], want.obj_phys[1], want.g[0]]
+        );
+        assert_eq!(out[9], 1e14, "invalid_input penalty");
+        assert_eq!(out[10], 45.0, "stage invalid_input");
+        assert!(out[18..].iter().all(|&v| v == -7.0), "nothing written beyond n * record_width");
+
+        // Buffer too small: refused before sending, out untouched.
+        let mut small = [-7.0; 17];
+        let s = prfit_evaluate(c, id, x.as_ptr(), 2, 4, small.as_mut_ptr(), small.len());
+        assert_eq!(s, code(PrfitStatus::BufferTooSmall));
+        assert!(last_error().contains("need 18"), "{}", last_error());
+        assert!(small.iter().all(|&v| v == -7.0));
+
+        // Wrong dimension: the server's status is mirrored.
+        let s = prfit_evaluate(c, id, x.as_ptr(), 2, 3, out.as_mut_ptr(), out.len());
+        assert_eq!(s, code(PrfitStatus::DimensionMismatch), "{}", last_error());
+        assert_eq!(prfit_last_status(), s);
+
+        // A model id nobody loaded.
+        let s = prfit_evaluate(c, id ^ 0x5a5a, x.as_ptr(), 2, 4, out.as_mut_ptr(), out.len());
+        assert_eq!(s, code(PrfitStatus::UnknownModel), "{}", last_error());
+
+        // Overlapping input and output, empty batches, NULL buffers.
+        let mut both = [0.0; 40];
+        let s = prfit_evaluate(c, id, both.as_ptr(), 2, 4, both.as_mut_ptr().add(4), 20);
+        assert_eq!((s, last_error().as_str()), (code(PrfitStatus::InvalidArgument), "x and out overlap"));
+        let s = prfit_evaluate(c, id, x.as_ptr(), 0, 4, out.as_mut_ptr(), out.len());
+        assert_eq!(s, code(PrfitStatus::InvalidArgument));
+        let s = prfit_evaluate(c, id, ptr::null(), 2, 4, out.as_mut_ptr(), out.len());
+        assert_eq!((s, last_error().as_str()), (code(PrfitStatus::InvalidArgument), "x is NULL"));
+
+        // Failed loads write nothing and report the server's status.
+        let mut untouched = 99u64;
+        let s = prfit_load_model(
+            c,
+            c"null:0".as_ptr(),
+            ptr::null(),
+            &mut untouched,
+            &mut dim,
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+        );
+        assert_eq!(s, code(PrfitStatus::ModelError), "{}", last_error());
+        assert_eq!((untouched, dim), (99, 4));
+        let s = prfit_load_model(
+            c,
+            ptr::null(),
+            ptr::null(),
+            &mut untouched,
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+        );
+        assert_eq!((s, last_error().as_str()), (code(PrfitStatus::InvalidArgument), "structure is NULL"));
+        let s = prfit_load_model(
+            c,
+            c"null:4".as_ptr(),
+            ptr::null(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+        );
+        assert_eq!((s, last_error().as_str()), (code(PrfitStatus::InvalidArgument), "model_id is NULL"));
+
+        // The handle still works after all the failures.
+        let s = prfit_evaluate(c, id, x.as_ptr(), 1, 4, out.as_mut_ptr(), 9);
+        assert_eq!(s, 0, "{}", last_error());
+        prfit_client_free(c);
+    }
+}
+
+#[test]
+fn header_compiles_as_c99_and_cxx() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let include = manifest_dir().join("include");
+    let src = dir.join(format!("prfit-c-header-{}.c", std::process::id()));
+    std::fs::write(
+        &src,
+        "#include \"prfit.h\"\n\
+         int probe(prfit_client *c, uint64_t id, const double *x, double *out) {\n\
+             prfit_status s = (prfit_status)prfit_evaluate(c, id, x, 1, 1, out, 9);\n\
+             return s == PRFIT_STATUS_OK ? PRFIT_RECORD_FVAL : (int)PRFIT_STATUS_TIMEOUT;\n\
+         }\n",
+    )
+    .unwrap();
+    let mut c = Command::new(c_compiler());
+    c.args(["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-fsyntax-only", "-I"])
+        .arg(&include)
+        .arg(&src);
+    compile(c, "prfit.h as C99");
+    let cxx = std::env::var("CXX").unwrap_or_else(|_| "c++".to_owned());
+    let mut cpp = Command::new(cxx);
+    cpp.args(["-std=c++11", "-x", "c++", "-Wall", "-Wextra", "-pedantic", "-Werror", "-fsyntax-only", "-I"])
+        .arg(&include)
+        .arg(&src);
+    compile(cpp, "prfit.h as C++11");
+}

@@ -1,0 +1,529 @@
+//! `prfit eval`: fitness of normalized parameter vectors for one structure and task
+//! (INTERFACES.md §3, SPEC.md §5.6, §5.7).
+//!
+//! Particles come from a CSV file (one particle per row, no header, columns in `prfit layout`
+//! order) or from `--params` (repeatable, one particle each). Rows are parsed strictly: a value
+//! that is not a number is an input error naming the line (exit status 2). `nan`, `inf`, `-inf`
+//! parse as such and, like rows with the wrong number of values and bound excursions, give the
+//! particle an `invalid_input` result — a fitness, not an error. All particles of the right
+//! length form one batch on a rayon pool of `--threads` threads; results are printed in input
+//! order. With `--detail` every particle is evaluated with its per-sample detail instead (same
+//! evaluation; `eval_us` then includes recomputing the chosen mode's samples).
+
+use std::fs;
+use std::io::{self, Read, Write};
+use std::num::NonZeroUsize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::ArgGroup;
+use prfit_core::evaluation::model::RECORD_EXTRAS;
+use prfit_core::task::Constraint;
+use prfit_core::evaluation::{
+    Detail, DetailSample, Evaluation, Model, Workspace, evaluate_batch_in, evaluate_detail, evaluate_record,
+};
+use rayon::prelude::*;
+use serde::ser::{Serialize, SerializeMap, SerializeSeq, Serializer};
+
+use crate::error::CliError;
+use crate::model::ModelArgs;
+use crate::table::{num, write_table};
+
+/// Arguments of `prfit eval`.
+#[derive(Debug, clap::Args)]
+#[command(group(ArgGroup::new("particles").required(true).args(["params_file", "params"])))]
+pub struct EvalArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+
+    /// CSV file of particles: one per row, no header, normalized parameters in `prfit layout`
+    /// order; blank lines are skipped; `-` reads standard input.
+    #[arg(long = "params-file", value_name = "CSV")]
+    params_file: Option<PathBuf>,
+
+    /// One particle: comma-separated normalized parameters (values may begin with `-`).
+    /// Repeat the flag for several particles.
+    #[arg(long, value_name = "P1,P2,...", allow_hyphen_values = true, value_parser = parse_particle)]
+    params: Vec<Particle>,
+
+    /// Print a JSON array, one object per particle, instead of tables.
+    #[arg(long)]
+    json: bool,
+
+    /// Add the per-sample detail of the chosen assembly mode: time, pose, joint angles and
+    /// actuator torques.
+    #[arg(long)]
+    detail: bool,
+
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<NonZeroUsize>,
+}
+
+/// One particle as given on the command line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Particle(Vec<f64>);
+
+/// Parses one particle: comma-separated numbers, whitespace around each ignored; `nan`, `inf`
+/// and `-inf` are accepted (they make the particle `invalid_input`).
+fn parse_values(s: &str) -> Result<Vec<f64>, String> {
+    s.split(',')
+        .enumerate()
+        .map(|(k, part)| {
+            let part = part.trim();
+            part.parse::<f64>().map_err(|_| format!("value {} (`{part}`) is not a number", k + 1))
+        })
+        .collect()
+}
+
+/// clap value parser of `--params`.
+fn parse_particle(s: &str) -> Result<Particle, String> {
+    parse_values(s).map(Particle)
+}
+
+/// Parses the CSV text of `--params-file` (`source` names it in messages).
+fn parse_csv(text: &str, source: &str) -> Result<Vec<Vec<f64>>, CliError> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, line)| !line.trim().is_empty())
+        .map(|(i, line)| {
+            parse_values(line).map_err(|e| CliError::Input(format!("{source}: line {}: {e}", i + 1)))
+        })
+        .collect()
+}
+
+impl EvalArgs {
+    /// The particles in input order.
+    fn particles(&self) -> Result<Vec<Vec<f64>>, CliError> {
+        let Some(path) = &self.params_file else {
+            return Ok(self.params.iter().map(|p| p.0.clone()).collect());
+        };
+        let source = path.display().to_string();
+        let read_error =
+            |e: io::Error| CliError::Input(format!("cannot read parameter file `{source}`: {e}"));
+        let text = if source == "-" {
+            let mut text = String::new();
+            io::stdin().read_to_string(&mut text).map_err(read_error)?;
+            text
+        } else {
+            fs::read_to_string(path).map_err(read_error)?
+        };
+        parse_csv(&text, &source)
+    }
+}
+
+/// Runs `prfit eval`.
+pub fn run(args: &EvalArgs) -> Result<(), CliError> {
+    let model = args.model.compile()?;
+    let particles = args.particles()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.map_or(0, NonZeroUsize::get))
+        .build()
+        .map_err(|e| CliError::System(format!("cannot start the worker threads: {e}")))?;
+    let start = Instant::now();
+    let results = if args.detail {
+        evaluate_with_detail(&pool, &model, &particles)
+    } else {
+        evaluate_particles(&pool, &model, &particles)?
+    };
+    let wall = start.elapsed().as_secs_f64();
+
+    let mut out = io::stdout().lock();
+    let names = Names::new(&model);
+    if args.json {
+        write_json(&mut out, &names, &results)?;
+    } else {
+        let heading = Heading {
+            model: &model,
+            task: args.model.task_label(),
+            threads: pool.current_num_threads(),
+            wall,
+        };
+        write_report(&mut out, &heading, &names, &results)?;
+    }
+    out.flush()?;
+    Ok(())
+}
+
+/// The result of one particle.
+struct Outcome {
+    evaluation: Evaluation,
+    /// Wall time of the evaluation (µs).
+    eval_us: f64,
+    /// Per-sample detail, with `--detail` only.
+    detail: Option<Detail>,
+}
+
+/// Evaluates `particles` in input order: the rows of the model's dimension as one batch on
+/// `pool` (the flat-record path of the server, SPEC.md §9.3), the others one by one (the
+/// pipeline rejects their length as `invalid_input`).
+fn evaluate_particles(
+    pool: &rayon::ThreadPool,
+    model: &Model,
+    particles: &[Vec<f64>],
+) -> Result<Vec<Outcome>, CliError> {
+    let (d, w) = (model.dimension(), model.record().width());
+    let batch: Vec<f64> = particles.iter().filter(|p| p.len() == d).flatten().copied().collect();
+    let mut records = vec![f64::NAN; batch.len() / d * w];
+    evaluate_batch_in(pool, model, &batch, &mut records).map_err(|e| CliError::System(e.to_string()))?;
+
+    let mut batch_records = records.chunks_exact(w);
+    let mut ws = None;
+    let mut single = vec![f64::NAN; w];
+    particles
+        .iter()
+        .map(|p| {
+            let record = if p.len() == d {
+                batch_records.next().unwrap_or(&[])
+            } else {
+                let ws = ws.get_or_insert_with(|| Workspace::new(model));
+                evaluate_record(model, p, ws, &mut single);
+                &single[..]
+            };
+            Evaluation::read_record(model.record(), record)
+                .map(|(evaluation, eval_us)| Outcome { evaluation, eval_us, detail: None })
+                .ok_or_else(|| CliError::System("malformed result record".to_owned()))
+        })
+        .collect()
+}
+
+/// Evaluates `particles` with their per-sample detail on `pool`, in input order (one workspace
+/// per worker split, as in the batch path).
+fn evaluate_with_detail(pool: &rayon::ThreadPool, model: &Model, particles: &[Vec<f64>]) -> Vec<Outcome> {
+    pool.install(|| {
+        particles
+            .par_iter()
+            .map_init(
+                || Workspace::new(model),
+                |ws, p| {
+                    let start = Instant::now();
+                    let (evaluation, detail) = evaluate_detail(model, p, ws);
+                    let eval_us = start.elapsed().as_secs_f64() * 1e6;
+                    Outcome { evaluation, eval_us, detail: Some(detail) }
+                },
+            )
+            .collect()
+    })
+}
+
+/// Output names of one model, in record order.
+struct Names {
+    objectives: Vec<&'static str>,
+    units: Vec<&'static str>,
+    /// Objectives, then the link section (SPEC.md §5.7).
+    physical: Vec<&'static str>,
+    constraints: Vec<&'static str>,
+    hard: Vec<bool>,
+}
+
+impl Names {
+    fn new(model: &Model) -> Self {
+        let record = model.record();
+        let objectives: Vec<_> = record.objectives.iter().map(|o| o.name()).collect();
+        let units = record.objectives.iter().map(|o| o.unit()).chain(RECORD_EXTRAS.map(|_| "m")).collect();
+        let physical = objectives.iter().copied().chain(RECORD_EXTRAS).collect();
+        Names {
+            objectives,
+            units,
+            physical,
+            constraints: record.constraints.iter().map(|c| c.constraint.name()).collect(),
+            hard: record.constraints.iter().map(|c| c.hard).collect(),
+        }
+    }
+}
+
+/// A finite number, or `None` (`null` in JSON: not reached).
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// A JSON object `name -> number or null`, keys in layout order.
+struct Named<'a> {
+    names: &'a [&'static str],
+    values: &'a [f64],
+}
+
+impl Serialize for Named<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(self.names.len()))?;
+        for (name, &v) in self.names.iter().zip(self.values) {
+            map.serialize_entry(name, &finite(v))?;
+        }
+        map.end()
+    }
+}
+
+/// Physical objective values followed by the link section.
+fn physical_values(names: &Names, e: &Evaluation) -> Vec<f64> {
+    let n = names.objectives.len();
+    e.physical[..n].iter().chain(&e.link_section).copied().collect()
+}
+
+/// Numbers of a sample with non-finite entries as `null`.
+fn finite_array<const N: usize>(v: &[f64; N]) -> [Option<f64>; N] {
+    v.map(finite)
+}
+
+/// One detail sample as `{"t", "x", "q", "tau"}` (s, m and rad, rad, Nm).
+struct SampleJson<'a>(&'a DetailSample);
+
+impl Serialize for SampleJson<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let d = self.0;
+        let mut map = s.serialize_map(Some(4))?;
+        map.serialize_entry("t", &finite(d.t))?;
+        map.serialize_entry("x", &finite_array(&d.x))?;
+        map.serialize_entry("q", &d.q.each_ref().map(finite_array))?;
+        map.serialize_entry("tau", &finite_array(&d.tau))?;
+        map.end()
+    }
+}
+
+/// The samples of a detail as a JSON array.
+struct DetailJson<'a>(&'a Detail);
+
+impl Serialize for DetailJson<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut seq = s.serialize_seq(Some(self.0.samples.len()))?;
+        for sample in &self.0.samples {
+            seq.serialize_element(&SampleJson(sample))?;
+        }
+        seq.end()
+    }
+}
+
+/// The `prfit eval --json` object of one particle (INTERFACES.md §3).
+struct ParticleJson<'a> {
+    names: &'a Names,
+    outcome: &'a Outcome,
+}
+
+impl Serialize for ParticleJson<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (names, e) = (self.names, &self.outcome.evaluation);
+        let physical = physical_values(names, e);
+        let mut map = s.serialize_map(None)?;
+        map.serialize_entry("fval", &finite(e.fval))?;
+        map.serialize_entry("stage", e.stage.name())?;
+        map.serialize_entry("objectives", &Named { names: &names.objectives, values: &e.objectives })?;
+        map.serialize_entry("physical", &Named { names: &names.physical, values: &physical })?;
+        map.serialize_entry("constraints", &Named { names: &names.constraints, values: &e.constraints })?;
+        map.serialize_entry("assembly_mode", &e.assembly_mode)?;
+        map.serialize_entry("eval_us", &finite(self.outcome.eval_us))?;
+        if let Some(detail) = &self.outcome.detail {
+            map.serialize_entry("detail", &DetailJson(detail))?;
+        }
+        map.end()
+    }
+}
+
+/// The JSON array, one particle per line.
+fn write_json(out: &mut impl Write, names: &Names, results: &[Outcome]) -> io::Result<()> {
+    write!(out, "[")?;
+    for (k, outcome) in results.iter().enumerate() {
+        writeln!(out, "{}", if k == 0 { "" } else { "," })?;
+        serde_json::to_writer(&mut *out, &ParticleJson { names, outcome }).map_err(io::Error::other)?;
+    }
+    writeln!(out, "{}]", if results.is_empty() { "" } else { "\n" })
+}
+
+/// What the readable report states above the tables.
+struct Heading<'a> {
+    model: &'a Model,
+    task: &'a str,
+    threads: usize,
+    /// Wall time of the whole batch (s).
+    wall: f64,
+}
+
+/// Pose and torque columns of the readable detail table.
+const DETAIL_COLUMNS: [&str; 13] =
+    ["t", "x", "y", "z", "phi1", "phi2", "phi3", "tau1", "tau2", "tau3", "tau4", "tau5", "tau6"];
+
+/// The readable report: a summary line per particle, the normalized objectives, and per particle
+/// the physical and constraint values that were reached (and the samples with `--detail`).
+fn write_report(out: &mut impl Write, h: &Heading, names: &Names, results: &[Outcome]) -> io::Result<()> {
+    let m = h.model;
+    writeln!(out, "structure  {} ({}), task {}", m.structure(), m.catalog_entry().name, h.task)?;
+    let n_valid = results.iter().filter(|r| r.evaluation.stage.is_valid()).count();
+    let plural = if results.len() == 1 { "" } else { "s" };
+    writeln!(
+        out,
+        "{} particle{plural}, {n_valid} valid; {} threads, {:.3} s wall time",
+        results.len(),
+        h.threads,
+        h.wall
+    )?;
+    if results.is_empty() {
+        return Ok(());
+    }
+
+    writeln!(out, "\n{:<12}{:<28}{:>14}{:>6}{:>14}", "particle", "stage", "fval", "mode", "eval_us")?;
+    for (k, r) in results.iter().enumerate() {
+        let e = &r.evaluation;
+        let mode = e.assembly_mode.map_or_else(|| "-".to_owned(), |m| m.to_string());
+        writeln!(out, "{k:<12}{:<28}{:>14}{mode:>6}{:>14.1}", e.stage.name(), num(e.fval), r.eval_us)?;
+    }
+
+    let n_obj = names.objectives.len();
+    let labels: Vec<String> = (0..results.len()).map(|k| k.to_string()).collect();
+    let rows = labels.iter().zip(results).map(|(l, r)| (l, &r.evaluation.objectives[..n_obj]));
+    write_table(out, "normalized objectives (minimized)", &names.objectives, rows)?;
+
+    let hierarchy = Constraint::Hierarchy.name();
+    for (k, r) in results.iter().enumerate() {
+        let e = &r.evaluation;
+        let physical = physical_values(names, e);
+        let reached = physical.iter().any(|v| v.is_finite())
+            || names.constraints.iter().zip(&e.constraints).any(|(n, g)| *n != hierarchy && g.is_finite());
+        if reached {
+            writeln!(out, "\nparticle {k}: physical values (SI)")?;
+            for ((name, unit), v) in names.physical.iter().zip(&names.units).zip(&physical) {
+                writeln!(out, "  {name:<22}{:>14}  {unit}", value_text(*v))?;
+            }
+            writeln!(out, "particle {k}: constraints G (<= 0 feasible)")?;
+            for ((name, hard), v) in names.constraints.iter().zip(&names.hard).zip(&e.constraints) {
+                let kind = if *hard { "hard" } else { "soft" };
+                writeln!(out, "  {name:<22}{:>14}  {kind}", value_text(*v))?;
+            }
+        }
+        if let Some(detail) = &r.detail {
+            let title = format!(
+                "particle {k}: {} samples of the chosen mode (s; x in frame 0, m and rad; tau in Nm; \
+                 joint angles q with --json)",
+                detail.samples.len()
+            );
+            let rows: Vec<[f64; 13]> = detail
+                .samples
+                .iter()
+                .map(|d| {
+                    let mut row = [d.t; 13];
+                    row[1..7].copy_from_slice(&d.x);
+                    row[7..].copy_from_slice(&d.tau);
+                    row
+                })
+                .collect();
+            let labels: Vec<String> = (0..rows.len()).map(|i| i.to_string()).collect();
+            write_table(out, &title, &DETAIL_COLUMNS, labels.iter().zip(rows.iter().map(|r| &r[..])))?;
+        }
+    }
+    Ok(())
+}
+
+/// A number, or `-` when not reached.
+fn value_text(v: f64) -> String {
+    if v.is_finite() { num(v) } else { "-".to_owned() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prfit_core::task::Task;
+
+    #[test]
+    fn values_parse_with_signs_and_non_finite_words() {
+        assert_eq!(parse_values(" -0.5, 2,3e-1 ").unwrap(), [-0.5, 2.0, 0.3]);
+        let v = parse_values("nan,NaN,inf,-inf,+Infinity").unwrap();
+        assert!(v[0].is_nan() && v[1].is_nan());
+        assert_eq!(v[2..], [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY]);
+        assert!(parse_values("1,,2").unwrap_err().contains("value 2 (``)"));
+        assert!(parse_values("1;2").unwrap_err().contains("value 1 (`1;2`)"));
+    }
+
+    #[test]
+    fn csv_errors_name_the_line_and_blank_lines_are_skipped() {
+        let rows = parse_csv("1,2\r\n\n  \n3,4,5\n", "x.csv").unwrap();
+        assert_eq!(rows, vec![vec![1.0, 2.0], vec![3.0, 4.0, 5.0]]);
+        let e = parse_csv("1,2\n\nscale,leg_a2\n", "x.csv").unwrap_err().to_string();
+        assert_eq!(e, "x.csv: line 3: value 1 (`scale`) is not a number");
+    }
+
+    #[test]
+    fn json_object_keys_order_and_nulls() {
+        let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+        let names = Names::new(&model);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let results =
+            evaluate_particles(&pool, &model, &[vec![f64::NAN; model.dimension()], vec![]]).unwrap();
+        let mut out = Vec::new();
+        write_json(&mut out, &names, &results).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v.as_array().unwrap().len(), 2);
+        let keys = ["fval", "stage", "objectives", "physical", "constraints", "assembly_mode", "eval_us"];
+        let first = text.lines().nth(1).unwrap();
+        let mut at = 0;
+        for k in keys {
+            let pos = first.find(&format!("\"{k}\":")).unwrap_or_else(|| panic!("{k} missing"));
+            assert!(pos >= at, "{k} out of order");
+            at = pos;
+        }
+        // Map keys in layout order (not sorted): constraints, then the physical extras.
+        let names_at = |list: &[&str]| -> Vec<usize> {
+            list.iter().map(|n| first.find(&format!("\"{n}\":")).expect("key present")).collect()
+        };
+        let positions = names_at(&names.constraints);
+        assert!(positions.windows(2).all(|w| w[0] < w[1]), "{first}");
+        assert!(first.find("\"link_outer_diameter\"") < first.find("\"constraints\""));
+        for p in v.as_array().unwrap() {
+            assert_eq!(p["stage"], "invalid_input");
+            assert_eq!(p["fval"], 1e14);
+            assert!(p["assembly_mode"].is_null() && p["physical"]["f1"].is_null());
+            assert!(p["physical"]["link_wall_thickness"].is_null());
+        }
+        let mut empty = Vec::new();
+        write_json(&mut empty, &names, &[]).unwrap();
+        assert_eq!(String::from_utf8(empty).unwrap(), "[]\n");
+    }
+
+    /// An outcome with two detail samples, the second with non-finite values.
+    fn detailed(model: &Model) -> Outcome {
+        let mut ws = Workspace::new(model);
+        let evaluation = prfit_core::evaluation::evaluate(model, &[f64::NAN], &mut ws);
+        let sample = DetailSample { t: 0.01, x: [0.1, 0.2, 0.9, 0.0, 0.1, -0.2], q: [[0.5; 6]; 6], tau: [1.5; 6] };
+        let mut second = sample;
+        second.t = f64::NAN;
+        second.q[5][4] = f64::INFINITY;
+        second.tau[2] = f64::NAN;
+        Outcome { evaluation, eval_us: 3.0, detail: Some(Detail { samples: vec![sample, second] }) }
+    }
+
+    #[test]
+    fn detail_json_per_sample() {
+        let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+        let names = Names::new(&model);
+        let mut out = Vec::new();
+        write_json(&mut out, &names, &[detailed(&model)]).unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+        let detail = v[0]["detail"].as_array().expect("detail array");
+        assert_eq!(detail.len(), 2);
+        let s0 = detail[0].as_object().unwrap();
+        assert_eq!(s0.keys().map(String::as_str).collect::<Vec<_>>(), ["q", "t", "tau", "x"]);
+        assert_eq!(detail[0]["t"], 0.01);
+        assert_eq!(detail[0]["x"][2], 0.9);
+        assert_eq!(detail[0]["q"].as_array().unwrap().len(), 6);
+        assert_eq!(detail[0]["q"][5].as_array().unwrap().len(), 6);
+        assert!(detail[1]["t"].is_null() && detail[1]["q"][5][4].is_null() && detail[1]["tau"][2].is_null());
+        assert_eq!(detail[1]["tau"][1], 1.5);
+        // Without --detail there is no key at all.
+        let plain = Outcome { detail: None, ..detailed(&model) };
+        let mut out = Vec::new();
+        write_json(&mut out, &names, &[plain]).unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+        assert!(v[0].get("detail").is_none());
+    }
+
+    #[test]
+    fn readable_report_lists_particles_and_samples() {
+        let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+        let names = Names::new(&model);
+        let heading = Heading { model: &model, task: "hrc", threads: 2, wall: 0.5 };
+        let mut out = Vec::new();
+        write_report(&mut out, &heading, &names, &[detailed(&model)]).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        for s in ["6-RUS:G6P4 (P6RRRRRR10V6G6P4A1), task hrc", "1 particle, 0 valid", "invalid_input", "tau6"] {
+            assert!(text.contains(s), "`{s}` missing:\n{text}");
+        }
+        assert!(text.contains("2 samples of the chosen mode"), "{text}");
+    }
+}

@@ -1,0 +1,48 @@
+//! `--structure NAME [--task FILE|hrc]`: the model selection shared by `prfit eval` and
+//! `prfit layout` (INTERFACES.md §3).
+
+use std::fs;
+use std::path::PathBuf;
+
+use prfit_core::evaluation::Model;
+use prfit_core::task::{Task, parse_task_file};
+
+use crate::error::CliError;
+
+/// Name of the built-in task (SPEC.md §4.4) for `--task`.
+pub const BUILTIN_TASK: &str = "hrc";
+
+/// Structure and task of a model.
+#[derive(Debug, clap::Args)]
+pub struct ModelArgs {
+    /// Structure: short name `6-RUS:G6P4[:mirror]` or catalog name `P6RRRRRR10V6G6P4A1`.
+    #[arg(long, value_name = "NAME")]
+    pub structure: String,
+
+    /// Task: `hrc` (the built-in HRC pick-and-place task) or a task file (TOML, SPEC.md §4.5).
+    /// A file literally named `hrc` is given as `./hrc`.
+    #[arg(long, value_name = "FILE|hrc", default_value = BUILTIN_TASK)]
+    pub task: String,
+}
+
+impl ModelArgs {
+    /// Reads the task and compiles the model. Unknown or inadmissible structures, unreadable or
+    /// invalid task files are input errors (exit status 2).
+    pub fn compile(&self) -> Result<Model, CliError> {
+        let (task, source) = if self.task == BUILTIN_TASK {
+            (Task::hrc(), BUILTIN_TASK.to_owned())
+        } else {
+            let path = PathBuf::from(&self.task);
+            let text = fs::read_to_string(&path)
+                .map_err(|e| CliError::Input(format!("cannot read task file `{}`: {e}", self.task)))?;
+            let task = parse_task_file(&text).map_err(|e| CliError::Input(format!("{}: {e}", self.task)))?;
+            (task, text)
+        };
+        Model::compile(&self.structure, task, &source).map_err(|e| CliError::Input(e.to_string()))
+    }
+
+    /// The task as given, for headings (`hrc` or the file name).
+    pub fn task_label(&self) -> &str {
+        &self.task
+    }
+}

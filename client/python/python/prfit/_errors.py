@@ -1,0 +1,59 @@
+"""Exceptions of :mod:`prfit` (raised by the extension module as well).
+
+Every exception derives from :class:`PrfitError`; the ones with a natural built-in meaning also
+derive from it, so ``except TimeoutError`` / ``except ConnectionError`` / ``except ValueError``
+work as expected. ``code`` and ``status`` carry the wire status (``schema/README.md`` §3) when
+the server reported one, else ``None``.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DeadlineExceeded",
+    "InvalidInput",
+    "IpcError",
+    "ModelError",
+    "PrfitError",
+    "ProtocolError",
+    "ServerError",
+    "ServerUnavailable",
+]
+
+
+class PrfitError(Exception):
+    """Base class of every error of the prfit client."""
+
+    def __init__(self, message: str = "", code: int | None = None, status: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.code = code
+        self.status = status
+
+
+class DeadlineExceeded(PrfitError, TimeoutError):
+    """No response within the deadline (the request was abandoned), or the server received the
+    batch only after its deadline (``deadline_expired``)."""
+
+
+class ServerUnavailable(PrfitError, ConnectionError):
+    """No server on the service (not started, killed, shutting down, or gone mid-request)."""
+
+
+class InvalidInput(PrfitError, ValueError):
+    """Bad arguments: array shapes, dimension mismatch, oversized batch, closed client."""
+
+
+class ServerError(PrfitError):
+    """The server rejected a batch or a control command (``code``/``status`` say why)."""
+
+
+class ModelError(ServerError):
+    """``load_model`` failed: unknown structure, invalid task or options (``model_error``)."""
+
+
+class ProtocolError(PrfitError):
+    """The server's response violates the wire protocol."""
+
+
+class IpcError(PrfitError):
+    """An iceoryx2 operation failed (shared memory, ports)."""

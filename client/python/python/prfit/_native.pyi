@@ -1,0 +1,48 @@
+"""Type stub of the extension module ``prfit._native`` (client/python/src/lib.rs).
+
+Use the wrappers in :mod:`prfit` (``prfit.Client``); this module is their backend.
+"""
+
+import numpy as np
+import numpy.typing as npt
+
+#: Stage names by code (SPEC.md §5.2).
+STAGE_NAMES: tuple[str, ...]
+#: Wire protocol version (schema/README.md §7).
+PROTOCOL_VERSION: int
+#: iceoryx2 version of the transport.
+ICEORYX2_VERSION: str
+#: Default service prefix (``"prfit"``).
+DEFAULT_SERVICE: str
+#: Environment variable with the service prefix (``"PRFIT_SERVICE"``).
+SERVICE_ENV: str
+#: Default per-call deadline, s (600).
+DEFAULT_DEADLINE_S: float
+__version__: str
+
+class NativeClient:
+    """Connection to one prfit-server; calls release the GIL and are serialized by a mutex."""
+
+    def __init__(
+        self, service: str | None = None, deadline: float = 600.0, connect_timeout: float | None = None
+    ) -> None: ...
+    @property
+    def service(self) -> str: ...
+    @property
+    def deadline(self) -> float: ...
+    @deadline.setter
+    def deadline(self, deadline: float) -> None: ...
+    @property
+    def closed(self) -> bool: ...
+    def close(self) -> None: ...
+    def control(self, command: str) -> str:
+        """JSON command text → JSON reply text; a failed command raises."""
+    def load_model(self, structure: str, task: str, options: str) -> tuple[int, str, int, str, str]:
+        """→ ``(model_id, description, dim, record_json, layout_json)``."""
+    def unload_model(self, model_id: int) -> bool: ...
+    def evaluate_detail(self, model_id: int, params: list[float]) -> str: ...
+    def evaluate_into(self, model_id: int, x: npt.NDArray[np.float64], out: npt.NDArray[np.float64]) -> tuple[int, int]:
+        """``x`` (n × d) and ``out`` (n × record_width): C-contiguous float64; → ``(batch_id, compute_ns)``."""
+
+def records_json(record: str, records: npt.NDArray[np.float64]) -> str:
+    """Records (n × width) → JSON array of ``prfit eval --json`` objects."""

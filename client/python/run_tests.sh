@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Builds and tests the Python package `prfit` from a clean state (SPEC.md §9.5):
+# fresh venv → pip install maturin numpy pytest (+ pymoo) → abi3 wheel (maturin, release) →
+# install it → release build of prfit-server (and the CLI) → pytest against real servers.
+#
+# Needs only PyPI and crates.io. Environment: CARGO_TARGET_DIR (default <repo>/target),
+# PYTHON (default python3), PRFIT_VENV (default $CARGO_TARGET_DIR/python-venv),
+# PRFIT_SKIP_PYMOO=1, PRFIT_SKIP_CLI=1 (the CLI is only needed by the real-model test).
+# Extra arguments go to pytest.
+set -euo pipefail
+
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+REPO="$(cd "$HERE/../.." && pwd)"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$REPO/target}"
+VENV="${PRFIT_VENV:-$CARGO_TARGET_DIR/python-venv}"
+WHEELS="$CARGO_TARGET_DIR/wheels"
+PY="${PYTHON:-python3}"
+T0=$(date +%s)
+step() { printf '\n== [%4ds] %s\n' "$(( $(date +%s) - T0 ))" "$*"; }
+
+step "fresh virtual environment in $VENV"
+rm -rf "$VENV"
+"$PY" -m venv "$VENV"
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check maturin numpy pytest
+if [ "${PRFIT_SKIP_PYMOO:-0}" != 1 ]; then
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check pymoo \
+        || echo "warning: pymoo did not install; its adapter tests will be skipped"
+fi
+
+step "wheel (maturin build --release, abi3)"
+rm -rf "$WHEELS"
+"$VENV/bin/maturin" build --release --manifest-path "$HERE/Cargo.toml" \
+    --interpreter "$VENV/bin/python" --out "$WHEELS"
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall "$WHEELS"/prfit-*.whl
+
+step "server (cargo build --release -p prfit-server)"
+cargo build --release -p prfit-server
+if [ "${PRFIT_SKIP_CLI:-0}" != 1 ]; then
+    step "CLI for the real-model comparison (cargo build --release -p prfit-cli)"
+    cargo build --release -p prfit-cli \
+        || echo "warning: the CLI did not build; the real-model comparison will be skipped"
+fi
+
+step "pytest"
+export PRFIT_SERVER_BIN="${PRFIT_SERVER_BIN:-$CARGO_TARGET_DIR/release/prfit-server}"
+export PRFIT_CLI_BIN="${PRFIT_CLI_BIN:-$CARGO_TARGET_DIR/release/prfit}"
+cd "$HERE"
+status=0
+"$VENV/bin/python" -m pytest tests -v -rs "$@" || status=$?
+step "done (pytest exit status $status)"
+exit "$status"

@@ -1,0 +1,747 @@
+//! Rust client of the prfit evaluation service (SPEC.md §9.5, INTERFACES.md §4).
+//!
+//! ```no_run
+//! use std::time::Duration;
+//! let mut client = prfit_client::Client::builder()
+//!     .service("prfit")                      // default: $PRFIT_SERVICE or "prfit"
+//!     .deadline(Duration::from_secs(60))     // per call; default 600 s
+//!     .connect()?;
+//! let model = client.load_model("null:17", "hrc", serde_json::Map::new())?;
+//! let x = vec![0.5; 64 * 17];
+//! let result = client.evaluate(model.model_id, &x, 64)?;
+//! println!("fval of particle 0: {}", result.record(0).unwrap().fval());
+//! # Ok::<(), prfit_client::ClientError>(())
+//! ```
+//!
+//! Every call has a deadline. The client opens the services (retrying until they exist and a
+//! server is attached), sends the request, wakes the server via `request_ready`, and waits on its
+//! own `response_ready` listener. A request no server received fails with
+//! [`ClientError::NoServer`]; a server that dies mid-request is detected by dead-node cleanup
+//! ([`ClientError::ServerGone`]) or at the deadline ([`ClientError::Timeout`]), after which the
+//! pending response is dropped. Models are remembered: a batch answered with `unknown_model`
+//! (server restarted, model evicted) reloads the model once and is retried.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use iceoryx2::port::client::Client as IoxClient;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::EventOpenError;
+use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use iceoryx2::service::port_factory::{event, request_response};
+use prfit_schema::control::{
+    ControlRequest, ErrorBody, LoadModel, LoadModelReply, PingReply, RecordInfo, ServerInfoReply, StatsReply,
+    parse_reply,
+};
+use prfit_schema::{
+    BatchStatus, ControlHeader, EvalRequestHeader, EvalResponseHeader, PROTOCOL_VERSION, Record,
+    RecordLayout, ServiceNames, parse_model_id,
+};
+use serde_json::{Map, Value};
+
+pub use prfit_schema;
+
+/// iceoryx2 service flavour of the client: thread-safe ports, so a [`Client`] is `Send` and can
+/// be moved to a worker thread (C ABI, Python wheel). Interoperates with the server's `ipc` ports.
+type Svc = ipc_threadsafe::Service;
+type EvalFactory = request_response::PortFactory<Svc, [f64], EvalRequestHeader, [f64], EvalResponseHeader>;
+type ControlFactory = request_response::PortFactory<Svc, [u8], ControlHeader, [u8], ControlHeader>;
+type EvalPort = IoxClient<Svc, [f64], EvalRequestHeader, [f64], EvalResponseHeader>;
+type ControlPort = IoxClient<Svc, [u8], ControlHeader, [u8], ControlHeader>;
+
+/// Default per-call deadline (SPEC.md §9.4).
+pub const DEFAULT_DEADLINE: Duration = Duration::from_secs(600);
+/// Longest single wait on the listener before re-checking the response queue.
+const WAIT_SLICE: Duration = Duration::from_millis(100);
+/// Interval of dead-node cleanup while waiting (detects a killed server before the deadline).
+const CLEANUP_INTERVAL: Duration = Duration::from_millis(500);
+/// Pause between attempts to open the services.
+const OPEN_RETRY: Duration = Duration::from_millis(20);
+
+/// Errors of the client.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ClientError {
+    /// The service prefix is not a valid iceoryx2 service name.
+    #[error("invalid service name {0:?}")]
+    InvalidServiceName(String),
+    /// The services did not appear (or had no server) within the connect timeout.
+    #[error("no prfit-server on service {service:?} after {waited:?}")]
+    ServiceNotFound {
+        /// Service prefix.
+        service: String,
+        /// Time spent waiting.
+        waited: Duration,
+    },
+    /// An iceoryx2 operation failed (open, port creation, loan, send, receive).
+    #[error("iceoryx2 error during {op}: {detail}")]
+    Ipc {
+        /// Operation.
+        op: &'static str,
+        /// iceoryx2 error.
+        detail: String,
+    },
+    /// The request reached no server (zero connections after `send()`).
+    #[error("no server received the request")]
+    NoServer,
+    /// The server disconnected (died) before answering.
+    #[error("the server disconnected before answering")]
+    ServerGone,
+    /// No response within the deadline; the pending response was dropped.
+    #[error("no response within the deadline of {0:?}")]
+    Timeout(Duration),
+    /// The server rejected the batch.
+    #[error("batch rejected by the server: {0}")]
+    Batch(BatchStatus),
+    /// The server returned a status code this client does not know.
+    #[error("unknown batch status code {0}")]
+    UnknownStatus(i32),
+    /// A control command failed.
+    #[error("control command failed: {} ({}): {}", .0.status, .0.code, .0.message)]
+    Command(ErrorBody),
+    /// The response violates the protocol (sizes, ids, version, JSON).
+    #[error("protocol violation: {0}")]
+    Protocol(String),
+    /// Invalid arguments (e.g. `x.len() != n·d`, output buffer too small).
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
+}
+
+fn ipc_err(op: &'static str) -> impl FnOnce(&dyn core::fmt::Debug) -> ClientError {
+    move |e| ClientError::Ipc { op, detail: format!("{e:?}") }
+}
+
+macro_rules! ipc {
+    ($op:literal, $e:expr) => {
+        $e.map_err(|e| ipc_err($op)(&e))
+    };
+}
+
+/// Consumer of a successful eval response payload (records) and its header, called once while
+/// the response is still in shared memory.
+pub type ResponseSink<'a> = dyn FnMut(&[f64], &EvalResponseHeader) -> Result<(), ClientError> + 'a;
+
+/// A loaded model (reply of `load_model`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelHandle {
+    /// Model identifier for [`Client::evaluate`].
+    pub model_id: u64,
+    /// Canonical description the id is computed from.
+    pub description: String,
+    /// Parameters per particle.
+    pub dim: usize,
+    /// Record layout of the results.
+    pub record: RecordInfo,
+    /// `prfit layout --json` object.
+    pub layout: Value,
+}
+
+/// Header summary of a successful batch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BatchInfo {
+    /// Batch identifier.
+    pub batch_id: u64,
+    /// Number of records.
+    pub n_particles: usize,
+    /// Record layout.
+    pub layout: RecordLayout,
+    /// Server compute time, ns.
+    pub compute_ns: u64,
+}
+
+/// Result of [`Client::evaluate`]: `n_particles` records of `layout.width()` `f64`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchResult {
+    /// Header summary.
+    pub info: BatchInfo,
+    /// Records, row-major.
+    pub records: Vec<f64>,
+}
+
+impl BatchResult {
+    /// View of record `i`.
+    pub fn record(&self, i: usize) -> Option<Record<'_>> {
+        self.info.layout.record(&self.records, i)
+    }
+}
+
+/// Builder of a [`Client`].
+#[derive(Debug, Clone)]
+pub struct ClientBuilder {
+    service: Option<String>,
+    deadline: Duration,
+    connect_timeout: Option<Duration>,
+    initial_max_slice_len: usize,
+}
+
+impl Default for ClientBuilder {
+    fn default() -> Self {
+        Self {
+            service: None,
+            deadline: DEFAULT_DEADLINE,
+            connect_timeout: None,
+            initial_max_slice_len: 1 << 14,
+        }
+    }
+}
+
+impl ClientBuilder {
+    /// Service prefix (default: `$PRFIT_SERVICE`, else `prfit`).
+    pub fn service(mut self, prefix: impl Into<String>) -> Self {
+        self.service = Some(prefix.into());
+        self
+    }
+
+    /// Deadline of every call (default 600 s; zero is raised to 1 ms).
+    pub fn deadline(mut self, deadline: Duration) -> Self {
+        self.deadline = deadline.max(Duration::from_millis(1));
+        self
+    }
+
+    /// How long [`ClientBuilder::connect`] waits for the server (default: the deadline).
+    pub fn connect_timeout(mut self, timeout: Duration) -> Self {
+        self.connect_timeout = Some(timeout);
+        self
+    }
+
+    /// Initial request slice capacity in `f64` (grows power-of-two on demand).
+    pub fn initial_max_slice_len(mut self, len: usize) -> Self {
+        self.initial_max_slice_len = len.max(1);
+        self
+    }
+
+    /// Opens the services, retrying until they exist and a server is attached, and creates the ports.
+    pub fn connect(self) -> Result<Client, ClientError> {
+        let prefix = self.service.clone().unwrap_or_else(prfit_schema::service_prefix_from_env);
+        let names = ServiceNames::new(&prefix);
+        let sn = |s: &str| ServiceName::new(s).map_err(|_| ClientError::InvalidServiceName(s.to_owned()));
+        let (eval_n, control_n) = (sn(&names.eval)?, sn(&names.control)?);
+        let (rq_n, rs_n) = (sn(&names.request_ready)?, sn(&names.response_ready)?);
+        let node = ipc!(
+            "node creation",
+            NodeBuilder::new()
+                .name(&NodeName::new("prfit-client").map_err(|e| ipc_err("node name")(&e))?)
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<Svc>()
+        )?;
+
+        let start = Instant::now();
+        let timeout = self.connect_timeout.unwrap_or(self.deadline);
+        let not_found = || ClientError::ServiceNotFound { service: prefix.clone(), waited: start.elapsed() };
+        let retry = Retry { node: &node, start, timeout, not_found: &not_found };
+
+        // Open (never create) each service; retry while it does not exist yet.
+        let eval_s: EvalFactory = retry.open(rr_transient, || {
+            node.service_builder(&eval_n)
+                .request_response::<[f64], [f64]>()
+                .request_user_header::<EvalRequestHeader>()
+                .response_user_header::<EvalResponseHeader>()
+                .open()
+        })?;
+        let control_s: ControlFactory = retry.open(rr_transient, || {
+            node.service_builder(&control_n)
+                .request_response::<[u8], [u8]>()
+                .request_user_header::<ControlHeader>()
+                .response_user_header::<ControlHeader>()
+                .open()
+        })?;
+        let rq_s = retry.open(event_transient, || node.service_builder(&rq_n).event().open())?;
+        let rs_s = retry.open(event_transient, || node.service_builder(&rs_n).event().open())?;
+        retry.until(|| {
+            eval_s.dynamic_config().number_of_servers() > 0
+                && control_s.dynamic_config().number_of_servers() > 0
+        })?;
+
+        // Port creation: on Exceeds* (slots held by dead nodes) clean up and retry (SPEC.md §9.4).
+        let listener = retry.port("response_ready listener", || rs_s.listener_builder().create())?;
+        let notifier = retry.port("request_ready notifier", || rq_s.notifier_builder().create())?;
+        let eval = retry.port("eval client port", || {
+            eval_s
+                .client_builder()
+                .initial_max_slice_len(self.initial_max_slice_len)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+        })?;
+        let control = retry.port("control client port", || {
+            control_s
+                .client_builder()
+                .initial_max_slice_len(4096)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+        })?;
+        Ok(Client {
+            prefix,
+            deadline: self.deadline,
+            next_id: 1,
+            models: BTreeMap::new(),
+            eval,
+            control,
+            listener,
+            notifier,
+            _services: (eval_s, control_s, rq_s, rs_s),
+            node,
+            last_cleanup: Instant::now(),
+        })
+    }
+}
+
+/// Open errors that go away once the server has (re)created the service.
+fn rr_transient(e: &RequestResponseOpenError) -> bool {
+    use RequestResponseOpenError as E;
+    matches!(
+        e,
+        E::DoesNotExist
+            | E::HangsInCreation
+            | E::IsMarkedForDestruction
+            | E::ServiceInCorruptedState
+            | E::ExceedsMaxNumberOfNodes
+    )
+}
+
+/// Open errors of event services that go away once the server has (re)created the service.
+fn event_transient(e: &EventOpenError) -> bool {
+    use EventOpenError as E;
+    matches!(
+        e,
+        E::DoesNotExist | E::HangsInCreation | E::ServiceInCorruptedState | E::ExceedsMaxNumberOfNodes
+    )
+}
+
+/// Retry policy of [`ClientBuilder::connect`]: everything is bounded by the connect timeout.
+struct Retry<'a> {
+    node: &'a Node<Svc>,
+    start: Instant,
+    timeout: Duration,
+    not_found: &'a dyn Fn() -> ClientError,
+}
+
+impl Retry<'_> {
+    fn expired(&self) -> bool {
+        self.start.elapsed() >= self.timeout
+    }
+
+    /// Opens a service, retrying while `transient(error)` holds.
+    fn open<T, E: core::fmt::Debug>(
+        &self,
+        transient: fn(&E) -> bool,
+        mut f: impl FnMut() -> Result<T, E>,
+    ) -> Result<T, ClientError> {
+        for attempt in 1u32.. {
+            match f() {
+                Ok(v) => return Ok(v),
+                Err(e) if transient(&e) => {
+                    if self.expired() {
+                        return Err((self.not_found)());
+                    }
+                    if attempt % 10 == 0 {
+                        // Dead nodes may hold the node slots of the service.
+                        let _ = self.node.try_cleanup_dead_nodes();
+                    }
+                    std::thread::sleep(OPEN_RETRY);
+                }
+                Err(e) => return Err(ipc_err("opening a service")(&e)),
+            }
+        }
+        Err((self.not_found)())
+    }
+
+    /// Waits until `ready()` holds.
+    fn until(&self, ready: impl Fn() -> bool) -> Result<(), ClientError> {
+        while !ready() {
+            if self.expired() {
+                return Err((self.not_found)());
+            }
+            std::thread::sleep(OPEN_RETRY);
+        }
+        Ok(())
+    }
+
+    /// Creates a port; failures (typically `Exceeds*` while dead nodes hold the slots) are retried
+    /// after a dead-node cleanup, at most 5 times.
+    fn port<T, E: core::fmt::Debug>(
+        &self,
+        op: &'static str,
+        mut f: impl FnMut() -> Result<T, E>,
+    ) -> Result<T, ClientError> {
+        let mut attempt = 0;
+        loop {
+            match f() {
+                Ok(v) => return Ok(v),
+                Err(_) if attempt < 5 => {
+                    attempt += 1;
+                    let _ = self.node.try_cleanup_dead_nodes();
+                    std::thread::sleep(OPEN_RETRY);
+                }
+                Err(e) => return Err(ipc_err(op)(&e)),
+            }
+        }
+    }
+}
+
+/// Connection to one `prfit-server` instance (`Send`; methods take `&mut self`, so one call at a
+/// time per client — use one client per thread for concurrency).
+pub struct Client {
+    prefix: String,
+    deadline: Duration,
+    next_id: u64,
+    models: BTreeMap<u64, (LoadModel, usize)>,
+    eval: EvalPort,
+    control: ControlPort,
+    listener: Listener<Svc>,
+    notifier: Notifier<Svc>,
+    _services: (EvalFactory, ControlFactory, event::PortFactory<Svc>, event::PortFactory<Svc>),
+    node: Node<Svc>,
+    last_cleanup: Instant,
+}
+
+impl core::fmt::Debug for Client {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Client").field("service", &self.prefix).field("deadline", &self.deadline).finish()
+    }
+}
+
+fn unix_ns(at: SystemTime) -> u64 {
+    at.duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+}
+
+impl Client {
+    /// A builder with the defaults (service from `$PRFIT_SERVICE` or `prfit`, deadline 600 s).
+    pub fn builder() -> ClientBuilder {
+        ClientBuilder::default()
+    }
+
+    /// Service prefix of this client.
+    pub fn service(&self) -> &str {
+        &self.prefix
+    }
+
+    /// Per-call deadline.
+    pub fn deadline(&self) -> Duration {
+        self.deadline
+    }
+
+    /// Changes the per-call deadline.
+    pub fn set_deadline(&mut self, deadline: Duration) {
+        self.deadline = deadline.max(Duration::from_millis(1));
+    }
+
+    fn next_id(&mut self) -> u64 {
+        let id = self.next_id;
+        self.next_id = self.next_id.wrapping_add(1).max(1);
+        id
+    }
+
+    /// Polls `poll` (which receives and consumes the response) until it yields, waiting on the
+    /// `response_ready` listener in between; fails at `deadline_at` or when `connected` turns
+    /// false without a response.
+    fn wait_for<R>(
+        &mut self,
+        deadline_at: Instant,
+        mut poll: impl FnMut() -> Result<Option<R>, ClientError>,
+        connected: impl Fn() -> bool,
+    ) -> Result<R, ClientError> {
+        loop {
+            if let Some(r) = poll()? {
+                return Ok(r);
+            }
+            let now = Instant::now();
+            if now >= deadline_at {
+                return Err(ClientError::Timeout(self.deadline));
+            }
+            if now.duration_since(self.last_cleanup) >= CLEANUP_INTERVAL {
+                self.last_cleanup = now;
+                let _ = self.node.try_cleanup_dead_nodes();
+            }
+            if !connected() {
+                // The server dropped the request: either it answered in between or it is gone.
+                return poll()?.ok_or(ClientError::ServerGone);
+            }
+            let slice = (deadline_at - now).min(WAIT_SLICE);
+            ipc!("waiting on response_ready", self.listener.timed_wait(|_| {}, slice))?;
+        }
+    }
+
+    /// Sends one control command (any JSON object with `"cmd"`) and returns the reply body
+    /// (`"ok": true` object); a failed command is [`ClientError::Command`].
+    pub fn control(&mut self, command: &Value) -> Result<Value, ClientError> {
+        let body = serde_json::to_vec(command).map_err(|e| ClientError::InvalidArgument(e.to_string()))?;
+        self.control_raw(&body)
+    }
+
+    /// Sends raw control payload bytes (normally one JSON object) and returns the reply body.
+    pub fn control_raw(&mut self, body: &[u8]) -> Result<Value, ClientError> {
+        let deadline_at = Instant::now() + self.deadline;
+        let request_id = self.next_id();
+        let mut req = ipc!("loaning a control request", self.control.loan_slice_uninit(body.len()))?;
+        *req.user_header_mut() = ControlHeader {
+            protocol_version: PROTOCOL_VERSION,
+            status: 0,
+            request_id,
+            payload_len: body.len() as u32,
+            reserved0: 0,
+        };
+        let pending = ipc!("sending a control request", req.write_from_slice(body).send())?;
+        if pending.number_of_server_connections() == 0 {
+            return Err(ClientError::NoServer);
+        }
+        ipc!("notifying request_ready", self.notifier.notify())?;
+        let (header, bytes) = self.wait_for(
+            deadline_at,
+            || {
+                let r = ipc!("receiving a control response", pending.receive())?;
+                Ok(r.map(|r| (*r.user_header(), r.payload().to_vec())))
+            },
+            || pending.is_connected(),
+        )?;
+        if header.request_id != request_id {
+            return Err(ClientError::Protocol(format!(
+                "control reply for request {} (expected {request_id})",
+                header.request_id
+            )));
+        }
+        parse_reply(&bytes).map_err(ClientError::Command)
+    }
+
+    fn typed<T: serde::de::DeserializeOwned>(&mut self, req: &ControlRequest) -> Result<T, ClientError> {
+        let cmd = serde_json::to_value(req).map_err(|e| ClientError::InvalidArgument(e.to_string()))?;
+        let v = self.control(&cmd)?;
+        serde_json::from_value(v).map_err(|e| ClientError::Protocol(format!("reply does not match: {e}")))
+    }
+
+    /// `ping`.
+    pub fn ping(&mut self) -> Result<PingReply, ClientError> {
+        self.typed(&ControlRequest::Ping)
+    }
+
+    /// `server_info`.
+    pub fn server_info(&mut self) -> Result<ServerInfoReply, ClientError> {
+        self.typed(&ControlRequest::ServerInfo)
+    }
+
+    /// `stats` (optionally resetting the counters).
+    pub fn stats(&mut self, reset: bool) -> Result<StatsReply, ClientError> {
+        self.typed(&ControlRequest::Stats { reset })
+    }
+
+    /// `load_model`: `structure` (e.g. `6-RUS:G6P4`, `null:17`), `task` (`"hrc"` or task TOML
+    /// text), model `options`.
+    pub fn load_model(
+        &mut self,
+        structure: &str,
+        task: &str,
+        options: Map<String, Value>,
+    ) -> Result<ModelHandle, ClientError> {
+        let load = LoadModel { structure: structure.to_owned(), task: task.to_owned(), options };
+        self.load(load)
+    }
+
+    fn load(&mut self, load: LoadModel) -> Result<ModelHandle, ClientError> {
+        let reply: LoadModelReply = self.typed(&ControlRequest::LoadModel(load.clone()))?;
+        let model_id = parse_model_id(&reply.model_id)
+            .ok_or_else(|| ClientError::Protocol(format!("invalid model_id {:?}", reply.model_id)))?;
+        self.models.insert(model_id, (load, reply.record.width as usize));
+        Ok(ModelHandle {
+            model_id,
+            description: reply.description,
+            dim: reply.dim as usize,
+            record: reply.record,
+            layout: reply.layout,
+        })
+    }
+
+    /// `unload_model`; returns whether the server had it loaded.
+    pub fn unload_model(&mut self, model_id: u64) -> Result<bool, ClientError> {
+        self.models.remove(&model_id);
+        let v = self.control(&serde_json::json!({
+            "cmd": "unload_model", "model_id": prfit_schema::format_model_id(model_id)
+        }))?;
+        Ok(v.get("unloaded").and_then(Value::as_bool).unwrap_or(false))
+    }
+
+    /// `evaluate_detail`: one particle with per-sample detail (INTERFACES.md §3 object).
+    pub fn evaluate_detail(&mut self, model_id: u64, params: &[f64]) -> Result<Value, ClientError> {
+        let v = self.control(&serde_json::json!({
+            "cmd": "evaluate_detail", "model_id": prfit_schema::format_model_id(model_id), "params": params
+        }))?;
+        Ok(v.get("result").cloned().unwrap_or(Value::Null))
+    }
+
+    /// Evaluates `n` particles `x` (`n × d` row-major) and returns the records.
+    pub fn evaluate(&mut self, model_id: u64, x: &[f64], n: usize) -> Result<BatchResult, ClientError> {
+        let mut records = Vec::new();
+        let info = self.evaluate_with(model_id, x, n, |payload, _| {
+            records.clear();
+            records.extend_from_slice(payload);
+            Ok(())
+        })?;
+        Ok(BatchResult { info, records })
+    }
+
+    /// Evaluates `n` particles into the caller's buffer `out` (at least `n × record_width`;
+    /// only that prefix is written).
+    pub fn evaluate_into(
+        &mut self,
+        model_id: u64,
+        x: &[f64],
+        n: usize,
+        out: &mut [f64],
+    ) -> Result<BatchInfo, ClientError> {
+        if let Some((_, width)) = self.models.get(&model_id)
+            && out.len() < n.saturating_mul(*width)
+        {
+            return Err(ClientError::InvalidArgument(format!(
+                "output buffer has {} < {n}·{width} entries",
+                out.len()
+            )));
+        }
+        self.evaluate_with(model_id, x, n, |payload, _| {
+            let have = out.len();
+            let dst = out.get_mut(..payload.len()).ok_or_else(|| {
+                ClientError::InvalidArgument(format!("output buffer has {have} < {} entries", payload.len()))
+            })?;
+            dst.copy_from_slice(payload);
+            Ok(())
+        })
+    }
+
+    fn evaluate_with(
+        &mut self,
+        model_id: u64,
+        x: &[f64],
+        n: usize,
+        mut sink: impl FnMut(&[f64], &EvalResponseHeader) -> Result<(), ClientError>,
+    ) -> Result<BatchInfo, ClientError> {
+        match self.evaluate_once(model_id, x, n, &mut sink) {
+            Err(ClientError::Batch(BatchStatus::UnknownModel)) if self.models.contains_key(&model_id) => {
+                // Server restarted or evicted the model: reload it (same id) and retry once.
+                let load = self.models[&model_id].0.clone();
+                let handle = self.load(load)?;
+                if handle.model_id != model_id {
+                    return Err(ClientError::Protocol("reloaded model has a different id".into()));
+                }
+                self.evaluate_once(model_id, x, n, &mut sink)
+            }
+            r => r,
+        }
+    }
+
+    fn evaluate_once(
+        &mut self,
+        model_id: u64,
+        x: &[f64],
+        n: usize,
+        sink: &mut ResponseSink<'_>,
+    ) -> Result<BatchInfo, ClientError> {
+        if n == 0 || !x.len().is_multiple_of(n) {
+            return Err(ClientError::InvalidArgument(format!("{} values for {n} particles", x.len())));
+        }
+        let d = x.len() / n;
+        let (n32, d32) = match (u32::try_from(n), u32::try_from(d)) {
+            (Ok(a), Ok(b)) => (a, b),
+            _ => return Err(ClientError::InvalidArgument("batch too large".into())),
+        };
+        let header = EvalRequestHeader::new(
+            self.next_id(),
+            model_id,
+            n32,
+            d32,
+            unix_ns(SystemTime::now() + self.deadline),
+        );
+        self.send_eval(header, x, sink)
+    }
+
+    /// Sends a raw eval request with an arbitrary header (for protocol tests and foreign
+    /// tooling); the payload is sent as is.
+    pub fn send_eval(
+        &mut self,
+        header: EvalRequestHeader,
+        payload: &[f64],
+        sink: &mut ResponseSink<'_>,
+    ) -> Result<BatchInfo, ClientError> {
+        let deadline_at = Instant::now() + self.deadline;
+        let mut req = ipc!("loaning an eval request", self.eval.loan_slice_uninit(payload.len()))?;
+        *req.user_header_mut() = header;
+        let pending = ipc!("sending an eval request", req.write_from_slice(payload).send())?;
+        if pending.number_of_server_connections() == 0 {
+            return Err(ClientError::NoServer);
+        }
+        ipc!("notifying request_ready", self.notifier.notify())?;
+        let mut sink = Some(sink);
+        self.wait_for(
+            deadline_at,
+            || {
+                let Some(r) = ipc!("receiving an eval response", pending.receive())? else {
+                    return Ok(None);
+                };
+                let h = *r.user_header();
+                if h.batch_id != header.batch_id {
+                    return Err(ClientError::Protocol(format!(
+                        "response for batch {} (expected {})",
+                        h.batch_id, header.batch_id
+                    )));
+                }
+                match BatchStatus::from_code(h.batch_status) {
+                    Ok(BatchStatus::Ok) => {}
+                    Ok(s) => return Err(ClientError::Batch(s)),
+                    Err(c) => return Err(ClientError::UnknownStatus(c)),
+                }
+                let layout = h.record_layout();
+                let payload = r.payload();
+                if layout.width() != h.record_width as usize
+                    || payload.len() != h.n_particles as usize * layout.width()
+                    || h.n_particles != header.n_particles
+                {
+                    return Err(ClientError::Protocol(format!(
+                        "response of {} values for {} records of width {}",
+                        payload.len(),
+                        h.n_particles,
+                        h.record_width
+                    )));
+                }
+                if let Some(sink) = sink.take() {
+                    sink(payload, &h)?;
+                }
+                Ok(Some(BatchInfo {
+                    batch_id: h.batch_id,
+                    n_particles: h.n_particles as usize,
+                    layout,
+                    compute_ns: h.compute_ns,
+                }))
+            },
+            || pending.is_connected(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn client_is_send() {
+        fn assert_send<T: Send>() {}
+        assert_send::<Client>();
+    }
+
+    #[test]
+    fn connect_times_out_without_server() {
+        let t = Instant::now();
+        let e = Client::builder()
+            .service(format!("prfit-client-unit-{}", std::process::id()))
+            .connect_timeout(Duration::from_millis(100))
+            .connect()
+            .unwrap_err();
+        assert!(matches!(e, ClientError::ServiceNotFound { .. }), "{e:?}");
+        assert!(t.elapsed() < Duration::from_secs(5));
+    }
+
+    #[test]
+    fn invalid_service_name_is_reported() {
+        let e = Client::builder().service("").connect_timeout(Duration::ZERO).connect().unwrap_err();
+        assert!(
+            matches!(e, ClientError::InvalidServiceName(_) | ClientError::ServiceNotFound { .. }),
+            "{e:?}"
+        );
+    }
+}

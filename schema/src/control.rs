@@ -1,0 +1,371 @@
+//! Control-plane JSON commands of `<prefix>/control` (SPEC.md §9.3).
+//!
+//! A request payload is one UTF-8 JSON object `{"cmd": NAME, ...}`; the response payload is one
+//! JSON object with `"ok": true` and the command's reply fields, or `"ok": false` and an
+//! [`ErrorBody`] under `"error"`. The response [`ControlHeader`](crate::ControlHeader)`::status`
+//! carries the same status code as `error.code` (0 on success). Unknown fields are ignored, so
+//! newer clients may send optional fields to older servers of the same protocol version.
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+use crate::{BatchStatus, Record, RecordLayout, stage_name};
+use serde_json::json;
+
+/// A control command (`"cmd"` selects the variant).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "cmd", rename_all = "snake_case")]
+pub enum ControlRequest {
+    /// Server identity, versions and limits → [`ServerInfoReply`].
+    ServerInfo,
+    /// Structures the server's model factory accepts → [`ListStructuresReply`].
+    ListStructures,
+    /// Compiles (or finds in the cache) a model → [`LoadModelReply`].
+    LoadModel(LoadModel),
+    /// Drops a model from the cache → [`UnloadModelReply`].
+    UnloadModel {
+        /// Model identifier (16 hex digits).
+        model_id: String,
+    },
+    /// Evaluates one particle with per-sample detail → [`EvaluateDetailReply`].
+    EvaluateDetail {
+        /// Model identifier (16 hex digits).
+        model_id: String,
+        /// Normalized parameter vector (model dimension entries).
+        params: Vec<f64>,
+    },
+    /// Liveness check → [`PingReply`].
+    Ping,
+    /// Server statistics → [`StatsReply`].
+    Stats {
+        /// Reset the counters after reading them.
+        #[serde(default)]
+        reset: bool,
+    },
+}
+
+/// Arguments of `load_model`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoadModel {
+    /// Structure name (`6-RUS:G6P4`, catalog name, or `null:<d>` for the transport dummy).
+    pub structure: String,
+    /// `"hrc"` (built-in task, the default) or the text of a task TOML file (SPEC.md §4.5).
+    #[serde(default = "default_task")]
+    pub task: String,
+    /// Model options (JSON object; meaning defined by the model factory).
+    #[serde(default)]
+    pub options: Map<String, Value>,
+}
+
+fn default_task() -> String {
+    "hrc".to_owned()
+}
+
+impl LoadModel {
+    /// `load_model` for `structure` with the built-in HRC task and no options.
+    pub fn new(structure: impl Into<String>) -> Self {
+        Self { structure: structure.into(), task: default_task(), options: Map::new() }
+    }
+}
+
+/// Error object of a failed command (`{"ok": false, "error": {...}}`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ErrorBody {
+    /// [`BatchStatus`] code (negative).
+    pub code: i32,
+    /// [`BatchStatus::name`] of the code.
+    pub status: String,
+    /// Human-readable explanation.
+    pub message: String,
+}
+
+impl ErrorBody {
+    /// Error body for `status` with `message`.
+    pub fn new(status: BatchStatus, message: impl Into<String>) -> Self {
+        Self { code: status.code(), status: status.name().to_owned(), message: message.into() }
+    }
+}
+
+/// Reply of `server_info`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ServerInfoReply {
+    /// Server program name (`prfit-server`).
+    pub server: String,
+    /// Server package version.
+    pub version: String,
+    /// Wire protocol version ([`PROTOCOL_VERSION`](crate::PROTOCOL_VERSION)).
+    pub protocol_version: u32,
+    /// iceoryx2 version of the services.
+    pub iceoryx2_version: String,
+    /// Service prefix of this instance.
+    pub service: String,
+    /// Worker threads of the evaluation pool.
+    pub threads: u32,
+    /// Largest accepted batch (particles).
+    pub max_batch_particles: u32,
+    /// Capacity of the model LRU cache.
+    pub model_cache_capacity: u32,
+    /// Models currently loaded.
+    pub models_loaded: u32,
+    /// Process id of the server.
+    pub pid: u32,
+}
+
+/// Reply of `list_structures`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ListStructuresReply {
+    /// Accepted structure names or patterns (`null:<d>` stands for any dimension d ≥ 1).
+    pub structures: Vec<String>,
+}
+
+/// Record layout as announced by `load_model` (SPEC.md §9.3).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecordInfo {
+    /// `f64` per record.
+    pub width: u32,
+    /// Number of objectives.
+    pub n_objectives: u32,
+    /// Number of constraints.
+    pub n_constraints: u32,
+    /// Name of every record entry, in order (see [`record_fields`]).
+    pub fields: Vec<String>,
+}
+
+impl RecordInfo {
+    /// Record info for the given objective and constraint names.
+    pub fn new<S: AsRef<str>>(objectives: &[S], constraints: &[S]) -> Self {
+        let layout = RecordLayout::new(objectives.len() as u32, constraints.len() as u32);
+        Self {
+            width: layout.width() as u32,
+            n_objectives: layout.n_objectives,
+            n_constraints: layout.n_constraints,
+            fields: record_fields(objectives, constraints),
+        }
+    }
+
+    /// The [`RecordLayout`] of this info.
+    pub fn layout(&self) -> RecordLayout {
+        RecordLayout::new(self.n_objectives, self.n_constraints)
+    }
+}
+
+/// Entry names of a record: `fval, stage_code, assembly_mode, eval_us, obj_norm:<o>…, obj_phys:<o>…, g:<c>…`.
+pub fn record_fields<S: AsRef<str>>(objectives: &[S], constraints: &[S]) -> Vec<String> {
+    let mut f: Vec<String> =
+        ["fval", "stage_code", "assembly_mode", "eval_us"].iter().map(|s| (*s).to_owned()).collect();
+    f.extend(objectives.iter().map(|o| format!("obj_norm:{}", o.as_ref())));
+    f.extend(objectives.iter().map(|o| format!("obj_phys:{}", o.as_ref())));
+    f.extend(constraints.iter().map(|c| format!("g:{}", c.as_ref())));
+    f
+}
+
+/// Reply of `load_model`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoadModelReply {
+    /// Model identifier: 16 hex digits of FNV-1a-64 of the canonical model description.
+    pub model_id: String,
+    /// Canonical model description the identifier is computed from.
+    pub description: String,
+    /// Number of parameters per particle.
+    pub dim: u32,
+    /// Record layout of eval responses for this model.
+    pub record: RecordInfo,
+    /// Parameter/objective/constraint layout as printed by `prfit layout --json` (INTERFACES.md §3).
+    pub layout: Value,
+}
+
+/// Reply of `unload_model`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UnloadModelReply {
+    /// The identifier of the request.
+    pub model_id: String,
+    /// Whether the model was loaded before.
+    pub unloaded: bool,
+}
+
+/// Reply of `evaluate_detail`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvaluateDetailReply {
+    /// The identifier of the request.
+    pub model_id: String,
+    /// One particle object as in `prfit eval --json --detail` (INTERFACES.md §3).
+    pub result: Value,
+}
+
+/// Reply of `ping`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PingReply {
+    /// Server wall clock, ns since the UNIX epoch.
+    pub time_unix_ns: u64,
+    /// Wire protocol version of the server.
+    pub protocol_version: u32,
+}
+
+/// Per-stage counters of [`StatsReply`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageStats {
+    /// Stage code (SPEC.md §5.2).
+    pub code: u32,
+    /// Stage name.
+    pub stage: String,
+    /// Particles that ended in this stage.
+    pub count: u64,
+    /// Summed evaluation time of those particles, µs.
+    pub total_us: f64,
+}
+
+/// Per-status counters of [`StatsReply`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StatusCount {
+    /// Status name.
+    pub status: String,
+    /// Status code.
+    pub code: i32,
+    /// Number of batches answered with this status.
+    pub count: u64,
+}
+
+/// Reply of `stats`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StatsReply {
+    /// Time since start or the last reset, s.
+    pub uptime_s: f64,
+    /// Eval batches answered (any status).
+    pub batches: u64,
+    /// Particles evaluated in successful batches.
+    pub particles: u64,
+    /// Summed batch compute time (`compute_ns` of successful batches), s.
+    pub compute_s: f64,
+    /// Control requests answered.
+    pub control_requests: u64,
+    /// Models currently loaded.
+    pub models_loaded: u32,
+    /// Batches per status (nonzero counts only).
+    pub batch_status: Vec<StatusCount>,
+    /// Particles per final stage (nonzero counts only, code order).
+    pub stages: Vec<StageStats>,
+}
+
+/// Converts a record into the `prfit eval --json` particle object (INTERFACES.md §3); NaN → null.
+pub fn record_json(info: &RecordInfo, values: &[f64]) -> Value {
+    let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
+    let Some(r) = Record::new(info.layout(), values) else {
+        return Value::Null;
+    };
+    let n_obj = info.n_objectives as usize;
+    let names = |prefix: &str| -> Vec<&str> {
+        info.fields.iter().filter_map(|f| f.strip_prefix(prefix)).collect::<Vec<_>>()
+    };
+    let (obj_names, con_names) = (names("obj_norm:"), names("g:"));
+    let mut objectives = Map::new();
+    let mut physical = Map::new();
+    for k in 0..n_obj {
+        let name = obj_names.get(k).copied().unwrap_or("?").to_owned();
+        objectives.insert(name.clone(), num(r.obj_norm()[k]));
+        physical.insert(name, num(r.obj_phys()[k]));
+    }
+    let mut constraints = Map::new();
+    for (k, g) in r.constraints().iter().enumerate() {
+        constraints.insert(con_names.get(k).copied().unwrap_or("?").to_owned(), num(*g));
+    }
+    json!({
+        "fval": num(r.fval()),
+        "stage": r.stage_code().and_then(stage_name),
+        "objectives": objectives,
+        "physical": physical,
+        "constraints": constraints,
+        "assembly_mode": r.assembly_mode(),
+        "eval_us": num(r.eval_us()),
+    })
+}
+
+/// Serializes a success reply: the fields of `body` plus `"ok": true`.
+pub fn ok_reply<T: Serialize>(body: &T) -> Vec<u8> {
+    let mut v = serde_json::to_value(body).unwrap_or_else(|_| Value::Object(Map::new()));
+    if let Value::Object(m) = &mut v {
+        m.insert("ok".to_owned(), Value::Bool(true));
+    }
+    serde_json::to_vec(&v).unwrap_or_else(|_| b"{\"ok\":true}".to_vec())
+}
+
+/// Serializes an error reply `{"ok": false, "error": {...}}`.
+pub fn error_reply(error: &ErrorBody) -> Vec<u8> {
+    let v = serde_json::json!({ "ok": false, "error": error });
+    serde_json::to_vec(&v).unwrap_or_else(|_| b"{\"ok\":false}".to_vec())
+}
+
+/// Splits a reply into its body (`Ok`) or its error (`Err`); a reply without a boolean `ok` is
+/// reported as a [`BatchStatus::Malformed`] error.
+pub fn parse_reply(bytes: &[u8]) -> Result<Value, ErrorBody> {
+    let v: Value = serde_json::from_slice(bytes)
+        .map_err(|e| ErrorBody::new(BatchStatus::Malformed, format!("reply is not JSON: {e}")))?;
+    match v.get("ok").and_then(Value::as_bool) {
+        Some(true) => Ok(v),
+        Some(false) => Err(v
+            .get("error")
+            .and_then(|e| serde_json::from_value(e.clone()).ok())
+            .unwrap_or_else(|| ErrorBody::new(BatchStatus::Malformed, "error reply without error body"))),
+        None => Err(ErrorBody::new(BatchStatus::Malformed, "reply without boolean \"ok\"")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn commands_parse_from_documented_json() {
+        let r: ControlRequest = serde_json::from_str(r#"{"cmd":"ping"}"#).unwrap();
+        assert_eq!(r, ControlRequest::Ping);
+        let r: ControlRequest = serde_json::from_str(r#"{"cmd":"load_model","structure":"null:3"}"#).unwrap();
+        assert_eq!(r, ControlRequest::LoadModel(LoadModel::new("null:3")));
+        let r: ControlRequest =
+            serde_json::from_str(r#"{"cmd":"stats","reset":true,"future_field":1}"#).unwrap();
+        assert_eq!(r, ControlRequest::Stats { reset: true });
+        let r: ControlRequest = serde_json::from_str(r#"{"cmd":"stats"}"#).unwrap();
+        assert_eq!(r, ControlRequest::Stats { reset: false });
+        let r: ControlRequest =
+            serde_json::from_str(r#"{"cmd":"evaluate_detail","model_id":"ab","params":[1,2.5]}"#).unwrap();
+        assert_eq!(r, ControlRequest::EvaluateDetail { model_id: "ab".into(), params: vec![1.0, 2.5] });
+        assert!(serde_json::from_str::<ControlRequest>(r#"{"cmd":"nope"}"#).is_err());
+        assert!(serde_json::from_str::<ControlRequest>(r#"{"cmd":"load_model"}"#).is_err());
+        let json = serde_json::to_string(&ControlRequest::UnloadModel { model_id: "01".into() }).unwrap();
+        assert_eq!(json, r#"{"cmd":"unload_model","model_id":"01"}"#);
+    }
+
+    #[test]
+    fn replies_round_trip() {
+        let body = PingReply { time_unix_ns: 5, protocol_version: 1 };
+        let v = parse_reply(&ok_reply(&body)).unwrap();
+        assert_eq!(serde_json::from_value::<PingReply>(v).unwrap(), body);
+        let e = ErrorBody::new(BatchStatus::BadCommand, "x");
+        assert_eq!(parse_reply(&error_reply(&e)), Err(e));
+        assert_eq!(parse_reply(b"[]").unwrap_err().code, BatchStatus::Malformed.code());
+        assert_eq!(parse_reply(b"{").unwrap_err().code, BatchStatus::Malformed.code());
+    }
+
+    #[test]
+    fn record_json_names_and_nulls() {
+        let info = RecordInfo::new(&["f1"], &["g1"]);
+        let v = record_json(&info, &[2.0, 0.0, 1.0, 3.5, 0.25, f64::NAN, -1.0]);
+        assert_eq!(v["fval"], 2.0);
+        assert_eq!(v["stage"], "valid");
+        assert_eq!(v["assembly_mode"], 1);
+        assert_eq!(v["eval_us"], 3.5);
+        assert_eq!(v["objectives"]["f1"], 0.25);
+        assert_eq!(v["physical"]["f1"], Value::Null);
+        assert_eq!(v["constraints"]["g1"], -1.0);
+        assert_eq!(record_json(&info, &[1.0]), Value::Null);
+    }
+
+    #[test]
+    fn record_info_fields() {
+        let info = RecordInfo::new(&["f1", "f2"], &["g1"]);
+        assert_eq!(info.width, 9);
+        assert_eq!(info.fields.len(), 9);
+        assert_eq!(info.fields[4], "obj_norm:f1");
+        assert_eq!(info.fields[7], "obj_phys:f2");
+        assert_eq!(info.fields[8], "g:g1");
+        assert_eq!(info.layout().width(), 9);
+    }
+}

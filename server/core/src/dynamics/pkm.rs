@@ -1,0 +1,69 @@
+//! Inverse dynamics and mass matrix of the closed robot at one sample (SPEC.md §3.1): the six
+//! open legs and the free platform, projected onto the platform coordinates `x_P`.
+
+use nalgebra::{Matrix6, Vector6};
+
+use super::DynamicsError;
+use super::crba::leg_mass_matrix;
+use super::inertia::RobotInertia;
+use super::platform::{platform_inverse_dynamics, platform_mass_matrix};
+use super::projection::{
+    actuator_torques, cartesian_mass_matrix, generalized_platform_force, platform_wrench,
+};
+use super::rnea::{LegState, leg_inverse_dynamics};
+use crate::kinematics::FrameMotion;
+use crate::robot::Robot;
+
+/// Inverse-dynamics results of one sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PkmDynamics {
+    /// Joint torques of each open leg `τ_leg,i` (Nm), leg base frame.
+    pub tau_leg: [Vector6<f64>; 6],
+    /// Generalized platform force `τ_x = R1ᵀτ_sub` (N; Nm per Euler rad).
+    pub tau_x: Vector6<f64>,
+    /// Platform wrench `F_x = H(φ_P)⁻ᵀτ_x` (N; Nm about P; frame 0).
+    pub f_x: Vector6<f64>,
+    /// Actuator torques `τ_a = J_qa_x,P⁻ᵀτ_x` (Nm).
+    pub tau_a: Vector6<f64>,
+}
+
+/// `τ_a`, `F_x` and the leg torques for the legs' joint states `legs` (consistent with the
+/// platform motion `platform`, i.e. `q̇ = J_P ẋ_P`) and the platform Jacobian blocks `j_p`
+/// (SPEC.md §3.1–§3.3).
+pub fn pkm_inverse_dynamics(
+    robot: &Robot,
+    inertia: &RobotInertia,
+    j_p: &[Matrix6<f64>; 6],
+    legs: &[LegState; 6],
+    platform: &FrameMotion,
+) -> Result<PkmDynamics, DynamicsError> {
+    let tau_leg: [Vector6<f64>; 6] = std::array::from_fn(|i| {
+        leg_inverse_dynamics(&robot.legs[i], &inertia.legs[i], &legs[i], &robot.gravity_legs[i])
+    });
+    let tau_plf = platform_inverse_dynamics(
+        &inertia.platform,
+        &platform.x,
+        &platform.xd,
+        &platform.xdd,
+        &robot.gravity_base,
+    );
+    let tau_x = generalized_platform_force(j_p, &tau_leg, &tau_plf);
+    let f_x = platform_wrench(&tau_x, &platform.x)?;
+    let tau_a = actuator_torques(j_p, &tau_x)?;
+    Ok(PkmDynamics { tau_leg, tau_x, f_x, tau_a })
+}
+
+/// Platform mass matrix `M_x = H⁻ᵀ(Σ J_P,iᵀ M_leg,i J_P,i + M_plf)` at joint angles `q` and
+/// platform pose `x_p` (SPEC.md §3.1; not symmetric).
+pub fn pkm_mass_matrix(
+    robot: &Robot,
+    inertia: &RobotInertia,
+    j_p: &[Matrix6<f64>; 6],
+    q: &[[f64; 6]; 6],
+    x_p: &[f64; 6],
+) -> Result<Matrix6<f64>, DynamicsError> {
+    let m_leg: [Matrix6<f64>; 6] =
+        std::array::from_fn(|i| leg_mass_matrix(&robot.legs[i], &inertia.legs[i], &q[i]));
+    let m_plf = platform_mass_matrix(&inertia.platform, x_p);
+    cartesian_mass_matrix(j_p, &m_leg, &m_plf, x_p)
+}

@@ -1,0 +1,269 @@
+//! Group 4 of the pipeline (SPEC.md §5.1): the trajectory of one surviving mode.
+//!
+//! 1. Trajectory IK with per-sample monitoring of codes 22, 21, 20, 19, 14: the first sample with
+//!    an event decides, on the same sample the most severe event (§2.4).
+//! 2. From the stored joint arrays: codes 18 (inactive joint), 17 (joint range max − min), 16
+//!    (joint velocity), 15 (joint acceleration).
+//! 3. Collision work over all samples: codes 13 (self-collision), 12 (installation space),
+//!    11 (obstacles).
+//!
+//! Points-only tasks have no trajectory IK: the "trajectory" is the IK point list at rest
+//! (§2.4 last paragraph), so step 1 and the inactive-joint check do not apply.
+
+use nalgebra::Vector6;
+
+use super::pipeline::{ModeValues, Particle, max_reached};
+use super::reference::{geometry_verdict, installation_excess, nan_max, obstacle_depth};
+use super::stage::{NumericErrorGroup, Penalty};
+use super::workspace::{TrajectoryFrame, Workspace};
+use crate::collision::{CollisionMeasure, CollisionPoints};
+use crate::kinematics::assembly::AssemblyMode;
+use crate::kinematics::{FrameMotion, LegFrames, TrajEvent, TrajEvents, leg_fk};
+use crate::math::Pose;
+use crate::task::limits::INACTIVE_JOINT_TOLERANCE;
+
+/// The numeric error of this group (penalty 1e9).
+pub(super) fn numeric() -> Penalty {
+    Penalty::numeric_error(NumericErrorGroup::Trajectory)
+}
+
+/// Group 4 for `mode`: fills `ws.samples` and the values reached in `v`.
+pub(super) fn mode_trajectory(
+    pt: &Particle<'_>,
+    ws: &mut Workspace,
+    mode: &AssemblyMode,
+    v: &mut ModeValues,
+) -> Result<(), Penalty> {
+    if pt.task.is_points_only() {
+        store_points(pt, ws, mode)?;
+        v.sample_cond_max = v.cond_max;
+        v.sample_position_error_max = v.position_error_max;
+    } else {
+        let (cond, pe) = follow(pt, ws, mode)?;
+        v.sample_cond_max = cond;
+        v.sample_position_error_max = pe;
+    }
+    joint_checks(pt, ws, v)?;
+    geometry_checks(pt, ws, v)
+}
+
+/// The end-effector motion of sample `k` in frame 0 (a points-only task: IK point k at rest).
+#[inline]
+pub(super) fn sample_motion(pt: &Particle<'_>, ws: &Workspace, k: usize) -> FrameMotion {
+    if pt.task.is_points_only() {
+        FrameMotion { x: ws.ik_x[k], ..FrameMotion::default() }
+    } else {
+        ws.trajectory[k]
+    }
+}
+
+/// Transforms the task trajectory into frame 0 once per particle (SPEC.md §4.1 last bullet);
+/// the Euler angles of each sample are unwrapped next to the previous sample's.
+fn prepare_frame(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty> {
+    match ws.trajectory_frame {
+        TrajectoryFrame::Ready => return Ok(()),
+        TrajectoryFrame::Failed => return Err(numeric()),
+        TrajectoryFrame::Pending => {}
+    }
+    let Some(traj) = pt.task.trajectory() else { return Err(numeric()) };
+    ws.trajectory_frame = TrajectoryFrame::Failed;
+    for (k, s) in traj.samples().iter().enumerate() {
+        let world = FrameMotion { x: s.x, xd: s.xd, xdd: s.xdd };
+        let near = if k == 0 { None } else { Some(ws.trajectory[k - 1].x) };
+        ws.trajectory[k] = pt.world_to_base.motion(&world, near.as_ref()).ok_or_else(numeric)?;
+    }
+    ws.trajectory_frame = TrajectoryFrame::Ready;
+    Ok(())
+}
+
+/// Trajectory IK of `mode` from its solution at the first key pose (SPEC.md §2.4), storing the
+/// joint states of every sample before the first event. Returns `max_k cond(J_qa_x)` and the
+/// largest position error over the samples; the first event is its penalty (codes 22, 21, 20,
+/// 19, 14, or `numeric_error`).
+pub(super) fn follow(
+    pt: &Particle<'_>,
+    ws: &mut Workspace,
+    mode: &AssemblyMode,
+) -> Result<(f64, f64), Penalty> {
+    prepare_frame(pt, ws)?;
+    ws.samples.len = 0;
+    let n = ws.trajectory.len();
+    let first_key = pt.task.reference_points().len();
+    let q0 = ws.assembly.mode_q(mode, first_key).ok_or_else(numeric)?;
+    let ts = pt.ts();
+    let (mut cond_max, mut pe_max) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for k in 0..n {
+        let state = &mut ws.ik_state;
+        let events = if k == 0 {
+            state.start(&pt.robot, &ws.trajectory[0], &q0, &pt.traj_limits)
+        } else {
+            state.step(&pt.robot, &ws.trajectory[k], ts, &pt.traj_limits)
+        };
+        if let Some(penalty) = event_penalty(events, k, n) {
+            return Err(penalty);
+        }
+        let Some(jac) = state.jac.as_ref() else { return Err(numeric()) };
+        cond_max = nan_max(cond_max, state.cond);
+        pe_max = nan_max(pe_max, jac.position_error() * pt.encoder_scale);
+        let s = &mut ws.samples;
+        s.q[k] = state.q;
+        for i in 0..6 {
+            s.qd[k][i] = vector_array(&state.motion[i].qd);
+            s.qdd[k][i] = vector_array(&state.motion[i].qdd);
+        }
+        s.len = k + 1;
+    }
+    if cond_max.is_nan() || pe_max.is_nan() {
+        return Err(numeric());
+    }
+    Ok((cond_max, pe_max))
+}
+
+/// The penalty of the most severe event of sample `k` of `n` (SPEC.md §5.2 codes 22, 21, 20, 19,
+/// 14), `None` without events.
+fn event_penalty(events: TrajEvents, k: usize, n: usize) -> Option<Penalty> {
+    Some(match events.most_severe()? {
+        TrajEvent::NumericError => numeric(),
+        TrajEvent::IkFailed => Penalty::traj_ik_failed(k, n),
+        TrajEvent::ActuationSingularity => Penalty::traj_actuation_singularity(k, n),
+        TrajEvent::IkSingularity => Penalty::traj_ik_singularity(),
+        TrajEvent::LegSingularity => Penalty::traj_leg_singularity(k, n),
+        TrajEvent::ConfigurationJump => Penalty::traj_configuration_jump(k, n),
+    })
+}
+
+#[inline]
+fn vector_array(v: &Vector6<f64>) -> [f64; 6] {
+    std::array::from_fn(|j| v[j])
+}
+
+/// Points-only task: the mode's solutions at the IK points, at rest.
+pub(super) fn store_points(
+    pt: &Particle<'_>,
+    ws: &mut Workspace,
+    mode: &AssemblyMode,
+) -> Result<(), Penalty> {
+    let n = pt.n_samples();
+    for k in 0..n {
+        ws.samples.q[k] = ws.assembly.mode_q(mode, k).ok_or_else(numeric)?;
+        ws.samples.qd[k] = [[0.0; 6]; 6];
+        ws.samples.qdd[k] = [[0.0; 6]; 6];
+    }
+    ws.samples.len = n;
+    Ok(())
+}
+
+/// Codes 18 … 15 from the stored joint arrays (SPEC.md §4.3): a joint constant over the
+/// trajectory (option, not for points-only tasks), joint spans max − min against the allowed span
+/// of the joint kind, joint velocities and accelerations against their limits.
+fn joint_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Result<(), Penalty> {
+    let limits = pt.task.limits();
+    let s = &ws.samples;
+    let (mut lo, mut hi) = ([[f64::INFINITY; 6]; 6], [[f64::NEG_INFINITY; 6]; 6]);
+    let (mut velocity, mut acceleration) = (0.0_f64, 0.0_f64);
+    for k in 0..s.len {
+        for i in 0..6 {
+            for j in 0..6 {
+                let q = s.q[k][i][j];
+                lo[i][j] = lo[i][j].min(q);
+                hi[i][j] = hi[i][j].max(q);
+                let kind = pt.kinds[j];
+                velocity = nan_max(velocity, s.qd[k][i][j].abs() / limits.joint_velocity.for_kind(kind));
+                acceleration =
+                    nan_max(acceleration, s.qdd[k][i][j].abs() / limits.joint_acceleration.for_kind(kind));
+            }
+        }
+    }
+    if velocity.is_nan() || acceleration.is_nan() {
+        return Err(numeric());
+    }
+    let span = |i: usize, j: usize| hi[i][j] - lo[i][j];
+    if limits.inactive_joint
+        && !pt.task.is_points_only()
+        && (0..6).any(|i| (0..6).any(|j| !(span(i, j) >= INACTIVE_JOINT_TOLERANCE)))
+    {
+        return Err(Penalty::traj_inactive_joint());
+    }
+    let (mut ratio, mut critical) = (0.0_f64, 0.0_f64);
+    for j in 0..6 {
+        let allowed = limits.joint_span.for_kind(pt.kinds[j]);
+        if !allowed.is_finite() {
+            continue;
+        }
+        for i in 0..6 {
+            let r = span(i, j) / allowed;
+            if r > ratio {
+                ratio = r;
+                critical = span(i, j);
+            }
+        }
+    }
+    v.traj_span_ratio = ratio;
+    v.traj_span_critical = critical;
+    v.joint_range_ratio = max_reached(v.joint_range_ratio, ratio);
+    if ratio > 1.0 {
+        return Err(Penalty::traj_joint_range(ratio));
+    }
+    v.velocity_ratio = velocity;
+    if velocity > 1.0 {
+        return Err(Penalty::traj_joint_velocity(velocity));
+    }
+    v.acceleration_ratio = acceleration;
+    if acceleration > 1.0 {
+        return Err(Penalty::traj_joint_acceleration(acceleration));
+    }
+    Ok(())
+}
+
+/// The configuration of stored sample `k`: leg frames (leg base frames) and the collision points
+/// in frame 0.
+pub(super) fn sample_geometry(
+    pt: &Particle<'_>,
+    ws: &Workspace,
+    k: usize,
+    frames: &mut [LegFrames; 6],
+    points: &mut CollisionPoints,
+) -> FrameMotion {
+    let motion = sample_motion(pt, ws, k);
+    for i in 0..6 {
+        leg_fk(&pt.robot.legs[i], &ws.samples.q[k][i], &mut frames[i]);
+    }
+    let t_0_p = pt.robot.platform_pose(&Pose::from_xyz_euler(&motion.x));
+    points.set(&pt.robot, frames, &t_0_p);
+    motion
+}
+
+/// Codes 13, 12, 11 over all stored samples (SPEC.md §6.3, §4.2).
+fn geometry_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Result<(), Penalty> {
+    let options = pt.task.options();
+    let (collide, install, obstacles) =
+        (options.self_collision, ws.spaces.has_installation_space(), !ws.spaces.obstacles().is_empty());
+    if !(collide || install || obstacles) {
+        return Ok(());
+    }
+    let mut measure = CollisionMeasure::new();
+    let (mut excess, mut depth) = (0.0_f64, 0.0_f64);
+    let mut frames = [LegFrames::default(); 6];
+    let mut points = CollisionPoints::default();
+    for k in 0..ws.samples.len {
+        sample_geometry(pt, ws, k, &mut frames, &mut points);
+        if collide {
+            measure.add(&ws.collision.self_collision(&points));
+        }
+        if install {
+            excess = nan_max(excess, installation_excess(&ws.spaces, &pt.robot, &points, options));
+        }
+        if obstacles {
+            depth = nan_max(depth, obstacle_depth(&ws.spaces, &ws.collision, &points));
+        }
+    }
+    geometry_verdict(
+        v,
+        collide.then_some(&measure),
+        ws.collision.n_pairs(),
+        install.then_some(excess),
+        obstacles.then_some(depth),
+        [Penalty::traj_self_collision, Penalty::traj_installation_space, Penalty::traj_obstacle],
+        numeric(),
+    )
+}

@@ -1,0 +1,210 @@
+//! Per-thread scratch of the fitness pipeline (SPEC.md §10.2 rule 1): every buffer a particle
+//! needs, sized once for one [`Model`] by [`Workspace::new`] and reset per particle, so that
+//! [`super::evaluate`] performs no heap allocation after construction.
+//!
+//! Per-mode trajectory data is kept for the mode being evaluated only; the chosen mode's detail
+//! is recomputed by [`super::evaluate_detail`].
+
+use nalgebra::{Matrix3, Vector6};
+
+use super::design::SectionAffine;
+use super::detection::DetectionKernel;
+use super::model::Model;
+use super::pipeline::ModeRecord;
+use super::selection::ModeSummary;
+use crate::collision::{CollisionModel, DistanceRange, F3Distance, MAX_INTER_LEG_PAIRS, MAX_PAIRS};
+use crate::dynamics::Wrench;
+use crate::kinematics::assembly::{MAX_MODES, MAX_TRACKS};
+use crate::kinematics::{AssemblyWorkspace, FrameMotion, TrajIkState};
+use crate::math::Pose;
+use crate::task::{Spaces, WorldToBase};
+
+/// Joint angles (or rates) of all legs at one sample, `[leg][joint]`.
+pub(super) type Joints = [[f64; 6]; 6];
+
+/// Reference-point data of one leg track that every mode using the track shares (SPEC.md §2.3:
+/// per-leg checks run once per track and are composed per mode).
+#[derive(Clone, Debug)]
+pub(super) struct TrackData {
+    /// Whether the data below is valid for the current particle.
+    pub ready: bool,
+    /// Per IK point: `cond(Φ_q,i)` above the leg-singularity limit.
+    pub leg_singular: Vec<bool>,
+    /// Per IK point: row 1 of the leg block `J_q,x,i` = the leg's row of `J_qa_x`.
+    pub actuation_row: Vec<[f64; 6]>,
+    /// Largest circular joint span over the IK points relative to its allowed span.
+    pub span_ratio: f64,
+}
+
+impl TrackData {
+    fn new(n_points: usize) -> Self {
+        Self {
+            ready: false,
+            leg_singular: vec![false; n_points],
+            actuation_row: vec![[0.0; 6]; n_points],
+            span_ratio: f64::NAN,
+        }
+    }
+}
+
+/// Joint state of the current mode at every evaluated sample (trajectory samples, or the IK
+/// points of a points-only task).
+#[derive(Clone, Debug)]
+pub(super) struct SampleStore {
+    /// Samples stored (from 0).
+    pub len: usize,
+    /// `q` (rad, unwrapped).
+    pub q: Vec<Joints>,
+    /// `q̇` (rad/s).
+    pub qd: Vec<Joints>,
+    /// `q̈` (rad/s²).
+    pub qdd: Vec<Joints>,
+}
+
+impl SampleStore {
+    fn new(n: usize) -> Self {
+        Self { len: 0, q: vec![[[0.0; 6]; 6]; n], qd: vec![[[0.0; 6]; 6]; n], qdd: vec![[[0.0; 6]; 6]; n] }
+    }
+}
+
+/// Per-sample affine section decompositions of the dynamics results (SPEC.md §7.3) for the
+/// design search of the current mode.
+#[derive(Clone, Debug)]
+pub(super) struct DesignStore {
+    /// Cut wrenches `(f_k, n_k)` per sample and leg (`[k − 1]` = at `O_k`, frame k).
+    pub cuts: Vec<[[SectionAffine<Wrench>; 6]; 6]>,
+    /// Actuator torques `τ_a` per sample (Nm).
+    pub tau: Vec<SectionAffine<Vector6<f64>>>,
+    /// Translational block `M_x[1:3, 1:3]` per sample (kg).
+    pub mass: Vec<SectionAffine<Matrix3<f64>>>,
+}
+
+impl DesignStore {
+    fn new(n: usize) -> Self {
+        let wrench = SectionAffine { fixed: Wrench::ZERO, per_mass: Wrench::ZERO, per_radial: Wrench::ZERO };
+        let vector = SectionAffine {
+            fixed: Vector6::zeros(),
+            per_mass: Vector6::zeros(),
+            per_radial: Vector6::zeros(),
+        };
+        let matrix = SectionAffine {
+            fixed: Matrix3::zeros(),
+            per_mass: Matrix3::zeros(),
+            per_radial: Matrix3::zeros(),
+        };
+        Self { cuts: vec![[[wrench; 6]; 6]; n], tau: vec![vector; n], mass: vec![matrix; n] }
+    }
+}
+
+/// State of the world → base transformed trajectory of the current particle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum TrajectoryFrame {
+    /// Not transformed yet (no mode reached the trajectory).
+    Pending,
+    /// `Workspace::trajectory` holds the samples in frame 0.
+    Ready,
+    /// A sample is invalid in frame 0 (Euler singularity or non-finite): numeric error.
+    Failed,
+}
+
+/// Per-thread scratch of [`super::evaluate`] for one model (SPEC.md §10.2 rule 1): allocated once
+/// by [`Workspace::new`], reset per particle; no warm start carries over between particles.
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    /// Dimension of the model's parameter vector (a guard against mixing models).
+    pub(super) dimension: usize,
+    /// Canonical structure name, the prefix of the particle seed (SPEC.md §2.2).
+    pub(super) structure_name: String,
+    /// Task spaces in frame 0 of the current particle.
+    pub(super) spaces: Spaces,
+    /// IK points in frame 0 as pose vectors `x = [r_0_E; φ]`.
+    pub(super) ik_x: Vec<[f64; 6]>,
+    /// IK points in frame 0 as poses `T_0_E`.
+    pub(super) ik_poses: Vec<Pose>,
+    /// Assembly modes and leg tracks (SPEC.md §2.3).
+    pub(super) assembly: AssemblyWorkspace,
+    /// Per-track reference-point data (index [`crate::kinematics::track_id`]).
+    pub(super) tracks: Vec<TrackData>,
+    /// Collision model of the current particle (SPEC.md §6).
+    pub(super) collision: CollisionModel,
+    /// Collision model with the enlarged capsules of the §7 re-check.
+    pub(super) design_collision: CollisionModel,
+    /// Results of the modes of the current particle, ascending by index.
+    pub(super) modes: Vec<ModeRecord>,
+    /// Selection summaries aligned with `modes`.
+    pub(super) summaries: Vec<ModeSummary>,
+    /// Trajectory samples in frame 0 (end-effector motion).
+    pub(super) trajectory: Vec<FrameMotion>,
+    /// Whether `trajectory` is valid for the current particle.
+    pub(super) trajectory_frame: TrajectoryFrame,
+    /// Joint states of the current mode.
+    pub(super) samples: SampleStore,
+    /// Trajectory IK state of the current mode.
+    pub(super) ik_state: TrajIkState,
+    /// f3 kernel output of one configuration.
+    pub(super) f3_distances: Vec<F3Distance>,
+    /// f3 distance range per inter-leg pair over the samples.
+    pub(super) f3_ranges: Vec<DistanceRange>,
+    /// f3 minimum per inter-leg pair over the samples inside the interaction space.
+    pub(super) f3_values: Vec<f64>,
+    /// Distances of all §6 pairs of one configuration (`colldist`).
+    pub(super) pair_distances: Vec<f64>,
+    /// Distance range per §6 pair over the samples (`colldist`).
+    pub(super) pair_ranges: Vec<DistanceRange>,
+    /// Affine section data of the design search.
+    pub(super) design: DesignStore,
+    /// Angle scratch of the circular spans (one value per IK point).
+    pub(super) angles: Vec<f64>,
+    /// f1 force directions and mode (SPEC.md §5.3).
+    pub(super) kernel: DetectionKernel,
+}
+
+impl Workspace {
+    /// Scratch for particles of `model`, sized by its IK points, trajectory samples, pair and mode
+    /// counts.
+    pub fn new(model: &Model) -> Self {
+        let task = model.task();
+        let n_points = task.ik_points().len();
+        let n_samples = task.trajectory().map_or(0, |t| t.len()).max(n_points);
+        // Reserve the frame-0 spaces once (the transform keeps the shape counts).
+        let mut spaces = Spaces::default();
+        task.spaces().to_base_into(&WorldToBase::identity(), &mut spaces);
+        let settings = task.objectives();
+        Workspace {
+            dimension: model.dimension(),
+            structure_name: model.structure().short_name(),
+            spaces,
+            ik_x: vec![[0.0; 6]; n_points],
+            ik_poses: vec![Pose::IDENTITY; n_points],
+            assembly: AssemblyWorkspace::new(n_points),
+            tracks: (0..MAX_TRACKS).map(|_| TrackData::new(n_points)).collect(),
+            collision: CollisionModel::new(),
+            design_collision: CollisionModel::new(),
+            modes: Vec::with_capacity(MAX_MODES),
+            summaries: Vec::with_capacity(MAX_MODES),
+            trajectory: vec![FrameMotion::default(); task.trajectory().map_or(0, |t| t.len())],
+            trajectory_frame: TrajectoryFrame::Pending,
+            samples: SampleStore::new(n_samples),
+            ik_state: TrajIkState::new(),
+            f3_distances: vec![F3Distance::default(); MAX_INTER_LEG_PAIRS],
+            f3_ranges: vec![DistanceRange::EMPTY; MAX_INTER_LEG_PAIRS],
+            f3_values: vec![f64::INFINITY; MAX_INTER_LEG_PAIRS],
+            pair_distances: vec![0.0; MAX_PAIRS],
+            pair_ranges: vec![DistanceRange::EMPTY; MAX_PAIRS],
+            design: DesignStore::new(n_samples),
+            angles: vec![0.0; n_points],
+            kernel: DetectionKernel::new(task.hrc_force(), settings.f1_mode),
+        }
+    }
+
+    /// Forgets everything of the previous particle.
+    pub(super) fn reset(&mut self) {
+        for t in &mut self.tracks {
+            t.ready = false;
+        }
+        self.modes.clear();
+        self.summaries.clear();
+        self.trajectory_frame = TrajectoryFrame::Pending;
+        self.samples.len = 0;
+    }
+}

@@ -1,0 +1,351 @@
+//! Model seam of the server: the [`Evaluator`] trait object per loaded model, the [`ModelFactory`]
+//! hook that compiles models from `load_model` requests, and the deterministic `null:<d>` dummy
+//! (SPEC.md §9.3).
+//!
+//! # Plugging in the fitness model
+//!
+//! The server never names a concrete model. `prfit-server`'s `main` passes a
+//! `ModelFactory` to [`crate::server::run`]; today that is [`NullFactory`], which accepts only
+//! `null:<d>` and answers every other structure with [`ModelError::UnknownStructure`]. The real
+//! fitness model (`prfit-core`) is added by a factory that
+//!
+//! 1. canonicalizes the request in [`ModelFactory::describe`] (resolved structure name, task text
+//!    or `"hrc"`, options in sorted key order), cheaply and deterministically: the model id is
+//!    FNV-1a-64 of that string, so the server can answer a repeated `load_model` from its cache
+//!    without compiling again, and ids stay stable across restarts;
+//! 2. compiles the model in [`ModelFactory::load`] and returns it as `Arc<dyn Evaluator>`;
+//!    per-thread scratch workspaces (SPEC.md §10.2) live inside the evaluator, e.g. in a
+//!    [`PerThread`] indexed by the rayon worker;
+//! 3. delegates `null:` structures to [`NullFactory`] so transport benchmarks keep working.
+
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
+
+use prfit_schema::RecordLayout;
+use prfit_schema::control::{LoadModel, RecordInfo, record_json};
+use serde_json::{Value, json};
+
+/// Why a model could not be described or compiled (reported as `model_error` to the client).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ModelError {
+    /// The structure name is not accepted by the factory.
+    #[error("unknown structure or model {0:?}")]
+    UnknownStructure(String),
+    /// The task is not `"hrc"` and not a valid task file.
+    #[error("invalid task: {0}")]
+    InvalidTask(String),
+    /// The options object has unknown or ill-typed entries.
+    #[error("invalid options: {0}")]
+    InvalidOptions(String),
+    /// Compilation failed (e.g. structure rejected at admission, SPEC.md §1.6).
+    #[error("model compilation failed: {0}")]
+    Compile(String),
+    /// The operation is not supported by this model.
+    #[error("unsupported: {0}")]
+    Unsupported(String),
+}
+
+/// One compiled model: a pure, deterministic map from a normalized parameter row to a result
+/// record (SPEC.md §5.6, §9.3). Shared by all worker threads of the evaluation pool.
+pub trait Evaluator: Send + Sync {
+    /// Canonical model description (the model id is its FNV-1a-64).
+    fn description(&self) -> &str;
+
+    /// Number of parameters per particle.
+    fn dimension(&self) -> usize;
+
+    /// Record layout with entry names; `record_info().width` is the length of `out` in
+    /// [`Evaluator::evaluate`].
+    fn record_info(&self) -> &RecordInfo;
+
+    /// Layout object as printed by `prfit layout --json` (INTERFACES.md §3).
+    fn layout_json(&self) -> &Value;
+
+    /// Evaluates one particle. `row.len() == dimension()` and every entry is finite (the server
+    /// handles non-finite input as `invalid_input` before calling); `out.len() ==
+    /// record_info().width`. Must not allocate per call, must not panic on any finite input,
+    /// and must be bitwise deterministic. `out[RecordLayout::EVAL_US]` is overwritten by the server.
+    fn evaluate(&self, row: &[f64], out: &mut [f64]);
+
+    /// One particle with per-sample detail (`evaluate_detail`, INTERFACES.md §3 `--detail`).
+    /// The default returns the record as JSON with `"detail": null`.
+    fn evaluate_detail(&self, row: &[f64]) -> Result<Value, ModelError> {
+        let info = self.record_info();
+        let mut out = vec![f64::NAN; info.width as usize];
+        let t = Instant::now();
+        if row.len() != self.dimension() || !row.iter().all(|v| v.is_finite()) {
+            prfit_schema::fill_invalid_input_record(info.layout(), &mut out);
+        } else {
+            self.evaluate(row, &mut out);
+        }
+        out[RecordLayout::EVAL_US] = t.elapsed().as_secs_f64() * 1e6;
+        let mut v = record_json(info, &out);
+        if let Value::Object(m) = &mut v {
+            m.insert("detail".to_owned(), Value::Null);
+        }
+        Ok(v)
+    }
+}
+
+/// Context handed to a factory when it compiles a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FactoryContext {
+    /// Worker threads of the evaluation pool (size of per-thread workspace tables).
+    pub threads: usize,
+}
+
+/// Compiles models for `load_model` (the hook for the real fitness model, see the module docs).
+pub trait ModelFactory: Send + Sync {
+    /// Structure names or patterns this factory accepts (`list_structures`).
+    fn structures(&self) -> Vec<String>;
+
+    /// Canonical description of the model `request` asks for (cheap, deterministic, no
+    /// compilation); errors here are the same as [`ModelFactory::load`] would return.
+    fn describe(&self, request: &LoadModel) -> Result<String, ModelError>;
+
+    /// Compiles the model; `description` is the value [`ModelFactory::describe`] returned.
+    fn load(
+        &self,
+        request: &LoadModel,
+        description: &str,
+        ctx: &FactoryContext,
+    ) -> Result<Arc<dyn Evaluator>, ModelError>;
+}
+
+/// Per-thread scratch storage for an [`Evaluator`]: one lazily created `W` per rayon worker of
+/// the evaluation pool, reused across particles and batches (no allocation after warm-up).
+#[derive(Debug)]
+pub struct PerThread<W> {
+    slots: Box<[Mutex<Option<W>>]>,
+}
+
+impl<W: Send> PerThread<W> {
+    /// Table for a pool of `threads` workers.
+    pub fn new(threads: usize) -> Self {
+        Self { slots: (0..threads.max(1)).map(|_| Mutex::new(None)).collect() }
+    }
+
+    /// Runs `f` on the calling worker's workspace, creating it with `init` on first use. Outside
+    /// the pool (or with more workers than slots) a temporary workspace is used.
+    pub fn with<R>(&self, init: impl FnOnce() -> W, f: impl FnOnce(&mut W) -> R) -> R {
+        match rayon::current_thread_index().and_then(|i| self.slots.get(i)) {
+            Some(slot) => {
+                let mut guard = slot.lock().unwrap_or_else(PoisonError::into_inner);
+                f(guard.get_or_insert_with(init))
+            }
+            None => f(&mut init()),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// null:<d>
+// ---------------------------------------------------------------------------------------------
+
+/// Largest dimension accepted for `null:<d>`.
+pub const NULL_MAX_DIM: usize = 4096;
+
+/// Deterministic transport dummy `null:<d>` (SPEC.md §9.3).
+///
+/// For a row `x` of length `d`: `fval = Σ xᵢ²`, stage `valid` (0), assembly mode 0,
+/// objectives `sum_sq = Σ xᵢ²` and `sum_abs = Σ |xᵢ|` (normalized) with the physical values
+/// `√Σ xᵢ²` and `max |xᵢ|`, one constraint `max_minus_one = max xᵢ − 1`.
+/// Sums run in index order (bitwise reproducible). Option `sleep_us` (integer) makes each
+/// particle busy-wait that long, to test deadlines and cancellation.
+#[derive(Debug, Clone)]
+pub struct NullModel {
+    description: String,
+    dim: usize,
+    sleep: Duration,
+    record: RecordInfo,
+    layout: Value,
+}
+
+impl NullModel {
+    /// Record names of the dummy objectives.
+    pub const OBJECTIVES: [&'static str; 2] = ["sum_sq", "sum_abs"];
+    /// Record names of the dummy constraints.
+    pub const CONSTRAINTS: [&'static str; 1] = ["max_minus_one"];
+
+    /// The dummy of dimension `dim` (1 ..= [`NULL_MAX_DIM`]) with per-particle delay `sleep_us`.
+    pub fn new(dim: usize, sleep_us: u64) -> Result<Self, ModelError> {
+        if dim == 0 || dim > NULL_MAX_DIM {
+            return Err(ModelError::UnknownStructure(format!(
+                "null:{dim} (dimension must be 1..={NULL_MAX_DIM})"
+            )));
+        }
+        let description =
+            if sleep_us == 0 { format!("null:{dim}") } else { format!("null:{dim};sleep_us={sleep_us}") };
+        let parameters: Vec<Value> = (0..dim)
+            .map(|i| json!({"name": format!("x{i}"), "lower": -1.0, "upper": 1.0, "unit": "", "meaning": "dummy"}))
+            .collect();
+        let layout = json!({
+            "structure": format!("null:{dim}"),
+            "catalog_name": Value::Null,
+            "parameters": parameters,
+            "objectives": [
+                {"name": "sum_sq", "direction": "min", "unit": ""},
+                {"name": "sum_abs", "direction": "min", "unit": ""},
+            ],
+            "constraints": [{"name": "max_minus_one", "hard": false, "limit": 0.0, "unit": ""}],
+        });
+        Ok(Self {
+            description,
+            dim,
+            sleep: Duration::from_micros(sleep_us),
+            record: RecordInfo::new(&Self::OBJECTIVES, &Self::CONSTRAINTS),
+            layout,
+        })
+    }
+
+    /// Parses `null:<d>` (`None` if `structure` does not start with `null:`).
+    pub fn parse_dim(structure: &str) -> Option<Result<usize, ModelError>> {
+        let rest = structure.trim().strip_prefix("null:")?;
+        Some(rest.parse::<usize>().map_err(|_| ModelError::UnknownStructure(structure.to_owned())))
+    }
+}
+
+impl Evaluator for NullModel {
+    fn description(&self) -> &str {
+        &self.description
+    }
+
+    fn dimension(&self) -> usize {
+        self.dim
+    }
+
+    fn record_info(&self) -> &RecordInfo {
+        &self.record
+    }
+
+    fn layout_json(&self) -> &Value {
+        &self.layout
+    }
+
+    fn evaluate(&self, row: &[f64], out: &mut [f64]) {
+        if !self.sleep.is_zero() {
+            let t = Instant::now();
+            while t.elapsed() < self.sleep {
+                std::hint::spin_loop();
+            }
+        }
+        let (mut sum_sq, mut sum_abs, mut max_abs, mut max) = (0.0_f64, 0.0_f64, 0.0_f64, f64::NEG_INFINITY);
+        for &x in row {
+            sum_sq += x * x;
+            sum_abs += x.abs();
+            max_abs = max_abs.max(x.abs());
+            max = max.max(x);
+        }
+        out[RecordLayout::FVAL] = sum_sq;
+        out[RecordLayout::STAGE_CODE] = 0.0;
+        out[RecordLayout::ASSEMBLY_MODE] = 0.0;
+        out[RecordLayout::EVAL_US] = 0.0;
+        out[4] = sum_sq;
+        out[5] = sum_abs;
+        out[6] = sum_sq.sqrt();
+        out[7] = max_abs;
+        out[8] = max - 1.0;
+    }
+}
+
+/// Factory that accepts only `null:<d>` (options: `sleep_us`); every other structure is
+/// [`ModelError::UnknownStructure`]. The task is ignored by the dummy.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NullFactory;
+
+impl NullFactory {
+    fn parse(request: &LoadModel) -> Result<(usize, u64), ModelError> {
+        let dim = NullModel::parse_dim(&request.structure)
+            .unwrap_or_else(|| Err(ModelError::UnknownStructure(request.structure.clone())))?;
+        let mut sleep_us = 0;
+        for (k, v) in &request.options {
+            match (k.as_str(), v.as_u64()) {
+                ("sleep_us", Some(us)) if us <= 60_000_000 => sleep_us = us,
+                _ => return Err(ModelError::InvalidOptions(format!("null model: {k} = {v}"))),
+            }
+        }
+        Ok((dim, sleep_us))
+    }
+}
+
+impl ModelFactory for NullFactory {
+    fn structures(&self) -> Vec<String> {
+        vec!["null:<d>".to_owned()]
+    }
+
+    fn describe(&self, request: &LoadModel) -> Result<String, ModelError> {
+        let (dim, sleep_us) = Self::parse(request)?;
+        Ok(NullModel::new(dim, sleep_us)?.description)
+    }
+
+    fn load(
+        &self,
+        request: &LoadModel,
+        _description: &str,
+        _ctx: &FactoryContext,
+    ) -> Result<Arc<dyn Evaluator>, ModelError> {
+        let (dim, sleep_us) = Self::parse(request)?;
+        Ok(Arc::new(NullModel::new(dim, sleep_us)?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn null_model_values() {
+        let m = NullModel::new(3, 0).unwrap();
+        let mut out = [f64::NAN; 9];
+        m.evaluate(&[1.0, -2.0, 0.5], &mut out);
+        assert_eq!(out[0], 5.25);
+        assert_eq!(&out[1..4], &[0.0, 0.0, 0.0]);
+        assert_eq!(&out[4..], &[5.25, 3.5, 5.25_f64.sqrt(), 2.0, 0.0]);
+        assert_eq!(m.record_info().width, 9);
+        assert_eq!(m.layout_json()["parameters"].as_array().unwrap().len(), 3);
+    }
+
+    #[test]
+    fn null_factory_parses_and_rejects() {
+        let f = NullFactory;
+        assert_eq!(f.describe(&LoadModel::new("null:17")).unwrap(), "null:17");
+        let mut req = LoadModel::new("null:2");
+        req.options.insert("sleep_us".into(), json!(10));
+        assert_eq!(f.describe(&req).unwrap(), "null:2;sleep_us=10");
+        assert!(matches!(f.describe(&LoadModel::new("6-RUS:G6P4")), Err(ModelError::UnknownStructure(_))));
+        assert!(f.describe(&LoadModel::new("null:0")).is_err());
+        assert!(f.describe(&LoadModel::new("null:x")).is_err());
+        req.options.insert("bogus".into(), json!(1));
+        assert!(matches!(f.describe(&req), Err(ModelError::InvalidOptions(_))));
+        let m = f.load(&LoadModel::new("null:4"), "null:4", &FactoryContext { threads: 1 }).unwrap();
+        assert_eq!(m.dimension(), 4);
+    }
+
+    #[test]
+    fn detail_json_maps_nan_to_null() {
+        let m = NullModel::new(2, 0).unwrap();
+        let v = m.evaluate_detail(&[0.5, f64::NAN]).unwrap();
+        assert_eq!(v["stage"], "invalid_input");
+        assert_eq!(v["fval"], 1e14);
+        assert_eq!(v["assembly_mode"], Value::Null);
+        assert_eq!(v["physical"]["sum_sq"], Value::Null);
+        let v = m.evaluate_detail(&[0.5, 1.0]).unwrap();
+        assert_eq!(v["stage"], "valid");
+        assert_eq!(v["objectives"]["sum_sq"], 1.25);
+        assert_eq!(v["constraints"]["max_minus_one"], 0.0);
+    }
+
+    #[test]
+    fn per_thread_reuses_workspace_inside_pool() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let table = PerThread::<Vec<u32>>::new(1);
+        pool.install(|| {
+            for _ in 0..3 {
+                table.with(Vec::new, |w| w.push(1));
+            }
+        });
+        let kept: usize = pool.install(|| table.with(Vec::new, |w| w.len()));
+        assert_eq!(kept, 3, "workspace of the worker was not kept");
+        assert_eq!(table.with(Vec::new, |w| w.len()), 0, "outside the pool a temporary is used");
+    }
+}

@@ -1,0 +1,110 @@
+//! LRU cache of compiled models keyed by model id (SPEC.md §9.3: 64 models).
+
+use std::sync::Arc;
+
+use crate::model::Evaluator;
+
+/// Default capacity of the model cache (SPEC.md §9.3).
+pub const DEFAULT_MODEL_CACHE_CAPACITY: usize = 64;
+
+struct Entry {
+    id: u64,
+    model: Arc<dyn Evaluator>,
+    last_used: u64,
+}
+
+/// Least-recently-used cache of loaded models. Lookups by id are linear (capacity is small) and
+/// eviction is deterministic (oldest use first).
+pub struct ModelRegistry {
+    capacity: usize,
+    clock: u64,
+    entries: Vec<Entry>,
+}
+
+impl ModelRegistry {
+    /// Empty cache holding at most `capacity` (≥ 1) models.
+    pub fn new(capacity: usize) -> Self {
+        Self { capacity: capacity.max(1), clock: 0, entries: Vec::new() }
+    }
+
+    /// Capacity of the cache.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Number of loaded models.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether no model is loaded.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    fn tick(&mut self) -> u64 {
+        self.clock += 1;
+        self.clock
+    }
+
+    /// The model with `id`, marked as most recently used.
+    pub fn get(&mut self, id: u64) -> Option<Arc<dyn Evaluator>> {
+        let now = self.tick();
+        self.entries.iter_mut().find(|e| e.id == id).map(|e| {
+            e.last_used = now;
+            Arc::clone(&e.model)
+        })
+    }
+
+    /// Inserts (or replaces) `model` under `id`; returns the id evicted to make room, if any.
+    pub fn insert(&mut self, id: u64, model: Arc<dyn Evaluator>) -> Option<u64> {
+        let now = self.tick();
+        if let Some(e) = self.entries.iter_mut().find(|e| e.id == id) {
+            e.model = model;
+            e.last_used = now;
+            return None;
+        }
+        let mut evicted = None;
+        if self.entries.len() >= self.capacity {
+            let oldest = self.entries.iter().enumerate().min_by_key(|(_, e)| e.last_used).map(|(i, _)| i);
+            if let Some(i) = oldest {
+                evicted = Some(self.entries.swap_remove(i).id);
+            }
+        }
+        self.entries.push(Entry { id, model, last_used: now });
+        evicted
+    }
+
+    /// Removes the model with `id`; returns whether it was loaded.
+    pub fn remove(&mut self, id: u64) -> bool {
+        let before = self.entries.len();
+        self.entries.retain(|e| e.id != id);
+        before != self.entries.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::NullModel;
+
+    fn m(d: usize) -> Arc<dyn Evaluator> {
+        Arc::new(NullModel::new(d, 0).unwrap())
+    }
+
+    #[test]
+    fn evicts_least_recently_used() {
+        let mut r = ModelRegistry::new(2);
+        assert_eq!(r.insert(1, m(1)), None);
+        assert_eq!(r.insert(2, m(2)), None);
+        assert!(r.get(1).is_some());
+        assert_eq!(r.insert(3, m(3)), Some(2));
+        assert!(r.get(2).is_none());
+        assert_eq!(r.get(3).unwrap().dimension(), 3);
+        assert_eq!(r.insert(3, m(4)), None, "replacing does not evict");
+        assert_eq!(r.len(), 2);
+        assert!(r.remove(1));
+        assert!(!r.remove(1));
+        assert_eq!(r.len(), 1);
+    }
+}

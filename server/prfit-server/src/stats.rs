@@ -1,0 +1,127 @@
+//! Server statistics reported by the control command `stats`.
+
+use std::time::Instant;
+
+use prfit_schema::control::{StageStats, StatsReply, StatusCount};
+use prfit_schema::{BatchStatus, N_STAGES, RecordLayout, STAGE_NAMES};
+
+/// Counters of batches, particles, statuses and final stages since start or the last reset.
+#[derive(Debug, Clone)]
+pub struct ServerStats {
+    since: Instant,
+    batches: u64,
+    particles: u64,
+    compute_ns: u64,
+    control_requests: u64,
+    status_counts: [u64; BatchStatus::ALL.len()],
+    stage_counts: [u64; N_STAGES],
+    stage_us: [f64; N_STAGES],
+}
+
+impl Default for ServerStats {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl ServerStats {
+    /// Zeroed counters starting now.
+    pub fn new() -> Self {
+        Self {
+            since: Instant::now(),
+            batches: 0,
+            particles: 0,
+            compute_ns: 0,
+            control_requests: 0,
+            status_counts: [0; BatchStatus::ALL.len()],
+            stage_counts: [0; N_STAGES],
+            stage_us: [0.0; N_STAGES],
+        }
+    }
+
+    fn count_status(&mut self, status: BatchStatus) {
+        if let Some(i) = BatchStatus::ALL.iter().position(|s| *s == status) {
+            self.status_counts[i] += 1;
+        }
+        self.batches += 1;
+    }
+
+    /// Records a failed batch.
+    pub fn record_failed_batch(&mut self, status: BatchStatus) {
+        self.count_status(status);
+    }
+
+    /// Records a successful batch: its records (of `width` entries each) and its compute time.
+    pub fn record_batch(&mut self, records: &[f64], width: usize, compute_ns: u64) {
+        self.count_status(BatchStatus::Ok);
+        self.compute_ns += compute_ns;
+        if width < RecordLayout::FIXED {
+            return;
+        }
+        for rec in records.chunks_exact(width) {
+            self.particles += 1;
+            let code = rec[RecordLayout::STAGE_CODE];
+            if code >= 0.0 && code < N_STAGES as f64 {
+                let c = code as usize;
+                self.stage_counts[c] += 1;
+                let us = rec[RecordLayout::EVAL_US];
+                if us.is_finite() {
+                    self.stage_us[c] += us;
+                }
+            }
+        }
+    }
+
+    /// Records an answered control request.
+    pub fn record_control(&mut self) {
+        self.control_requests += 1;
+    }
+
+    /// Reply of the `stats` command.
+    pub fn reply(&self, models_loaded: usize) -> StatsReply {
+        StatsReply {
+            uptime_s: self.since.elapsed().as_secs_f64(),
+            batches: self.batches,
+            particles: self.particles,
+            compute_s: self.compute_ns as f64 * 1e-9,
+            control_requests: self.control_requests,
+            models_loaded: models_loaded as u32,
+            batch_status: BatchStatus::ALL
+                .iter()
+                .zip(self.status_counts)
+                .filter(|(_, n)| *n > 0)
+                .map(|(s, count)| StatusCount { status: s.name().to_owned(), code: s.code(), count })
+                .collect(),
+            stages: (0..N_STAGES)
+                .filter(|&c| self.stage_counts[c] > 0)
+                .map(|c| StageStats {
+                    code: c as u32,
+                    stage: STAGE_NAMES[c].to_owned(),
+                    count: self.stage_counts[c],
+                    total_us: self.stage_us[c],
+                })
+                .collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_stages_and_statuses() {
+        let mut s = ServerStats::new();
+        // Two records of width 4: one valid (2 µs), one invalid_input (3 µs).
+        s.record_batch(&[1.0, 0.0, 0.0, 2.0, 1e14, 45.0, f64::NAN, 3.0], 4, 10);
+        s.record_failed_batch(BatchStatus::UnknownModel);
+        s.record_control();
+        let r = s.reply(1);
+        assert_eq!((r.batches, r.particles, r.control_requests), (2, 2, 1));
+        assert_eq!(r.stages.len(), 2);
+        assert_eq!((r.stages[0].stage.as_str(), r.stages[0].count, r.stages[0].total_us), ("valid", 1, 2.0));
+        assert_eq!((r.stages[1].code, r.stages[1].total_us), (45, 3.0));
+        assert_eq!(r.batch_status.len(), 2);
+        assert_eq!(r.batch_status[1].status, "unknown_model");
+    }
+}

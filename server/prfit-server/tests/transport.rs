@@ -1,0 +1,539 @@
+//! End-to-end tests of the iceoryx2 transport: real `prfit-server` processes, real shared memory,
+//! the Rust client (SPEC.md §9). Every test uses its own service prefix so tests run in parallel;
+//! spawned servers are killed by a guard.
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use prfit_client::{Client, ClientError};
+use prfit_schema::{BatchStatus, EvalRequestHeader, PROTOCOL_VERSION, RecordLayout};
+use prfit_server::batch::evaluate_particle;
+use prfit_server::{Evaluator, NullModel};
+use serde_json::{Map, Value, json};
+
+const SERVER: &str = env!("CARGO_BIN_EXE_prfit-server");
+const HELPER_ENV: &str = "PRFIT_TEST_HELPER_SERVICE";
+
+/// Unique service prefix of one test.
+fn service(test: &str) -> String {
+    format!("prfit-test-{}-{test}", std::process::id())
+}
+
+/// Distinct suffix for per-server temporary files.
+fn log_id() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
+/// A spawned `prfit-server`; stopped (SIGTERM, then SIGKILL) and reaped on drop. Its log goes to a file that is
+/// printed if the test panics.
+struct ServerGuard {
+    child: Option<Child>,
+    log: PathBuf,
+    config: Option<PathBuf>,
+}
+
+impl ServerGuard {
+    fn spawn(service: &str, config: Option<&str>) -> Self {
+        let log = std::env::temp_dir().join(format!("{service}-{}.log", log_id()));
+        let mut cmd = Command::new(SERVER);
+        cmd.args(["--service", service, "--threads", "2"]);
+        let config = config.map(|text| {
+            let path = std::env::temp_dir().join(format!("{service}-{}.toml", log_id()));
+            std::fs::write(&path, text).unwrap();
+            cmd.arg("--config").arg(&path);
+            path
+        });
+        let file = std::fs::OpenOptions::new().create(true).append(true).open(&log).unwrap();
+        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(file);
+        Self { child: Some(cmd.spawn().expect("spawn prfit-server")), log, config }
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.as_ref().unwrap().id()
+    }
+
+    fn signal(&self, sig: &str) {
+        let ok = Command::new("kill").args([sig, &self.pid().to_string()]).status().unwrap().success();
+        assert!(ok, "kill {sig} failed");
+    }
+
+    /// SIGKILL and reap.
+    fn kill(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    /// Waits for the process to exit (polling up to `timeout`); returns its exit status.
+    fn wait_exit(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
+        let t = Instant::now();
+        while t.elapsed() < timeout {
+            if let Some(s) = self.child.as_mut().unwrap().try_wait().unwrap() {
+                self.child = None;
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+
+    fn log_text(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+}
+
+impl Drop for ServerGuard {
+    fn drop(&mut self) {
+        // Graceful stop (the server removes its resources), SIGKILL as the fallback; then clean
+        // up whatever dead nodes (killed servers or helpers) left behind.
+        if let Some(c) = self.child.as_ref()
+            && Command::new("kill").args(["-TERM", &c.id().to_string()]).status().is_ok_and(|s| s.success())
+        {
+            let _ = self.wait_exit(Duration::from_secs(5));
+        }
+        self.kill();
+        if let Ok(node) = iceoryx2::prelude::NodeBuilder::new().create::<iceoryx2::prelude::ipc::Service>() {
+            let _ = node.try_cleanup_dead_nodes();
+        }
+        if std::thread::panicking() {
+            eprintln!("---- server log {} ----\n{}", self.log.display(), self.log_text());
+        }
+        let _ = std::fs::remove_file(&self.log);
+        if let Some(c) = &self.config {
+            let _ = std::fs::remove_file(c);
+        }
+    }
+}
+
+fn connect(service: &str, deadline: Duration) -> Client {
+    Client::builder()
+        .service(service)
+        .deadline(deadline)
+        .connect_timeout(Duration::from_secs(30))
+        .connect()
+        .expect("connect")
+}
+
+/// Deterministic test parameters in [-1, 1) (64-bit LCG).
+fn params(n: usize, d: usize, seed: u64) -> Vec<f64> {
+    let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(1);
+    (0..n * d)
+        .map(|_| {
+            s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((s >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        })
+        .collect()
+}
+
+/// Asserts that `records` equal the in-process evaluation of `x` bit for bit (except `eval_us`).
+fn assert_matches_in_process(model: &NullModel, x: &[f64], records: &[f64]) {
+    let (d, w) = (model.dimension(), model.record_info().width as usize);
+    assert_eq!(records.len(), x.len() / d * w);
+    let mut expected = vec![0.0; w];
+    for (row, rec) in x.chunks_exact(d).zip(records.chunks_exact(w)) {
+        evaluate_particle(model, row, &mut expected);
+        for k in (0..w).filter(|&k| k != RecordLayout::EVAL_US) {
+            assert_eq!(
+                rec[k].to_bits(),
+                expected[k].to_bits(),
+                "entry {k} differs: {} vs {}",
+                rec[k],
+                expected[k]
+            );
+        }
+    }
+}
+
+fn raw_eval(
+    client: &mut Client,
+    header: EvalRequestHeader,
+    payload: &[f64],
+) -> Result<Vec<f64>, ClientError> {
+    let mut out = Vec::new();
+    client.send_eval(header, payload, &mut |p, _| {
+        out = p.to_vec();
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+#[test]
+fn round_trip_null_model_is_bit_identical() {
+    let svc = service("roundtrip");
+    let _server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(20));
+
+    let pong = client.ping().unwrap();
+    assert_eq!(pong.protocol_version, PROTOCOL_VERSION);
+    let info = client.server_info().unwrap();
+    assert_eq!(
+        (info.service.as_str(), info.threads, info.iceoryx2_version.as_str()),
+        (svc.as_str(), 2, "0.10.0")
+    );
+    let structures = client.control(&json!({"cmd": "list_structures"})).unwrap();
+    assert_eq!(structures["structures"][0], "null:<d>");
+
+    let h = client.load_model("null:17", "hrc", Map::new()).unwrap();
+    assert_eq!((h.dim, h.record.width, h.description.as_str()), (17, 9, "null:17"));
+    assert_eq!(h.model_id, prfit_schema::model_id_of("null:17"));
+    assert_eq!(h.layout["parameters"].as_array().unwrap().len(), 17);
+    let again = client.load_model("null:17", "hrc", Map::new()).unwrap();
+    assert_eq!(again.model_id, h.model_id, "model ids are stable");
+
+    let model = NullModel::new(17, 0).unwrap();
+    let x = params(64, 17, 1);
+    let r = client.evaluate(h.model_id, &x, 64).unwrap();
+    assert_eq!((r.info.n_particles, r.info.layout.width()), (64, 9));
+    assert_matches_in_process(&model, &x, &r.records);
+    assert_eq!(r.record(3).unwrap().stage(), Some("valid"));
+
+    // Caller buffer, other batch sizes, a single particle.
+    let mut out = vec![f64::NAN; 200 * 9 + 5];
+    for (n, seed) in [(200, 2), (1, 3), (7, 4)] {
+        let x = params(n, 17, seed);
+        let info = client.evaluate_into(h.model_id, &x, n, &mut out).unwrap();
+        assert_eq!(info.n_particles, n);
+        assert_matches_in_process(&model, &x, &out[..n * 9]);
+    }
+    // Larger than both initial slice capacities: request and response segments grow.
+    let x_big = params(3000, 17, 5);
+    let r = client.evaluate(h.model_id, &x_big, 3000).unwrap();
+    assert_matches_in_process(&model, &x_big, &r.records);
+
+    let short = client.evaluate_into(h.model_id, &x, 64, &mut out[..10]).unwrap_err();
+    assert!(matches!(short, ClientError::InvalidArgument(_)), "{short:?}");
+
+    let detail = client.evaluate_detail(h.model_id, &x[..17]).unwrap();
+    let mut rec = [0.0; 9];
+    model.evaluate(&x[..17], &mut rec);
+    assert_eq!(detail["fval"].as_f64().unwrap().to_bits(), rec[0].to_bits());
+    assert_eq!(detail["stage"], "valid");
+
+    let stats = client.stats(false).unwrap();
+    assert_eq!(stats.particles, 64 + 200 + 1 + 7 + 3000);
+    assert_eq!(stats.stages[0].stage, "valid");
+    assert_eq!(stats.stages[0].count, 3272);
+    assert!(client.unload_model(h.model_id).unwrap());
+}
+
+#[test]
+fn bad_requests_get_error_responses_and_the_server_keeps_serving() {
+    let svc = service("bad");
+    let _server = ServerGuard::spawn(&svc, Some("max_batch_particles = 100\n"));
+    let mut client = connect(&svc, Duration::from_secs(20));
+    let h = client.load_model("null:5", "hrc", Map::new()).unwrap();
+    let model = NullModel::new(5, 0).unwrap();
+    let good = params(4, 5, 9);
+    let check_alive = |client: &mut Client| {
+        let r = client.evaluate(h.model_id, &good, 4).expect("server still serves");
+        assert_matches_in_process(&model, &good, &r.records);
+    };
+
+    let base = EvalRequestHeader::new(77, h.model_id, 4, 5, 0);
+    let cases: [(EvalRequestHeader, usize, BatchStatus); 8] = [
+        (
+            EvalRequestHeader { protocol_version: PROTOCOL_VERSION + 1, ..base },
+            20,
+            BatchStatus::ProtocolMismatch,
+        ),
+        (EvalRequestHeader { model_id: h.model_id ^ 0xdead, ..base }, 20, BatchStatus::UnknownModel),
+        (EvalRequestHeader { n_particles: 5, ..base }, 20, BatchStatus::Malformed),
+        (EvalRequestHeader { n_particles: 3, ..base }, 20, BatchStatus::Malformed),
+        (EvalRequestHeader { flags: 4, ..base }, 20, BatchStatus::Malformed),
+        (EvalRequestHeader { n_particles: 101, ..base }, 505, BatchStatus::OversizedBatch),
+        (EvalRequestHeader { n_particles: 5, n_params: 4, ..base }, 20, BatchStatus::DimensionMismatch),
+        (EvalRequestHeader { deadline_unix_ns: 1, ..base }, 20, BatchStatus::DeadlineExpired),
+    ];
+    for (header, len, status) in cases {
+        let payload = vec![0.25; len];
+        let e = raw_eval(&mut client, header, &payload).unwrap_err();
+        assert_eq!(e, ClientError::Batch(status), "header {header:?}");
+        check_alive(&mut client);
+    }
+
+    // Non-finite parameters are per-particle `invalid_input`, not batch errors.
+    let mut x = params(3, 5, 10);
+    x[2] = f64::NAN;
+    x[5 + 4] = f64::INFINITY;
+    let r = client.evaluate(h.model_id, &x, 3).unwrap();
+    for i in 0..2 {
+        let rec = r.record(i).unwrap();
+        assert_eq!((rec.stage_code(), rec.fval()), (Some(45), 1e14));
+        assert!(rec.obj_phys().iter().all(|v| v.is_nan()));
+    }
+    assert_eq!(r.record(2).unwrap().stage(), Some("valid"));
+    assert_matches_in_process(&model, &x, &r.records);
+
+    // Control plane: malformed JSON, unknown command, missing fields, unknown structure.
+    for (payload, status) in [
+        (&b"{\"cmd\": \"ping\""[..], BatchStatus::BadCommand),
+        (&b"{\"cmd\": \"reboot\"}"[..], BatchStatus::BadCommand),
+        (&b"{\"cmd\": \"load_model\"}"[..], BatchStatus::BadCommand),
+        (&b"\xff\xfe"[..], BatchStatus::Malformed),
+        (&b"{\"cmd\": \"load_model\", \"structure\": \"6-RUS:G6P4\"}"[..], BatchStatus::ModelError),
+        (&b"{\"cmd\": \"load_model\", \"structure\": \"null:0\"}"[..], BatchStatus::ModelError),
+        (&b"{\"cmd\": \"unload_model\", \"model_id\": \"zz\"}"[..], BatchStatus::BadCommand),
+    ] {
+        match client.control_raw(payload).unwrap_err() {
+            ClientError::Command(e) => assert_eq!(e.code, status.code(), "{e:?}"),
+            e => panic!("unexpected {e:?}"),
+        }
+        check_alive(&mut client);
+    }
+    let stats = client.stats(false).unwrap();
+    let failed: u64 = stats.batch_status.iter().filter(|s| s.code != 0).map(|s| s.count).sum();
+    assert_eq!(failed, 8);
+}
+
+#[test]
+fn concurrent_clients_get_their_own_results() {
+    let svc = Arc::new(service("concurrent"));
+    let _server = ServerGuard::spawn(&svc, None);
+    let threads: Vec<_> = (0..2u64)
+        .map(|t| {
+            let svc = Arc::clone(&svc);
+            std::thread::spawn(move || {
+                let mut client = connect(&svc, Duration::from_secs(30));
+                let d = 6 + t as usize;
+                let h = client.load_model(&format!("null:{d}"), "hrc", Map::new()).unwrap();
+                let model = NullModel::new(d, 0).unwrap();
+                for i in 0..150 {
+                    let n = 1 + (i % 40);
+                    let x = params(n, d, 1000 * t + i as u64);
+                    let r = client.evaluate(h.model_id, &x, n).unwrap();
+                    assert_matches_in_process(&model, &x, &r.records);
+                }
+            })
+        })
+        .collect();
+    for t in threads {
+        t.join().expect("client thread");
+    }
+}
+
+/// Helper process for [`killed_client_does_not_stop_the_server`]: connects, loads a slow model,
+/// prints `sending`, then blocks in a batch until it is killed. A no-op in normal test runs.
+#[test]
+fn helper_client_process() {
+    let Ok(svc) = std::env::var(HELPER_ENV) else {
+        return;
+    };
+    let mut client = connect(&svc, Duration::from_secs(60));
+    let mut opts = Map::new();
+    opts.insert("sleep_us".into(), json!(150_000));
+    let h = client.load_model("null:4", "hrc", opts).unwrap();
+    println!("sending");
+    let _ = client.evaluate(h.model_id, &params(8, 4, 5), 8);
+    println!("unexpectedly finished");
+}
+
+#[test]
+fn killed_client_does_not_stop_the_server() {
+    let svc = service("sigkill");
+    let _server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(30));
+    let h = client.load_model("null:3", "hrc", Map::new()).unwrap();
+    let model = NullModel::new(3, 0).unwrap();
+    for round in 0..3 {
+        let mut helper = Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "helper_client_process", "--nocapture", "--test-threads", "1"])
+            .env(HELPER_ENV, &svc)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut lines = BufReader::new(helper.stdout.take().unwrap()).lines();
+        let seen = lines.by_ref().map_while(Result::ok).any(|l| l.contains("sending"));
+        assert!(seen, "helper did not reach the request");
+        std::thread::sleep(Duration::from_millis(100));
+        helper.kill().unwrap();
+        helper.wait().unwrap();
+        let rest: String = lines.map_while(Result::ok).collect();
+        assert!(!rest.contains("unexpectedly finished"), "helper was not killed mid-request");
+
+        let x = params(10, 3, round);
+        let r = client.evaluate(h.model_id, &x, 10).expect("server serves after a client was killed");
+        assert_matches_in_process(&model, &x, &r.records);
+    }
+    assert!(client.ping().is_ok());
+}
+
+#[test]
+fn killed_server_fails_pending_call_and_restart_recovers() {
+    let svc = service("restart");
+    let mut server = ServerGuard::spawn(&svc, None);
+    let deadline = Duration::from_secs(4);
+    let mut client = connect(&svc, deadline);
+    let fast = client.load_model("null:17", "hrc", Map::new()).unwrap();
+    let mut opts = Map::new();
+    opts.insert("sleep_us".into(), json!(3_000_000));
+    let slow = client.load_model("null:2", "hrc", opts).unwrap();
+
+    let pid = server.pid();
+    let killer = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        Command::new("kill").args(["-KILL", &pid.to_string()]).status().unwrap();
+    });
+    let t = Instant::now();
+    let e = client.evaluate(slow.model_id, &[0.1, 0.2], 1).unwrap_err();
+    let waited = t.elapsed();
+    killer.join().unwrap();
+    assert!(matches!(e, ClientError::ServerGone | ClientError::Timeout(_)), "{e:?}");
+    assert!(waited < deadline + Duration::from_secs(1), "call failed only after {waited:?}");
+    eprintln!("pending call failed after {waited:?} with {e}");
+    server.kill();
+
+    // Without a server: a bounded failure.
+    let t = Instant::now();
+    let e = client.evaluate(fast.model_id, &params(2, 17, 1), 2).unwrap_err();
+    assert!(matches!(e, ClientError::NoServer | ClientError::ServerGone | ClientError::Timeout(_)), "{e:?}");
+    assert!(t.elapsed() < deadline + Duration::from_secs(1));
+
+    // Restart: the same client works again; the model is reloaded transparently (same id).
+    let _server2 = ServerGuard::spawn(&svc, None);
+    let model = NullModel::new(17, 0).unwrap();
+    let x = params(64, 17, 2);
+    let t = Instant::now();
+    let r = loop {
+        match client.evaluate(fast.model_id, &x, 64) {
+            Ok(r) => break r,
+            Err(ClientError::NoServer | ClientError::ServerGone | ClientError::Timeout(_))
+                if t.elapsed() < Duration::from_secs(20) =>
+            {
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            Err(e) => panic!("after restart: {e:?}"),
+        }
+    };
+    assert_matches_in_process(&model, &x, &r.records);
+}
+
+#[test]
+fn sigterm_shuts_down_gracefully_and_second_instance_is_refused() {
+    let svc = service("sigterm");
+    let mut server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(10));
+    assert!(client.ping().is_ok());
+
+    let mut second = ServerGuard::spawn(&svc, None);
+    let status = second.wait_exit(Duration::from_secs(20)).expect("second server must give up");
+    assert!(!status.success(), "a second server on the same service must fail");
+    assert!(second.log_text().contains("another prfit-server"), "{}", second.log_text());
+    assert!(client.ping().is_ok(), "the first server still serves");
+
+    server.signal("-TERM");
+    let status = server.wait_exit(Duration::from_secs(10)).expect("server exits on SIGTERM");
+    assert!(status.success(), "exit status {status:?}");
+    assert!(server.log_text().contains("prfit-server stopped"));
+}
+
+#[test]
+fn null_model_round_trip_latency_64x17() {
+    let svc = service("latency");
+    let _server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(20));
+    let h = client.load_model("null:17", "hrc", Map::new()).unwrap();
+    let x = params(64, 17, 3);
+    let mut out = vec![0.0; 64 * 9];
+    for _ in 0..200 {
+        client.evaluate_into(h.model_id, &x, 64, &mut out).unwrap();
+    }
+    let (mut us, mut server_us): (Vec<f64>, Vec<f64>) = (0..2000)
+        .map(|_| {
+            let t = Instant::now();
+            let info = client.evaluate_into(h.model_id, &x, 64, &mut out).unwrap();
+            (t.elapsed().as_secs_f64() * 1e6, info.compute_ns as f64 * 1e-3)
+        })
+        .unzip();
+    us.sort_by(f64::total_cmp);
+    server_us.sort_by(f64::total_cmp);
+    let p = |v: &[f64], q: f64| v[((v.len() - 1) as f64 * q) as usize];
+    eprintln!(
+        "null 64x17 round trip ({} build): p50 {:.1} us, p90 {:.1} us, p99 {:.1} us; server compute p50 {:.1} us",
+        if cfg!(debug_assertions) { "debug" } else { "release" },
+        p(&us, 0.5),
+        p(&us, 0.9),
+        p(&us, 0.99),
+        p(&server_us, 0.5),
+    );
+    let v: Value = client.control(&json!({"cmd": "stats"})).unwrap();
+    assert_eq!(v["particles"], 64 * 2200);
+}
+
+#[test]
+fn restart_after_crash_without_clients() {
+    let svc = service("crash");
+    let mut server = ServerGuard::spawn(&svc, None);
+    connect(&svc, Duration::from_secs(10)).ping().unwrap();
+    server.kill(); // SIGKILL: stale node and services stay behind
+    let _server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(10));
+    let h = client.load_model("null:2", "hrc", Map::new()).unwrap();
+    assert_eq!(client.evaluate(h.model_id, &[0.5, 0.5], 1).unwrap().record(0).unwrap().fval(), 0.5);
+}
+
+const STALE_ENV: &str = "PRFIT_TEST_STALE_HOLDER_SERVICE";
+
+/// Helper process for [`incompatible_stale_service_needs_force_recreate`]: creates
+/// `<prefix>/eval` with a QoS the server does not accept, prints `created`, and waits to be killed.
+/// A no-op in normal test runs.
+#[test]
+fn helper_stale_service_holder() {
+    use iceoryx2::prelude::*;
+    let Ok(svc) = std::env::var(STALE_ENV) else {
+        return;
+    };
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let name = ServiceName::new(&format!("{svc}/eval")).unwrap();
+    let _stale = node
+        .service_builder(&name)
+        .request_response::<[f64], [f64]>()
+        .request_user_header::<EvalRequestHeader>()
+        .response_user_header::<prfit_schema::EvalResponseHeader>()
+        .max_clients(3)
+        .enable_fire_and_forget_requests(true)
+        .create()
+        .unwrap();
+    println!("created");
+    std::thread::sleep(Duration::from_secs(60));
+}
+
+#[test]
+fn incompatible_stale_service_needs_force_recreate() {
+    let svc = service("stale");
+    let mut holder = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "helper_stale_service_holder", "--nocapture", "--test-threads", "1"])
+        .env(STALE_ENV, &svc)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(holder.stdout.take().unwrap()).lines();
+    assert!(lines.by_ref().map_while(Result::ok).any(|l| l.contains("created")));
+
+    let mut refused = ServerGuard::spawn(&svc, None);
+    let status = refused.wait_exit(Duration::from_secs(20)).expect("server gives up");
+    assert!(!status.success());
+    assert!(refused.log_text().contains("after 5 attempts"), "{}", refused.log_text());
+
+    let server = ServerGuard::spawn(&svc, Some("force_recreate = true\n"));
+    // Force removal is an operator action without clients: connect only once the new services exist
+    // (a client opening the stale service just before its removal would stay on the orphan).
+    let t = Instant::now();
+    while !server.log_text().contains("prfit-server ready") {
+        assert!(t.elapsed() < Duration::from_secs(20), "{}", server.log_text());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(server.log_text().contains("force_recreate: removed stale service"));
+    let mut client = connect(&svc, Duration::from_secs(10));
+    let h = client.load_model("null:1", "hrc", Map::new()).unwrap();
+    assert_eq!(client.evaluate(h.model_id, &[2.0], 1).unwrap().record(0).unwrap().fval(), 4.0);
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    assert_eq!(client.evaluate(h.model_id, &[3.0], 1).unwrap().record(0).unwrap().fval(), 9.0);
+}
