@@ -127,25 +127,42 @@ pub struct RecordInfo {
     pub n_objectives: u32,
     /// Number of constraints.
     pub n_constraints: u32,
-    /// Name of every record entry, in order (see [`record_fields`]).
+    /// Name of every record entry, in order (see [`record_fields`]); the entries after the
+    /// constraints are the extras (`width − (4 + 2·n_objectives + n_constraints)` of them).
     pub fields: Vec<String>,
 }
 
 impl RecordInfo {
-    /// Record info for the given objective and constraint names.
+    /// Record info for the given objective and constraint names (no extras).
     pub fn new<S: AsRef<str>>(objectives: &[S], constraints: &[S]) -> Self {
-        let layout = RecordLayout::new(objectives.len() as u32, constraints.len() as u32);
+        Self::with_extras(objectives, constraints, &[] as &[&str])
+    }
+
+    /// Record info with trailing physical `extras` after the constraints (e.g.
+    /// [`crate::RECORD_EXTRAS`], SPEC.md §5.7).
+    pub fn with_extras<S: AsRef<str>, E: AsRef<str>>(
+        objectives: &[S],
+        constraints: &[S],
+        extras: &[E],
+    ) -> Self {
+        let layout = RecordLayout::new(objectives.len() as u32, constraints.len() as u32)
+            .with_extras(extras.len() as u32);
+        let mut fields = record_fields(objectives, constraints);
+        fields.extend(extras.iter().map(|e| e.as_ref().to_owned()));
         Self {
             width: layout.width() as u32,
             n_objectives: layout.n_objectives,
             n_constraints: layout.n_constraints,
-            fields: record_fields(objectives, constraints),
+            fields,
         }
     }
 
-    /// The [`RecordLayout`] of this info.
+    /// The [`RecordLayout`] of this info (`n_extras` from the width, as for
+    /// [`crate::EvalResponseHeader::record_layout`]).
     pub fn layout(&self) -> RecordLayout {
-        RecordLayout::new(self.n_objectives, self.n_constraints)
+        let base = RecordLayout::new(self.n_objectives, self.n_constraints);
+        let n_extras = (self.width as usize).saturating_sub(base.width());
+        base.with_extras(u32::try_from(n_extras).unwrap_or(0))
     }
 }
 
@@ -247,9 +264,12 @@ pub struct StatsReply {
 }
 
 /// Converts a record into the `prfit eval --json` particle object (INTERFACES.md §3); NaN → null.
+/// `physical` holds the physical objective values followed by the extras (named by the trailing
+/// `fields`, e.g. `link_outer_diameter`, `link_wall_thickness`), as `prfit eval` prints them.
 pub fn record_json(info: &RecordInfo, values: &[f64]) -> Value {
     let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
-    let Some(r) = Record::new(info.layout(), values) else {
+    let layout = info.layout();
+    let Some(r) = Record::new(layout, values) else {
         return Value::Null;
     };
     let n_obj = info.n_objectives as usize;
@@ -263,6 +283,10 @@ pub fn record_json(info: &RecordInfo, values: &[f64]) -> Value {
         let name = obj_names.get(k).copied().unwrap_or("?").to_owned();
         objectives.insert(name.clone(), num(r.obj_norm()[k]));
         physical.insert(name, num(r.obj_phys()[k]));
+    }
+    let extra_names = info.fields.get(layout.extras_offset()..).unwrap_or(&[]);
+    for (k, v) in r.extras().iter().enumerate() {
+        physical.insert(extra_names.get(k).map_or("?", String::as_str).to_owned(), num(*v));
     }
     let mut constraints = Map::new();
     for (k, g) in r.constraints().iter().enumerate() {
@@ -356,6 +380,15 @@ mod tests {
         assert_eq!(v["physical"]["f1"], Value::Null);
         assert_eq!(v["constraints"]["g1"], -1.0);
         assert_eq!(record_json(&info, &[1.0]), Value::Null);
+
+        let info = RecordInfo::with_extras(&["f1"], &["g1"], &crate::RECORD_EXTRAS);
+        assert_eq!((info.width, info.layout().n_extras), (9, 2));
+        assert_eq!(info.fields[7..], ["link_outer_diameter", "link_wall_thickness"]);
+        let v = record_json(&info, &[2.0, 0.0, 1.0, 3.5, 0.25, 0.5, -1.0, 0.04, f64::NAN]);
+        assert_eq!(v["constraints"].as_object().unwrap().len(), 1);
+        assert_eq!(v["physical"]["f1"], 0.5);
+        assert_eq!(v["physical"]["link_outer_diameter"], 0.04);
+        assert_eq!(v["physical"]["link_wall_thickness"], Value::Null);
     }
 
     #[test]

@@ -81,7 +81,8 @@ pub struct EvalResponseHeader {
     pub model_id: u64,
     /// Number of records in the payload.
     pub n_particles: u32,
-    /// `f64` per record: `4 + 2·n_objectives + n_constraints` ([`RecordLayout::width`]).
+    /// `f64` per record: `4 + 2·n_objectives + n_constraints + n_extras` ([`RecordLayout::width`]);
+    /// the number of trailing extras is what remains after the constraints.
     pub record_width: u32,
     /// Number of objectives in each record.
     pub n_objectives: u32,
@@ -126,9 +127,13 @@ impl EvalRequestHeader {
 }
 
 impl EvalResponseHeader {
-    /// Record layout announced by this header.
+    /// Record layout announced by this header; `n_extras` is `record_width − (4 + 2·n_objectives +
+    /// n_constraints)` (0 if `record_width` is smaller, which the client then rejects as a width
+    /// mismatch).
     pub fn record_layout(&self) -> RecordLayout {
-        RecordLayout { n_objectives: self.n_objectives, n_constraints: self.n_constraints }
+        let base = RecordLayout::new(self.n_objectives, self.n_constraints);
+        let n_extras = (self.record_width as usize).saturating_sub(base.width());
+        base.with_extras(u32::try_from(n_extras).unwrap_or(0))
     }
 
     /// Status of the batch; unknown codes map to `Err(code)`.
@@ -301,18 +306,28 @@ pub fn stage_code(name: &str) -> Option<u32> {
     STAGE_NAMES.iter().position(|&n| n == name).map(|i| i as u32)
 }
 
-/// Layout of one per-particle record (SPEC.md §9.3):
-/// `[fval, stage_code, assembly_mode, eval_us, obj_norm[n_obj], obj_phys[n_obj], g[n_con]]`.
+/// Layout of one per-particle record (SPEC.md §5.7, §9.3):
+/// `[fval, stage_code, assembly_mode, eval_us, obj_norm[n_obj], obj_phys[n_obj], g[n_con], extras[n_extras]]`.
 ///
 /// All entries are `f64`; integers (`stage_code`, `assembly_mode`) are exact small integers;
 /// `null` (not reached / not applicable) is NaN. Objective and constraint order is the model layout.
+/// The extras are further physical values of the model ([`RECORD_EXTRAS`] for the fitness
+/// models, none for `null:<d>`).
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct RecordLayout {
     /// Number of objectives (`obj_norm` and `obj_phys` each have this many entries).
     pub n_objectives: u32,
     /// Number of raw constraint values `g` (≤ 0 feasible).
     pub n_constraints: u32,
+    /// Number of trailing physical extras after the constraints (SPEC.md §5.7).
+    #[serde(default)]
+    pub n_extras: u32,
 }
+
+/// Names of the record extras of the fitness models, in record order: the link tube section
+/// chosen by the design optimization, outer diameter and wall thickness in m, NaN when it did not
+/// run (SPEC.md §5.7, §7).
+pub const RECORD_EXTRAS: [&str; 2] = ["link_outer_diameter", "link_wall_thickness"];
 
 impl RecordLayout {
     /// Number of leading scalar fields (`fval`, `stage_code`, `assembly_mode`, `eval_us`).
@@ -326,14 +341,19 @@ impl RecordLayout {
     /// Offset of `eval_us` (µs; the only entry excluded from bitwise determinism, SPEC.md §5.6).
     pub const EVAL_US: usize = 3;
 
-    /// Layout with `n_objectives` objectives and `n_constraints` constraints.
+    /// Layout with `n_objectives` objectives, `n_constraints` constraints and no extras.
     pub const fn new(n_objectives: u32, n_constraints: u32) -> Self {
-        Self { n_objectives, n_constraints }
+        Self { n_objectives, n_constraints, n_extras: 0 }
     }
 
-    /// Record width in `f64`: `4 + 2·n_objectives + n_constraints`.
+    /// The same layout with `n_extras` trailing extras.
+    pub const fn with_extras(self, n_extras: u32) -> Self {
+        Self { n_extras, ..self }
+    }
+
+    /// Record width in `f64`: `4 + 2·n_objectives + n_constraints + n_extras`.
     pub const fn width(&self) -> usize {
-        Self::FIXED + 2 * self.n_objectives as usize + self.n_constraints as usize
+        self.extras_offset() + self.n_extras as usize
     }
 
     /// Offset of the first normalized objective.
@@ -349,6 +369,11 @@ impl RecordLayout {
     /// Offset of the first raw constraint value.
     pub const fn constraints_offset(&self) -> usize {
         Self::FIXED + 2 * self.n_objectives as usize
+    }
+
+    /// Offset of the first extra (one past the last constraint value).
+    pub const fn extras_offset(&self) -> usize {
+        self.constraints_offset() + self.n_constraints as usize
     }
 
     /// View of record `i` of a response payload (`None` if out of range).
@@ -417,13 +442,18 @@ impl<'a> Record<'a> {
 
     /// Raw constraint values (≤ 0 feasible, NaN = not reached).
     pub fn constraints(&self) -> &'a [f64] {
-        &self.values[self.layout.constraints_offset()..]
+        &self.values[self.layout.constraints_offset()..self.layout.extras_offset()]
+    }
+
+    /// Trailing physical extras (SI units, NaN = not reached), e.g. [`RECORD_EXTRAS`].
+    pub fn extras(&self) -> &'a [f64] {
+        &self.values[self.layout.extras_offset()..]
     }
 }
 
 /// Fills `out` (one record of `layout`) with the `invalid_input` result (SPEC.md §5.2, §5.7):
 /// `fval` = 1e14, stage 45, assembly mode null, every normalized objective = the penalty, physical
-/// values and constraints null. `eval_us` is left unchanged.
+/// values, constraints and extras null. `eval_us` is left unchanged.
 pub fn fill_invalid_input_record(layout: RecordLayout, out: &mut [f64]) {
     out[RecordLayout::FVAL] = FVAL_INVALID_INPUT;
     out[RecordLayout::STAGE_CODE] = f64::from(STAGE_INVALID_INPUT);
@@ -655,6 +685,22 @@ mod tests {
         assert_eq!(r.obj_phys(), &[19.0, 20.0, 21.0]);
         assert_eq!(r.constraints(), &[22.0, 23.0]);
         assert!(l.record(&payload, 2).is_none());
+        assert!(r.extras().is_empty());
+    }
+
+    #[test]
+    fn record_extras_follow_the_constraints() {
+        let l = RecordLayout::new(1, 2).with_extras(2);
+        assert_eq!((l.width(), l.extras_offset()), (4 + 2 + 2 + 2, 8));
+        let payload: Vec<f64> = (0..l.width()).map(|v| v as f64).collect();
+        let r = l.record(&payload, 0).unwrap();
+        assert_eq!(r.constraints(), &[6.0, 7.0]);
+        assert_eq!(r.extras(), &[8.0, 9.0]);
+        let h =
+            EvalResponseHeader { n_objectives: 1, n_constraints: 2, record_width: 10, ..Default::default() };
+        assert_eq!(h.record_layout(), l);
+        let h = EvalResponseHeader { record_width: 3, ..h };
+        assert_eq!(h.record_layout().n_extras, 0, "a too small width is not wrapped around");
     }
 
     #[test]

@@ -22,19 +22,26 @@ use prfit::{
     prfit_load_model,
 };
 
-/// `target/<profile>`: the parent of the `deps` directory holding this test executable.
-fn profile_dir() -> PathBuf {
+/// `target/<profile>/deps`, the directory of this test executable. The C libraries built for this
+/// test live here: cargo copies `cdylib`/`staticlib` outputs up to `target/<profile>` only when
+/// they are built directly, so the copies there may be stale.
+fn deps_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("current_exe");
-    exe.parent().and_then(Path::parent).expect("test executable lives in target/<profile>/deps").to_owned()
+    exe.parent().expect("test executable lives in target/<profile>/deps").to_owned()
+}
+
+/// `target/<profile>`, where cargo places binaries such as `prfit-server`.
+fn profile_dir() -> PathBuf {
+    deps_dir().parent().expect("target/<profile>/deps has a parent").to_owned()
 }
 
 fn manifest_dir() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// An existing build artifact of the profile, or a clear failure telling how to build it.
-fn artifact(name: &str, build_hint: &str) -> PathBuf {
-    let path = profile_dir().join(name);
+/// An existing build artifact in `dir`, or a clear failure telling how to build it.
+fn artifact(dir: &Path, name: &str, build_hint: &str) -> PathBuf {
+    let path = dir.join(name);
     assert!(
         path.is_file(),
         "{} is missing: build it first with `{build_hint}` (same profile as this test)",
@@ -44,7 +51,8 @@ fn artifact(name: &str, build_hint: &str) -> PathBuf {
 }
 
 fn server_binary() -> PathBuf {
-    artifact(&format!("prfit-server{}", std::env::consts::EXE_SUFFIX), "cargo build -p prfit-server")
+    let name = format!("prfit-server{}", std::env::consts::EXE_SUFFIX);
+    artifact(&profile_dir(), &name, "cargo build -p prfit-server")
 }
 
 /// Unique service prefix of one test.
@@ -92,12 +100,12 @@ fn example(link: Link) -> &'static Path {
             .arg(&exe);
         match link {
             Link::Shared => {
-                let lib = artifact("libprfit.so", "cargo build -p prfit-c");
-                cmd.arg(&lib).arg(format!("-Wl,-rpath,{}", profile_dir().display())).arg("-lm");
+                let lib = artifact(&deps_dir(), "libprfit.so", "cargo test -p prfit-c");
+                cmd.arg(&lib).arg(format!("-Wl,-rpath,{}", deps_dir().display())).arg("-lm");
             }
             Link::Static => {
                 // The native libraries documented in prfit.h (`--print native-static-libs`).
-                let lib = artifact("libprfit.a", "cargo build -p prfit-c");
+                let lib = artifact(&deps_dir(), "libprfit.a", "cargo test -p prfit-c");
                 cmd.arg(&lib).args(["-lgcc_s", "-lutil", "-lrt", "-lpthread", "-lm", "-ldl", "-lc"]);
             }
         }
@@ -139,6 +147,8 @@ impl Drop for Server {
         let _ = self.child.wait();
         if std::thread::panicking() {
             eprintln!("prfit-server log ({}):\n{}", self.service, self.log());
+        } else {
+            let _ = std::fs::remove_file(&self.log);
         }
     }
 }

@@ -17,13 +17,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::ArgGroup;
-use prfit_core::evaluation::model::RECORD_EXTRAS;
-use prfit_core::task::Constraint;
 use prfit_core::evaluation::{
-    Detail, DetailSample, Evaluation, Model, Workspace, evaluate_batch_in, evaluate_detail, evaluate_record,
+    Detail, Evaluation, Model, Workspace, evaluate_batch_in, evaluate_detail, evaluate_record,
 };
+use prfit_core::report::{Names, ParticleJson, physical_values};
+use prfit_core::task::Constraint;
 use rayon::prelude::*;
-use serde::ser::{Serialize, SerializeMap, SerializeSeq, Serializer};
 
 use crate::error::CliError;
 use crate::model::ModelArgs;
@@ -55,9 +54,18 @@ pub struct EvalArgs {
     #[arg(long)]
     detail: bool,
 
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: all cores; in-process evaluation only).
     #[arg(long, value_name = "N")]
     threads: Option<NonZeroUsize>,
+
+    /// Evaluate through a running `prfit-server` over shared memory instead of in-process
+    /// (identical results; not with `--detail`).
+    #[arg(long, conflicts_with = "detail")]
+    server: bool,
+
+    /// Service name of the server (default: `$PRFIT_SERVICE`, else `prfit`).
+    #[arg(long, value_name = "NAME", requires = "server")]
+    service: Option<String>,
 }
 
 /// One particle as given on the command line.
@@ -114,31 +122,32 @@ impl EvalArgs {
 
 /// Runs `prfit eval`.
 pub fn run(args: &EvalArgs) -> Result<(), CliError> {
-    let model = args.model.compile()?;
+    let (model, task_source) = args.model.compile_with_source()?;
     let particles = args.particles()?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads.map_or(0, NonZeroUsize::get))
-        .build()
-        .map_err(|e| CliError::System(format!("cannot start the worker threads: {e}")))?;
-    let start = Instant::now();
-    let results = if args.detail {
-        evaluate_with_detail(&pool, &model, &particles)
+    let (results, wall, threads) = if args.server {
+        let start = Instant::now();
+        let (results, threads) = evaluate_on_server(args, &model, &task_source, &particles)?;
+        (results, start.elapsed().as_secs_f64(), threads)
     } else {
-        evaluate_particles(&pool, &model, &particles)?
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(args.threads.map_or(0, NonZeroUsize::get))
+            .build()
+            .map_err(|e| CliError::System(format!("cannot start the worker threads: {e}")))?;
+        let start = Instant::now();
+        let results = if args.detail {
+            evaluate_with_detail(&pool, &model, &particles)
+        } else {
+            evaluate_particles(&pool, &model, &particles)?
+        };
+        (results, start.elapsed().as_secs_f64(), pool.current_num_threads())
     };
-    let wall = start.elapsed().as_secs_f64();
 
     let mut out = io::stdout().lock();
     let names = Names::new(&model);
     if args.json {
         write_json(&mut out, &names, &results)?;
     } else {
-        let heading = Heading {
-            model: &model,
-            task: args.model.task_label(),
-            threads: pool.current_num_threads(),
-            wall,
-        };
+        let heading = Heading { model: &model, task: args.model.task_label(), threads, wall };
         write_report(&mut out, &heading, &names, &results)?;
     }
     out.flush()?;
@@ -163,10 +172,64 @@ fn evaluate_particles(
     particles: &[Vec<f64>],
 ) -> Result<Vec<Outcome>, CliError> {
     let (d, w) = (model.dimension(), model.record().width());
+    let n_batch = particles.iter().filter(|p| p.len() == d).count();
     let batch: Vec<f64> = particles.iter().filter(|p| p.len() == d).flatten().copied().collect();
-    let mut records = vec![f64::NAN; batch.len() / d * w];
+    let mut records = vec![f64::NAN; n_batch * w];
     evaluate_batch_in(pool, model, &batch, &mut records).map_err(|e| CliError::System(e.to_string()))?;
+    outcomes(model, particles, &records)
+}
 
+/// Evaluates `particles` through `prfit-server` (`--server`, SPEC.md §9): loads the model by
+/// structure and task source, sends the rows of the model's dimension as batches of at most
+/// `max_batch_particles`, and decodes the records with the local model's layout (the other rows
+/// are `invalid_input` in-process, as they cannot be sent). Returns the outcomes in input order
+/// and the server's thread count.
+fn evaluate_on_server(
+    args: &EvalArgs,
+    model: &Model,
+    task_source: &str,
+    particles: &[Vec<f64>],
+) -> Result<(Vec<Outcome>, usize), CliError> {
+    let server_error = |e: prfit_client::ClientError| CliError::System(format!("prfit-server: {e}"));
+    let mut builder = prfit_client::Client::builder().connect_timeout(SERVER_CONNECT_TIMEOUT);
+    if let Some(service) = &args.service {
+        builder = builder.service(service.as_str());
+    }
+    let mut client = builder.connect().map_err(server_error)?;
+    let info = client.server_info().map_err(server_error)?;
+    let handle =
+        client.load_model(&args.model.structure, task_source, Default::default()).map_err(server_error)?;
+    let (d, w) = (model.dimension(), model.record().width());
+    if handle.dim != d || handle.record.width as usize != w || handle.model_id != model.id() {
+        return Err(CliError::System(format!(
+            "prfit-server: model {:016x} (dimension {}, record width {}) differs from the local model \
+             {:016x} (dimension {d}, record width {w})",
+            handle.model_id,
+            handle.dim,
+            handle.record.width,
+            model.id()
+        )));
+    }
+    let batch: Vec<f64> = particles.iter().filter(|p| p.len() == d).flatten().copied().collect();
+    let chunk = info.max_batch_particles.max(1) as usize;
+    let mut records = Vec::with_capacity(batch.len() / d.max(1) * w);
+    for rows in batch.chunks(chunk * d.max(1)) {
+        let result = client.evaluate(handle.model_id, rows, rows.len() / d.max(1)).map_err(server_error)?;
+        if result.info.layout.width() != w {
+            return Err(CliError::System("prfit-server: malformed result record".to_owned()));
+        }
+        records.extend_from_slice(&result.records);
+    }
+    Ok((outcomes(model, particles, &records)?, info.threads as usize))
+}
+
+/// How long `--server` waits for the server's services to appear.
+const SERVER_CONNECT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// The outcomes of `particles` in input order: the rows of the model's dimension take the
+/// `records` (one per such row, in order), the others are evaluated here (`invalid_input`).
+fn outcomes(model: &Model, particles: &[Vec<f64>], records: &[f64]) -> Result<Vec<Outcome>, CliError> {
+    let (d, w) = (model.dimension(), model.record().width());
     let mut batch_records = records.chunks_exact(w);
     let mut ws = None;
     let mut single = vec![f64::NAN; w];
@@ -206,123 +269,18 @@ fn evaluate_with_detail(pool: &rayon::ThreadPool, model: &Model, particles: &[Ve
     })
 }
 
-/// Output names of one model, in record order.
-struct Names {
-    objectives: Vec<&'static str>,
-    units: Vec<&'static str>,
-    /// Objectives, then the link section (SPEC.md §5.7).
-    physical: Vec<&'static str>,
-    constraints: Vec<&'static str>,
-    hard: Vec<bool>,
-}
-
-impl Names {
-    fn new(model: &Model) -> Self {
-        let record = model.record();
-        let objectives: Vec<_> = record.objectives.iter().map(|o| o.name()).collect();
-        let units = record.objectives.iter().map(|o| o.unit()).chain(RECORD_EXTRAS.map(|_| "m")).collect();
-        let physical = objectives.iter().copied().chain(RECORD_EXTRAS).collect();
-        Names {
-            objectives,
-            units,
-            physical,
-            constraints: record.constraints.iter().map(|c| c.constraint.name()).collect(),
-            hard: record.constraints.iter().map(|c| c.hard).collect(),
-        }
-    }
-}
-
-/// A finite number, or `None` (`null` in JSON: not reached).
-fn finite(v: f64) -> Option<f64> {
-    v.is_finite().then_some(v)
-}
-
-/// A JSON object `name -> number or null`, keys in layout order.
-struct Named<'a> {
-    names: &'a [&'static str],
-    values: &'a [f64],
-}
-
-impl Serialize for Named<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut map = s.serialize_map(Some(self.names.len()))?;
-        for (name, &v) in self.names.iter().zip(self.values) {
-            map.serialize_entry(name, &finite(v))?;
-        }
-        map.end()
-    }
-}
-
-/// Physical objective values followed by the link section.
-fn physical_values(names: &Names, e: &Evaluation) -> Vec<f64> {
-    let n = names.objectives.len();
-    e.physical[..n].iter().chain(&e.link_section).copied().collect()
-}
-
-/// Numbers of a sample with non-finite entries as `null`.
-fn finite_array<const N: usize>(v: &[f64; N]) -> [Option<f64>; N] {
-    v.map(finite)
-}
-
-/// One detail sample as `{"t", "x", "q", "tau"}` (s, m and rad, rad, Nm).
-struct SampleJson<'a>(&'a DetailSample);
-
-impl Serialize for SampleJson<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let d = self.0;
-        let mut map = s.serialize_map(Some(4))?;
-        map.serialize_entry("t", &finite(d.t))?;
-        map.serialize_entry("x", &finite_array(&d.x))?;
-        map.serialize_entry("q", &d.q.each_ref().map(finite_array))?;
-        map.serialize_entry("tau", &finite_array(&d.tau))?;
-        map.end()
-    }
-}
-
-/// The samples of a detail as a JSON array.
-struct DetailJson<'a>(&'a Detail);
-
-impl Serialize for DetailJson<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut seq = s.serialize_seq(Some(self.0.samples.len()))?;
-        for sample in &self.0.samples {
-            seq.serialize_element(&SampleJson(sample))?;
-        }
-        seq.end()
-    }
-}
-
-/// The `prfit eval --json` object of one particle (INTERFACES.md §3).
-struct ParticleJson<'a> {
-    names: &'a Names,
-    outcome: &'a Outcome,
-}
-
-impl Serialize for ParticleJson<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let (names, e) = (self.names, &self.outcome.evaluation);
-        let physical = physical_values(names, e);
-        let mut map = s.serialize_map(None)?;
-        map.serialize_entry("fval", &finite(e.fval))?;
-        map.serialize_entry("stage", e.stage.name())?;
-        map.serialize_entry("objectives", &Named { names: &names.objectives, values: &e.objectives })?;
-        map.serialize_entry("physical", &Named { names: &names.physical, values: &physical })?;
-        map.serialize_entry("constraints", &Named { names: &names.constraints, values: &e.constraints })?;
-        map.serialize_entry("assembly_mode", &e.assembly_mode)?;
-        map.serialize_entry("eval_us", &finite(self.outcome.eval_us))?;
-        if let Some(detail) = &self.outcome.detail {
-            map.serialize_entry("detail", &DetailJson(detail))?;
-        }
-        map.end()
-    }
-}
-
 /// The JSON array, one particle per line.
 fn write_json(out: &mut impl Write, names: &Names, results: &[Outcome]) -> io::Result<()> {
     write!(out, "[")?;
     for (k, outcome) in results.iter().enumerate() {
         writeln!(out, "{}", if k == 0 { "" } else { "," })?;
-        serde_json::to_writer(&mut *out, &ParticleJson { names, outcome }).map_err(io::Error::other)?;
+        let particle = ParticleJson {
+            names,
+            evaluation: &outcome.evaluation,
+            eval_us: outcome.eval_us,
+            detail: outcome.detail.as_ref(),
+        };
+        serde_json::to_writer(&mut *out, &particle).map_err(io::Error::other)?;
     }
     writeln!(out, "{}]", if results.is_empty() { "" } else { "\n" })
 }
@@ -418,6 +376,7 @@ fn value_text(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use prfit_core::evaluation::DetailSample;
     use prfit_core::task::Task;
 
     #[test]
@@ -480,7 +439,8 @@ mod tests {
     fn detailed(model: &Model) -> Outcome {
         let mut ws = Workspace::new(model);
         let evaluation = prfit_core::evaluation::evaluate(model, &[f64::NAN], &mut ws);
-        let sample = DetailSample { t: 0.01, x: [0.1, 0.2, 0.9, 0.0, 0.1, -0.2], q: [[0.5; 6]; 6], tau: [1.5; 6] };
+        let sample =
+            DetailSample { t: 0.01, x: [0.1, 0.2, 0.9, 0.0, 0.1, -0.2], q: [[0.5; 6]; 6], tau: [1.5; 6] };
         let mut second = sample;
         second.t = f64::NAN;
         second.q[5][4] = f64::INFINITY;
@@ -521,7 +481,8 @@ mod tests {
         let mut out = Vec::new();
         write_report(&mut out, &heading, &names, &[detailed(&model)]).unwrap();
         let text = String::from_utf8(out).unwrap();
-        for s in ["6-RUS:G6P4 (P6RRRRRR10V6G6P4A1), task hrc", "1 particle, 0 valid", "invalid_input", "tau6"] {
+        for s in ["6-RUS:G6P4 (P6RRRRRR10V6G6P4A1), task hrc", "1 particle, 0 valid", "invalid_input", "tau6"]
+        {
             assert!(text.contains(s), "`{s}` missing:\n{text}");
         }
         assert!(text.contains("2 samples of the chosen mode"), "{text}");

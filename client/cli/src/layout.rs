@@ -3,9 +3,7 @@
 
 use std::io::{self, Write};
 
-use prfit_core::evaluation::Model;
-use prfit_core::evaluation::model::{RECORD_EXTRAS, RECORD_HEAD};
-use serde::Serialize;
+use prfit_core::report::LayoutJson;
 
 use crate::error::CliError;
 use crate::model::ModelArgs;
@@ -35,105 +33,6 @@ pub fn run(args: &LayoutArgs) -> Result<(), CliError> {
     }
     out.flush()?;
     Ok(())
-}
-
-/// The `prfit layout --json` object: the keys of INTERFACES.md §3 in that order, plus
-/// `model_id` (16 hex digits, SPEC.md §9.3) and `record` (the flat record layout).
-#[derive(Debug, Serialize)]
-pub struct LayoutJson<'a> {
-    structure: String,
-    catalog_name: &'a str,
-    model_id: String,
-    parameters: Vec<ParameterJson<'a>>,
-    objectives: Vec<ObjectiveJson>,
-    constraints: Vec<ConstraintJson>,
-    record: RecordJson,
-}
-
-/// One normalized parameter (SPEC.md §1.7).
-#[derive(Debug, Serialize)]
-struct ParameterJson<'a> {
-    name: &'static str,
-    lower: f64,
-    upper: f64,
-    unit: &'static str,
-    meaning: &'a str,
-}
-
-/// One reported objective (SPEC.md §5.3); `direction` of the physical value.
-#[derive(Debug, Serialize)]
-struct ObjectiveJson {
-    name: &'static str,
-    direction: &'static str,
-    unit: &'static str,
-}
-
-/// One reported constraint (SPEC.md §5.4); `limit` is `null` where it depends on the joint kind.
-#[derive(Debug, Serialize)]
-struct ConstraintJson {
-    name: &'static str,
-    hard: bool,
-    limit: Option<f64>,
-    unit: &'static str,
-}
-
-/// The flat per-particle record of the wire (SPEC.md §9.3): `fields` names every entry in order
-/// (`obj_norm:<o>`, `obj_phys:<o>`, `g:<c>`), `objective_weights` are the aggregate weights of
-/// the objectives (0 = reported only).
-#[derive(Debug, Serialize)]
-struct RecordJson {
-    width: usize,
-    fields: Vec<String>,
-    objective_weights: Vec<f64>,
-}
-
-impl<'a> LayoutJson<'a> {
-    /// The layout of `model`.
-    pub fn new(model: &'a Model) -> Self {
-        let record = model.record();
-        let parameters = model
-            .layout()
-            .parameters()
-            .iter()
-            .map(|p| ParameterJson {
-                name: p.name,
-                lower: p.lower,
-                upper: p.upper,
-                unit: p.unit,
-                meaning: &p.meaning,
-            })
-            .collect();
-        let objectives = record
-            .objectives
-            .iter()
-            .map(|o| ObjectiveJson { name: o.name(), direction: o.direction().name(), unit: o.unit() })
-            .collect();
-        let constraints = record
-            .constraints
-            .iter()
-            .map(|c| ConstraintJson {
-                name: c.constraint.name(),
-                hard: c.hard,
-                limit: c.limit.filter(|v| v.is_finite()),
-                unit: c.unit,
-            })
-            .collect();
-        let mut fields: Vec<String> = RECORD_HEAD.iter().map(|s| s.to_string()).collect();
-        fields.extend(record.objectives.iter().map(|o| format!("obj_norm:{}", o.name())));
-        fields.extend(record.objectives.iter().map(|o| format!("obj_phys:{}", o.name())));
-        fields.extend(record.constraints.iter().map(|c| format!("g:{}", c.constraint.name())));
-        fields.extend(RECORD_EXTRAS.iter().map(|s| s.to_string()));
-        debug_assert_eq!(fields.len(), record.width());
-        LayoutJson {
-            structure: model.structure().short_name(),
-            catalog_name: &model.catalog_entry().name,
-            model_id: format!("{:016x}", model.id()),
-            parameters,
-            objectives,
-            constraints,
-            record: RecordJson { width: record.width(), fields, objective_weights: record.weights.clone() },
-        }
-    }
 }
 
 /// The readable report: the same content as tables.
@@ -179,6 +78,7 @@ fn write_report(out: &mut impl Write, l: &LayoutJson, task: &str) -> io::Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use prfit_core::evaluation::Model;
     use prfit_core::task::Task;
 
     #[test]

@@ -29,6 +29,12 @@ impl ModelArgs {
     /// Reads the task and compiles the model. Unknown or inadmissible structures, unreadable or
     /// invalid task files are input errors (exit status 2).
     pub fn compile(&self) -> Result<Model, CliError> {
+        self.compile_with_source().map(|(model, _)| model)
+    }
+
+    /// Like [`ModelArgs::compile`], also returning the task source: `hrc` or the task file's text
+    /// (what `load_model` of `prfit-server` takes, SPEC.md §9.3).
+    pub fn compile_with_source(&self) -> Result<(Model, String), CliError> {
         let (task, source) = if self.task == BUILTIN_TASK {
             (Task::hrc(), BUILTIN_TASK.to_owned())
         } else {
@@ -38,7 +44,9 @@ impl ModelArgs {
             let task = parse_task_file(&text).map_err(|e| CliError::Input(format!("{}: {e}", self.task)))?;
             (task, text)
         };
-        Model::compile(&self.structure, task, &source).map_err(|e| CliError::Input(e.to_string()))
+        let model =
+            Model::compile(&self.structure, task, &source).map_err(|e| CliError::Input(e.to_string()))?;
+        Ok((model, source))
     }
 
     /// The task as given, for headings (`hrc` or the file name).

@@ -118,6 +118,8 @@ pub struct NativeClient {
     /// Mirrors of the client state readable without waiting for a call in progress.
     deadline_bits: AtomicU64,
     closed: AtomicBool,
+    /// Set in a child process that inherited this client through `fork()`.
+    forked: AtomicBool,
 }
 
 impl NativeClient {
@@ -125,6 +127,12 @@ impl NativeClient {
     /// only this thread. A poisoned mutex (a panic inside the client) is recovered: the client
     /// holds no invariants across calls that a panic could break.
     fn with<T>(&self, f: impl FnOnce(&mut Client) -> Result<T, ClientError>) -> Result<T, ClientError> {
+        if self.forked.load(Ordering::Relaxed) {
+            return Err(ClientError::InvalidArgument(
+                "this client was inherited through fork(); create a new prfit.Client in the child process"
+                    .into(),
+            ));
+        }
         let mut guard = self.inner.lock().unwrap_or_else(PoisonError::into_inner);
         match guard.as_mut() {
             Some(client) => f(client),
@@ -157,6 +165,7 @@ impl NativeClient {
             service: client.service().to_owned(),
             deadline_bits: AtomicU64::new(client.deadline().as_secs_f64().to_bits()),
             closed: AtomicBool::new(false),
+            forked: AtomicBool::new(false),
             inner: Mutex::new(Some(client)),
         })
     }
@@ -198,6 +207,18 @@ impl NativeClient {
     fn close(&self, py: Python<'_>) {
         self.closed.store(true, Ordering::Relaxed);
         py.detach(|| drop(self.inner.lock().unwrap_or_else(PoisonError::into_inner).take()));
+    }
+
+    /// Disowns the connection in a child process after `fork()` (called by `prfit` from an
+    /// `os.register_at_fork` hook): the node and ports belong to the parent, so they are leaked,
+    /// not dropped (dropping would deregister the parent's ports), and later calls raise.
+    fn forget_after_fork(&self) {
+        self.forked.store(true, Ordering::Relaxed);
+        self.closed.store(true, Ordering::Relaxed);
+        // A mutex held by a parent thread that does not exist in the child stays locked: skip it.
+        if let Ok(mut guard) = self.inner.try_lock() {
+            std::mem::forget(guard.take());
+        }
     }
 
     /// Sends one control command (JSON object text with `"cmd"`) and returns the reply body as

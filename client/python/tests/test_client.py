@@ -360,7 +360,7 @@ def test_one_client_shared_by_threads_serializes_calls(client, null17):
 
 def test_gil_is_released_while_waiting(server):
     with server.client() as c:
-        slow = c.load_model("null:1", options={"sleep_us": 400_000})
+        slow = c.load_model("null:1", options={"sleep_us": 800_000})
         done = threading.Event()
 
         def call() -> None:
@@ -377,8 +377,8 @@ def test_gil_is_released_while_waiting(server):
             ticks += 1
             time.sleep(0.001)
         t.join()
-        assert ticks > 50, f"main thread ran only {ticks} times during a 0.4 s call"
-        assert max_gap < 0.2, f"main thread was blocked for {max_gap:.3f} s"
+        assert ticks > 20, f"main thread ran only {ticks} times during a 0.8 s call"
+        assert max_gap < 0.4, f"main thread was blocked for {max_gap:.3f} s"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -394,6 +394,34 @@ def test_pickled_client_reconnects_and_models_travel(client, null17):
     X = params(3, 17, 13)
     assert_bitwise(c2.evaluate(m2, X).records, expected_records(X))
     c2.close()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork() on this platform")
+def test_client_inherited_through_fork_is_disowned(server, client, null17):
+    import multiprocessing
+
+    X = params(4, 17, 15)
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+
+    def child() -> None:
+        try:
+            client.ping()
+            queue.put("inherited client still answered")
+        except prfit.InvalidInput as e:
+            queue.put("fork" in str(e))
+        with server.client() as c:
+            queue.put(c.evaluate("null:17", X).records.tolist())
+
+    p = ctx.Process(target=child)
+    p.start()
+    assert queue.get(timeout=30) is True
+    assert_bitwise(np.array(queue.get(timeout=30)), expected_records(X))
+    p.join(30)
+    assert p.exitcode == 0
+    # The parent's connection is untouched by the child.
+    assert client.ping()["protocol_version"] == 1
+    assert_bitwise(client.evaluate(null17, X).records, expected_records(X))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -24,6 +24,7 @@ pub mod evaluation;
 pub mod kinematics;
 pub mod math;
 pub mod pareto;
+pub mod report;
 pub mod robot;
 pub mod task;
 mod toml_input;

@@ -54,7 +54,7 @@ pub fn validate_request(
 }
 
 /// Evaluates one particle into `out` (one record): non-finite input → `invalid_input`
-/// (code 45, fval 1e14), a panicking model → `numeric_error` (code 46, fval 1e14); sets `eval_us`.
+/// (code 45, fval 1e14, [`Evaluator::evaluate_invalid_input`]), a panicking model → `numeric_error` (code 46, fval 1e14); sets `eval_us`.
 pub fn evaluate_particle(model: &dyn Evaluator, row: &[f64], out: &mut [f64]) {
     let layout = model.record_info().layout();
     let t = Instant::now();
@@ -64,7 +64,7 @@ pub fn evaluate_particle(model: &dyn Evaluator, row: &[f64], out: &mut [f64]) {
             out[RecordLayout::FVAL] = FVAL_INVALID_INPUT;
             out[RecordLayout::STAGE_CODE] = f64::from(STAGE_NUMERIC_ERROR);
         }
-    } else {
+    } else if catch_unwind(AssertUnwindSafe(|| model.evaluate_invalid_input(row, out))).is_err() {
         fill_invalid_input_record(layout, out);
     }
     out[RecordLayout::EVAL_US] = t.elapsed().as_secs_f64() * 1e6;

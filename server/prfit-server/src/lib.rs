@@ -10,6 +10,7 @@
 
 pub mod batch;
 pub mod config;
+pub mod core_model;
 pub mod model;
 pub mod registry;
 pub mod server;
@@ -17,5 +18,6 @@ pub mod state;
 pub mod stats;
 
 pub use config::ServerConfig;
+pub use core_model::{CoreFactory, CoreModel};
 pub use model::{Evaluator, FactoryContext, ModelError, ModelFactory, NullFactory, NullModel, PerThread};
 pub use server::{ServerError, Shutdown, run};

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use clap::Parser;
-use prfit_server::{NullFactory, ServerConfig};
+use prfit_server::{CoreFactory, ServerConfig};
 use tracing::error;
 
 /// Long-lived prfit evaluation server (iceoryx2 shared memory).
@@ -58,8 +58,8 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    // The model hook: replace `NullFactory` by a factory that also compiles fitness models.
-    match prfit_server::run(config, Arc::new(NullFactory)) {
+    // The model hook: the prfit-core fitness models, plus the `null:<d>` transport dummy.
+    match prfit_server::run(config, Arc::new(CoreFactory)) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
             error!("{e}");

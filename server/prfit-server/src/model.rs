@@ -5,9 +5,10 @@
 //! # Plugging in the fitness model
 //!
 //! The server never names a concrete model. `prfit-server`'s `main` passes a
-//! `ModelFactory` to [`crate::server::run`]; today that is [`NullFactory`], which accepts only
+//! `ModelFactory` to [`crate::server::run`]: [`crate::CoreFactory`] (the `prfit-core` fitness
+//! models, `crate::core_model`). [`NullFactory`] alone accepts only
 //! `null:<d>` and answers every other structure with [`ModelError::UnknownStructure`]. The real
-//! fitness model (`prfit-core`) is added by a factory that
+//! fitness model (`prfit-core`) is added by such a factory, which
 //!
 //! 1. canonicalizes the request in [`ModelFactory::describe`] (resolved structure name, task text
 //!    or `"hrc"`, options in sorted key order), cheaply and deterministically: the model id is
@@ -66,6 +67,15 @@ pub trait Evaluator: Send + Sync {
     /// record_info().width`. Must not allocate per call, must not panic on any finite input,
     /// and must be bitwise deterministic. `out[RecordLayout::EVAL_US]` is overwritten by the server.
     fn evaluate(&self, row: &[f64], out: &mut [f64]);
+
+    /// Record of a row with a non-finite entry (`row.len() == dimension()`): stage
+    /// `invalid_input`. The default is [`prfit_schema::fill_invalid_input_record`]; a model whose
+    /// own invalid-input record differs (e.g. reports more values) overrides it, so that server
+    /// and in-process records agree bit for bit. Same rules as [`Evaluator::evaluate`].
+    fn evaluate_invalid_input(&self, row: &[f64], out: &mut [f64]) {
+        let _ = row;
+        prfit_schema::fill_invalid_input_record(self.record_info().layout(), out);
+    }
 
     /// One particle with per-sample detail (`evaluate_detail`, INTERFACES.md §3 `--detail`).
     /// The default returns the record as JSON with `"detail": null`.

@@ -275,7 +275,11 @@ fn bad_requests_get_error_responses_and_the_server_keeps_serving() {
         (&b"{\"cmd\": \"reboot\"}"[..], BatchStatus::BadCommand),
         (&b"{\"cmd\": \"load_model\"}"[..], BatchStatus::BadCommand),
         (&b"\xff\xfe"[..], BatchStatus::Malformed),
-        (&b"{\"cmd\": \"load_model\", \"structure\": \"6-RUS:G6P4\"}"[..], BatchStatus::ModelError),
+        (&b"{\"cmd\": \"load_model\", \"structure\": \"6-XYZ:G6P4\"}"[..], BatchStatus::ModelError),
+        (
+            &b"{\"cmd\": \"load_model\", \"structure\": \"6-RUS:G6P4\", \"task\": \"[x\"}"[..],
+            BatchStatus::ModelError,
+        ),
         (&b"{\"cmd\": \"load_model\", \"structure\": \"null:0\"}"[..], BatchStatus::ModelError),
         (&b"{\"cmd\": \"unload_model\", \"model_id\": \"zz\"}"[..], BatchStatus::BadCommand),
     ] {
@@ -536,4 +540,55 @@ fn incompatible_stale_service_needs_force_recreate() {
     holder.kill().unwrap();
     holder.wait().unwrap();
     assert_eq!(client.evaluate(h.model_id, &[3.0], 1).unwrap().record(0).unwrap().fval(), 9.0);
+}
+
+/// A real fitness model over the wire: `load_model("6-RUS:G6P4", "hrc")`, a batch with valid,
+/// out-of-bounds and non-finite particles, records equal to the in-process `evaluate_record` bit
+/// for bit except `eval_us` (SPEC.md §5.6, §9.3).
+#[test]
+fn core_model_records_match_in_process() {
+    use prfit_core::evaluation::{Model, Workspace, evaluate_record};
+    use prfit_core::task::Task;
+
+    let svc = service("core-model");
+    let _server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(120));
+    let h = client.load_model("6-RUS:G6P4", "hrc", Map::new()).unwrap();
+    let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+    let (d, w) = (model.dimension(), model.record().width());
+    assert_eq!((h.dim, h.record.width as usize, h.model_id), (d, w, model.id()));
+    assert_eq!(h.description, "6-RUS:G6P4\nhrc");
+    assert_eq!(h.record.layout().n_extras, 2);
+    assert_eq!(h.layout["record"]["fields"][w - 1], "link_wall_thickness");
+
+    let bounds: Vec<(f64, f64)> = model.layout().parameters().iter().map(|p| (p.lower, p.upper)).collect();
+    let mut x: Vec<f64> = Vec::new();
+    for t in [0.5, 0.3, 0.7, 0.45] {
+        x.extend(bounds.iter().map(|(lo, hi)| lo + t * (hi - lo)));
+    }
+    x.extend(params(3, d, 9));
+    let mut bad = vec![0.0; d];
+    bad[1] = f64::NAN;
+    x.extend(&bad);
+    let n = x.len() / d;
+    let r = client.evaluate(h.model_id, &x, n).unwrap();
+    assert_eq!((r.info.n_particles, r.info.layout.width(), r.info.layout.n_extras), (n, w, 2));
+    let mut ws = Workspace::new(&model);
+    let mut expected = vec![0.0; w];
+    for (i, (row, rec)) in x.chunks_exact(d).zip(r.records.chunks_exact(w)).enumerate() {
+        evaluate_record(&model, row, &mut ws, &mut expected);
+        for k in (0..w).filter(|&k| k != RecordLayout::EVAL_US) {
+            assert_eq!(
+                rec[k].to_bits(),
+                expected[k].to_bits(),
+                "particle {i}, entry {k}: {} vs {}",
+                rec[k],
+                expected[k]
+            );
+        }
+    }
+    assert_eq!(r.record(n - 1).unwrap().stage(), Some("invalid_input"));
+    let detail = client.evaluate_detail(h.model_id, &x[..d]).unwrap();
+    assert_eq!(detail["stage"].as_str(), r.record(0).unwrap().stage());
+    assert!(detail["detail"].is_array());
 }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -235,7 +236,7 @@ class Client:
     (default ``min(deadline, 30)``) for the server. Calls release the GIL while they wait. One
     client may be shared by threads (calls are serialized); use one client per thread to have
     requests in flight concurrently. Pickling a client reconnects by service name (for
-    multiprocessing workers).
+    multiprocessing workers); a client inherited through ``fork()`` is unusable in the child.
     """
 
     def __init__(
@@ -253,6 +254,7 @@ class Client:
         self._native = _native.NativeClient(service, float(deadline), float(connect_timeout))
         self._models: dict[tuple[str, str, str], Model] = {}
         self._ids: dict[int, Model] = {}
+        _LIVE_CLIENTS.add(self)
 
     # -- connection ------------------------------------------------------------------------------
 
@@ -405,3 +407,17 @@ class Client:
 
 def _reconnect(service: str, deadline: float, connect_timeout: float) -> Client:
     return Client(service, deadline, connect_timeout=connect_timeout)
+
+
+#: Clients of this process, disowned in children after fork() (their shared-memory ports belong
+#: to the parent; a child must connect anew, e.g. through pickling).
+_LIVE_CLIENTS: weakref.WeakSet[Client] = weakref.WeakSet()
+
+
+def _disown_clients_after_fork() -> None:
+    for c in list(_LIVE_CLIENTS):
+        c._native.forget_after_fork()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_disown_clients_after_fork)

@@ -35,6 +35,8 @@ class NativeClient:
     @property
     def closed(self) -> bool: ...
     def close(self) -> None: ...
+    def forget_after_fork(self) -> None:
+        """Disowns the connection in a forked child (leaks, never drops, the parent's ports)."""
     def control(self, command: str) -> str:
         """JSON command text → JSON reply text; a failed command raises."""
     def load_model(self, structure: str, task: str, options: str) -> tuple[int, str, int, str, str]:

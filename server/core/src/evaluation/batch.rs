@@ -45,7 +45,7 @@ pub enum BatchError {
 /// for `model`, or why the lengths do not fit (`n × d` and `n × width`, SPEC.md §9.3).
 pub fn batch_len(model: &Model, params_len: usize, out_len: usize) -> Result<usize, BatchError> {
     let d = model.dimension();
-    if d == 0 || params_len % d != 0 {
+    if d == 0 || !params_len.is_multiple_of(d) {
         return Err(BatchError::Params { len: params_len, dimension: d });
     }
     let n = params_len / d;
@@ -157,7 +157,7 @@ mod tests {
                     Kind::Around => rng.uniform(lo - 0.25 * range, hi + 0.25 * range),
                     Kind::Edge => {
                         let step = [0.0, 0.1, -0.1, 2.0, -2.0][(rng.next_u64() % 5) as usize];
-                        let edge = if rng.next_u64() % 2 == 0 { lo } else { hi };
+                        let edge = if rng.next_f64() < 0.5 { lo } else { hi };
                         let outward = if edge == lo { -1.0 } else { 1.0 };
                         edge + outward * step * BOUND_TOLERANCE * range
                     }

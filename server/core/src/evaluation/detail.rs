@@ -53,10 +53,9 @@ pub(super) fn mode_detail(
     if !reached_trajectory(record) {
         return Detail::default();
     }
-    let loaded =
+    // A trajectory event ends the samples early; the samples before it are kept.
+    let _ =
         if pt.task.is_points_only() { store_points(pt, ws, mode) } else { follow(pt, ws, mode).map(|_| ()) };
-    // A trajectory event ends the samples; those before it are kept.
-    let _ = loaded;
     let inertia = match record.values.section {
         Some(s) => RobotInertia::with_tube(&pt.robot, &pt.inertial, &s.coefficients(pt.inertial.density)),
         None => pt.inertia,

@@ -6,11 +6,33 @@
 //! 1. input (§1.7) → `invalid_input`;
 //! 2. parameter checks, codes 44 … 36 (this module);
 //! 3. reference points: pre-checks 35, 34, assembly modes (33, 32 for discovery failures), then
-//!    per mode codes 33 … 23 ([`super::reference`]);
+//!    per mode codes 33 … 23 (`reference.rs`);
 //! 4. trajectory of every surviving mode in ascending index: monitored codes 22, 21, 20, 19, 14,
-//!    then 18 … 15 and 13 … 11 ([`super::trajectory`]);
-//! 5. post-trajectory codes 10 … 1 and the objectives ([`super::post`]);
+//!    then 18 … 15 and 13 … 11 (`trajectory.rs`);
+//! 5. post-trajectory codes 10 … 1 and the objectives (`post.rs`);
 //! 6. mode selection (§5.5).
+//!
+//! Conventions where SPEC.md leaves room:
+//! * A failure before any assembly mode exists (groups 1–2, codes 35 and 34, a failed discovery)
+//!   ends the particle; every later failure ends only its mode, and a NaN or failed
+//!   factorization inside a mode is that mode's `numeric_error` with the group's value.
+//! * Physical values and raw constraints G are reported for the quantities reached in band
+//!   order (`null` otherwise); `hierarchy` always. Soft f1–f3 and the objectives without a check
+//!   are reached only by valid modes.
+//! * G of the condition number, position error, joint range, self-collision, installation space
+//!   and obstacles is the worst value over every configuration evaluated (IK points and
+//!   trajectory samples); the `condition`, `positionerror` and `jointrange` objectives and the
+//!   selection tie-breaker use the trajectory samples only.
+//! * `material_stress` G is taken after §7: the chosen section's stress, `r_min·f_lim` if no
+//!   section is strong enough, else (design off, or all feasible sections collide) the default
+//!   section's stress.
+//! * Without an interaction space f1–f3 are normalized 0 with physical `null` and G = −1, like f1
+//!   without a qualifying contact point.
+//! * Codes 41 (`param_base_tilt`), 40 (`param_min_joint_distance`) and 37
+//!   (`param_conic_base_elevation`) need limits that no task can set, so they never apply.
+//! * Points-only tasks: the IK points at rest are the samples; the trajectory-IK events
+//!   (22, 21, 20, 19, 14) and the inactive-joint check (18) do not apply, joint spans (17) are
+//!   max − min over the points, dynamics are static and f6 = 0.
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -28,7 +50,8 @@ use super::{post, reference, trajectory};
 use crate::collision::CollisionConfig;
 use crate::dynamics::{InertialModel, RobotInertia, TubeSection};
 use crate::kinematics::assembly::AssemblyMode;
-use crate::kinematics::{ACTUATOR_RESOLUTION, TrajIkLimits, ee_coupling_point, particle_seed};
+use crate::kinematics::{ACTUATOR_RESOLUTION, TrajIkLimits, particle_seed};
+use crate::math::Pose;
 use crate::robot::params::RadiusLimits;
 use crate::robot::{JointKind, Robot, RobotDescription};
 use crate::task::{Constraint, Objective, Task, WorldToBase};
@@ -44,8 +67,8 @@ pub const MIN_MIRROR_RATIO: f64 = 0.05;
 
 /// Evaluates the normalized parameter vector `p` (SPEC.md §5): the chosen assembly mode's stage,
 /// penalty or aggregate, objectives, physical values and raw constraints. Deterministic in
-/// `(model, p)`; `ws` must come from [`Workspace::new`] for `model` and is reset here. No heap
-/// allocation.
+/// `(model, p)`; `ws` should come from [`Workspace::new`] for `model` (another model's workspace
+/// is rebuilt, which allocates) and is reset here. No heap allocation.
 pub fn evaluate(model: &Model, p: &[f64], ws: &mut Workspace) -> Evaluation {
     run(model, p, ws).0
 }
@@ -71,7 +94,10 @@ pub fn evaluate_detail(model: &Model, p: &[f64], ws: &mut Workspace) -> (Evaluat
 
 /// The pipeline; also returns the particle context for [`evaluate_detail`] when modes exist.
 pub(super) fn run<'a>(model: &'a Model, p: &[f64], ws: &mut Workspace) -> (Evaluation, Option<Particle<'a>>) {
-    debug_assert_eq!(ws.dimension, model.dimension(), "workspace of another model");
+    if !ws.fits(model) {
+        // A workspace of another model (a caller error): rebuild it rather than misindex.
+        *ws = Workspace::new(model);
+    }
     ws.reset();
     let Ok(desc) = model.layout().to_robot(p) else {
         return (particle_evaluation(model, Penalty::invalid_input()), None);
@@ -162,7 +188,7 @@ impl<'a> Particle<'a> {
         for (k, x_w) in task.ik_points().iter().enumerate() {
             let x = world_to_base.pose(x_w, None).ok_or(numeric)?;
             ws.ik_x[k] = x;
-            ws.ik_poses[k] = crate::math::Pose::from_xyz_euler(&x);
+            ws.ik_poses[k] = Pose::from_xyz_euler(&x);
         }
         task.spaces().to_base_into(&world_to_base, &mut ws.spaces);
         let collision_config = CollisionConfig::with_collision_diameter(task.options().collision_diameter);
@@ -175,7 +201,6 @@ impl<'a> Particle<'a> {
         if !leg_reach.is_finite() || !robot.t_w_0.pos.iter().all(|v| v.is_finite()) {
             return Err(numeric);
         }
-        debug_assert!(ee_coupling_point(&robot, 0).iter().all(|v| v.is_finite()));
         Ok(Particle {
             task,
             kinds: robot.structure.chain.joint_kinds(),
@@ -225,7 +250,8 @@ pub(super) struct ModeValues {
     pub installation_excess: f64,
     /// Largest obstacle penetration depth (m).
     pub obstacle_depth: f64,
-    /// Material stress `f_ms` after the design optimization (dimensionless).
+    /// Material stress `f_ms` for G (dimensionless): the chosen section's after §7, `r_min·f_lim`
+    /// if no section is strong enough, else the default section's.
     pub material_stress: f64,
     /// f1, f2, f3 reached without a qualifying point or interaction space: physical `null`,
     /// normalized 0, G = −1 (SPEC.md §5.3).
@@ -472,7 +498,7 @@ fn relative_excess(r: f64, [lo, hi]: [f64; 2]) -> Option<f64> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::evaluation::stage::Stage;
     use crate::math::SplitMix64;
@@ -490,7 +516,7 @@ mod tests {
     }
 
     /// Valid HRC particles of 6-RUS:G6P4 found by `search_valid` (seed 7).
-    const VALID: [[f64; 13]; 2] = [
+    pub(crate) const VALID: [[f64; 13]; 2] = [
         [
             2.0,
             -0.14763897029005435,
@@ -530,7 +556,7 @@ mod tests {
 
     /// A random 6-RUS:G6P4 particle biased toward the HRC geometry: scale 2 m, crank 0.15–0.5 m,
     /// rod 1.0–1.8 m, small offsets, base 2.1–2.6 m high, radii well inside their limits.
-    fn biased_particle(rng: &mut SplitMix64) -> Vec<f64> {
+    pub(crate) fn biased_particle(rng: &mut SplitMix64) -> Vec<f64> {
         let sign = |rng: &mut SplitMix64| if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
         let half_pi = std::f64::consts::FRAC_PI_2;
         let s = 2.0;
@@ -598,6 +624,24 @@ mod tests {
         // The sample reaches several groups: parameter checks, reference points, trajectory.
         assert!(stages.iter().any(|s| s.code() >= 36 && s.code() <= 44), "{stages:?}");
         assert!(stages.iter().any(|s| (23..=35).contains(&s.code())), "{stages:?}");
+    }
+
+    #[test]
+    fn every_chain_and_coupling_family_evaluates() {
+        let structures =
+            ["6-RRRS:G1P1", "6-RURU:G5P2", "6-RUUR:G4P8", "6-RRUU:G8P5", "6-RUS:G6P4:mirror", "6-RUUR:G9P3"];
+        let mut rng = SplitMix64::new(17);
+        for name in structures {
+            let model = Model::compile(name, Task::hrc(), "hrc").unwrap_or_else(|e| panic!("{name}: {e}"));
+            let mut ws = Workspace::new(&model);
+            for _ in 0..40 {
+                let p = uniform_particle(&model, &mut rng);
+                let e = evaluate(&model, &p, &mut ws);
+                check_invariants(&model, &e);
+                let again = evaluate(&model, &p, &mut ws);
+                assert_eq!(record_bits(&model, &e), record_bits(&model, &again), "{name}");
+            }
+        }
     }
 
     #[test]
@@ -704,6 +748,68 @@ mod tests {
     }
 
     #[test]
+    fn mirror_and_conic_parameter_checks() {
+        // Mirrored legs without d-parameters: the mirror has no effect (code 44).
+        let mirror = Model::compile("6-RUS:G6P4:mirror", Task::hrc(), "hrc").unwrap();
+        let mut ws = Workspace::new(&mirror);
+        let mut p = VALID[0];
+        (p[5], p[6]) = (0.0, 0.0);
+        let e = evaluate(&mirror, &p, &mut ws);
+        assert_eq!((e.stage, e.fval), (Stage::ParamMirrorRatio, Penalty::param_mirror_ratio(0.0).value()));
+        // Conic base elevation within 5° of 90° (code 36).
+        let conic = Model::compile("6-RUUR:G4P8", Task::hrc(), "hrc").unwrap();
+        let mut ws = Workspace::new(&conic);
+        let mut rng = SplitMix64::new(3);
+        let k = conic.layout().index_of("base_elevation").unwrap();
+        let mut hits = 0;
+        for _ in 0..20 {
+            let mut p = uniform_particle(&conic, &mut rng);
+            p[k] = 88f64.to_radians();
+            let e = evaluate(&conic, &p, &mut ws);
+            // Size checks (38, 39) rank above and may decide first.
+            if !matches!(e.stage, Stage::ParamBaseSize | Stage::ParamPlatformSize) {
+                assert_eq!(e.stage, Stage::ParamConicBaseNearAxis);
+                assert!((e.fval - Penalty::param_conic_base_near_axis(p[k]).value()).abs() < 1.0);
+                hits += 1;
+            }
+        }
+        assert!(hits > 0);
+    }
+
+    #[test]
+    fn trajectory_checks_follow_their_limits() {
+        let p = VALID[0];
+        type Edit = fn(&mut TaskDefinition);
+        let cases: [(Edit, Stage); 5] = [
+            (|d| d.limits.joint_velocity.passive = 0.05, Stage::TrajJointVelocity),
+            (|d| d.limits.joint_acceleration.actuated = 0.5, Stage::TrajJointAcceleration),
+            (|d| d.limits.configuration_jump = 1e-12, Stage::TrajConfigurationJump),
+            (|d| d.limits.leg_singularity_traj = 1.5, Stage::TrajLegSingularity),
+            (|d| d.limits.joint_span.universal = 0.01, Stage::RefJointRange),
+        ];
+        let n = Task::hrc().trajectory().unwrap().len();
+        for (edit, expected) in cases {
+            let model = custom_model(edit);
+            let mut ws = Workspace::new(&model);
+            let e = evaluate(&model, &p, &mut ws);
+            assert_eq!(e.stage, expected, "{:e}", e.fval);
+            check_invariants(&model, &e);
+            if expected == Stage::TrajConfigurationJump {
+                // The first step already jumps against the tiny limit: FR = 1 − 1/N_t.
+                assert_eq!(e.fval, Penalty::traj_configuration_jump(1, n).value());
+            }
+            if expected == Stage::TrajLegSingularity {
+                assert_eq!(e.fval, Penalty::traj_leg_singularity(0, n).value());
+            }
+        }
+        // Without the self-collision check the record has no self_collision value.
+        let model = custom_model(|d| d.options.self_collision = false);
+        assert!(model.record().constraint_index(Constraint::SelfCollision).is_none());
+        let mut ws = Workspace::new(&model);
+        assert_eq!(evaluate(&model, &p, &mut ws).stage, Stage::Valid);
+    }
+
+    #[test]
     fn hard_limits_and_design_optimization() {
         // Tighter hard condition limit: the valid particle fails in group 3 or 5 with `condition`.
         let p = VALID[0];
@@ -743,6 +849,59 @@ mod tests {
         assert_eq!(e.stage, Stage::MaterialStress);
         assert!(g(&e, Constraint::MaterialStress) > 0.0);
         assert!(e.constraints[record.constraint_index(Constraint::ActuatorTorque).unwrap()].is_nan());
+    }
+
+    #[test]
+    fn objective_options_and_reference_objectives() {
+        let p = VALID[1];
+        let model = hrc_model();
+        let mut ws = Workspace::new(&model);
+        let sampled = evaluate(&model, &p, &mut ws);
+        let f1 = |e: &Evaluation| e.physical[0];
+        // Exact f1 is the true minimum over the directions: at most the sampled value.
+        let exact = custom_model(|d| d.objectives.f1_mode = crate::task::F1Mode::Exact);
+        let mut we = Workspace::new(&exact);
+        let e = evaluate(&exact, &p, &mut we);
+        assert!(f1(&e) <= f1(&sampled) && f1(&e) > 0.0, "{} vs {}", f1(&e), f1(&sampled));
+        // Only the last segments: fewer contact points, a larger (or equal) minimum.
+        let last = custom_model(|d| d.objectives.f1_segments = crate::task::F1Segments::Last);
+        let mut wl = Workspace::new(&last);
+        assert!(f1(&evaluate(&last, &p, &mut wl)) >= f1(&sampled));
+        // Every objective enabled: the aggregate is their mean, all physical values are finite.
+        let all = custom_model(|d| {
+            d.objectives = crate::task::ObjectiveSettings::with_equal_weights(Objective::ALL.to_vec())
+        });
+        let mut wa = Workspace::new(&all);
+        let e = evaluate(&all, &p, &mut wa);
+        assert_eq!(e.stage, Stage::Valid);
+        assert_eq!(all.record().n_objectives(), 14);
+        let mean = e.objectives[..14].iter().sum::<f64>() / 14.0;
+        assert!((e.fval - mean).abs() < 1e-9 * mean);
+        assert!(e.physical[..14].iter().all(|v| v.is_finite()), "{:?}", e.physical);
+        // Shared objectives are unchanged by enabling more.
+        assert_eq!(
+            record_bits(&model, &sampled)[4..10],
+            {
+                let mut b = record_bits(&all, &e);
+                b.drain(4..10).collect::<Vec<_>>()
+            }[..]
+        );
+        // Mass: 6 legs of two tubes plus platform and payload; power = 6·τ_max·q̇_max.
+        let (mass, power) = (e.physical[6], e.physical[13]);
+        assert!(mass > 2.0 && mass < 20.0, "{mass}");
+        assert!((power - 6.0 * e.physical[4] * e.physical[5]).abs() < 1e-9 * power);
+        // Without an interaction space f1..f3 are 0 (physical null, G = −1 where limited).
+        let blind = custom_model(|d| d.interaction_space = None);
+        let mut wb = Workspace::new(&blind);
+        let e = evaluate(&blind, &p, &mut wb);
+        assert_eq!(e.stage, Stage::Valid);
+        assert_eq!(&e.objectives[..3], &[0.0; 3]);
+        assert!(e.physical[..3].iter().all(|v| v.is_nan()));
+        let g = |c: Constraint| e.constraints[blind.record().constraint_index(c).unwrap()];
+        assert_eq!(
+            [g(Constraint::DetectionTorque), g(Constraint::ClampingAngle), g(Constraint::ClampingDistance)],
+            [-1.0; 3]
+        );
     }
 
     #[test]
@@ -821,6 +980,12 @@ mod tests {
                 t[t.len() - 1]
             );
         }
+        // Design optimization path: a stress limit below the default section's stress.
+        let design = custom_model(|d| d.limits.material_stress = Limit::hard(0.05));
+        let mut wd = Workspace::new(&design);
+        let t = std::time::Instant::now();
+        let e = evaluate(&design, &VALID[0], &mut wd);
+        println!("design optimization ({}): {:.1} µs", e.stage, t.elapsed().as_secs_f64() * 1e6);
     }
 
     #[test]

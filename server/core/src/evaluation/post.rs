@@ -401,7 +401,7 @@ pub(super) fn sample_dynamics(
     let platform = platform_motion(robot, ee)?;
     let j_p = jac.platform_blocks(robot, &platform.x);
     let q: [[f64; 6]; 6] = std::array::from_fn(|i| states[i].q);
-    Some(dynamics_with(pt, inertia, jac, &platform, &j_p, states, &q)?)
+    dynamics_with(pt, inertia, jac, &platform, &j_p, states, &q)
 }
 
 /// [`sample_dynamics`] with the platform motion and `J_P` given.

@@ -13,15 +13,19 @@ use nalgebra::{Matrix6, Vector3};
 use super::pipeline::{ModeValues, Particle};
 use super::stage::{NumericErrorGroup, Penalty};
 use super::workspace::{TrackData, Workspace};
-use crate::collision::{CollisionMeasure, CollisionModel, CollisionPoints};
-use crate::kinematics::assembly::{AssemblyError, AssemblyMode, AssemblyOptions, Track};
+use crate::collision::pairs::MAX_PAIRS;
+use crate::collision::{
+    BodyKind, CollisionMeasure, CollisionModel, CollisionPoints, CollisionSample, distance_segment_segment,
+};
+use crate::kinematics::assembly::{AssemblyError, AssemblyMode, AssemblyOptions, MAX_TRACKS, Track};
+use crate::kinematics::track_id;
 use crate::kinematics::{ee_coupling_point, phi_q, phi_x, position_error};
 use crate::math::euler_xyz_matrix;
 use crate::math::linalg::cond6;
 use crate::robot::Robot;
 use crate::robot::chain::MIN_SEGMENT_LENGTH;
-use crate::task::Spaces;
 use crate::task::spaces::segment_interior_points;
+use crate::task::{Spaces, TaskOptions};
 
 /// The numeric error of this group (penalty 1e13).
 fn numeric() -> Penalty {
@@ -98,26 +102,7 @@ pub(super) fn mode_checks(
     }
     // 30, 29, 28: cond(J_qa_x) and the position error per point.
     let condition = limits.condition.filter(|l| l.hard).map(|l| l.value);
-    let (mut n_act, mut n_cond) = (0, 0);
-    let (mut cond_max, mut pe_max) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for k in 0..n {
-        let j_qa_x = Matrix6::from_fn(|r, c| ws.tracks[tracks[r]].actuation_row[k][c]);
-        let cond = cond6(&j_qa_x);
-        let pe = match j_qa_x.try_inverse() {
-            Some(j_x_qa) if j_x_qa.iter().all(|x| x.is_finite()) => {
-                position_error(&j_x_qa) * pt.encoder_scale
-            }
-            _ => f64::INFINITY,
-        };
-        if !(cond <= limits.actuation_singularity) {
-            n_act += 1;
-        }
-        if condition.is_some_and(|l| !(cond <= l)) {
-            n_cond += 1;
-        }
-        cond_max = cond_max.max(cond);
-        pe_max = pe_max.max(pe);
-    }
+    let (n_act, n_cond, cond_max, pe_max) = conditioning(pt, ws, &tracks, condition);
     v.cond_max = cond_max;
     v.position_error_max = pe_max;
     if n_act > 0 {
@@ -148,34 +133,132 @@ pub(super) fn mode_checks(
     if !(collide || install || obstacles) {
         return Ok(());
     }
-    let mut measure = CollisionMeasure::new();
-    let (mut excess, mut depth) = (0.0_f64, 0.0_f64);
-    let mut points = CollisionPoints::default();
-    for k in 0..n {
-        for (leg, &t) in tracks.iter().enumerate() {
-            let frames = ws.assembly.track(t).and_then(|tr| tr.frames(k)).ok_or_else(numeric)?;
-            points.set_leg(&pt.robot, leg, frames);
-        }
-        points.set_platform(&pt.robot, &pt.robot.platform_pose(&ws.ik_poses[k]));
-        if collide {
-            measure.add(&ws.collision.self_collision(&points));
-        }
-        if install {
-            excess = nan_max(excess, installation_excess(&ws.spaces, &pt.robot, &points, options));
-        }
-        if obstacles {
-            depth = nan_max(depth, obstacle_depth(&ws.spaces, &ws.collision, &points));
-        }
-    }
+    prepare_geometry(pt, ws)?;
+    let (measure, excess, depth) = mode_geometry(pt, ws, mode);
+    let n_pairs = ws.collision.n_pairs();
     geometry_verdict(
         v,
         collide.then_some(&measure),
-        ws.collision.n_pairs(),
+        n_pairs,
         install.then_some(excess),
         obstacles.then_some(depth),
         [Penalty::ref_self_collision, Penalty::ref_installation_space, Penalty::ref_obstacle],
         numeric(),
     )
+}
+
+/// `cond(J_qa_x)` and the position error of `tracks` at the IK points (SPEC.md §2.5): the number
+/// of points above the actuation-singularity limit and above `condition`, the exact largest
+/// `cond(J_qa_x)` and the largest position error (m).
+///
+/// `cond₂ ≤ κ_F = ‖J‖_F‖J⁻¹‖_F`: the SVD runs only where κ_F exceeds a limit, and for the exact
+/// maximum at the points in descending κ_F until κ_F falls below the largest exact value.
+fn conditioning(
+    pt: &Particle<'_>,
+    ws: &mut Workspace,
+    tracks: &[usize; 6],
+    condition: Option<f64>,
+) -> (usize, usize, f64, f64) {
+    let limits = pt.task.limits();
+    let n = ws.assembly.n_points();
+    let j_qa_x = |k: usize| Matrix6::from_fn(|r, c| ws.tracks[tracks[r]].actuation_row[k][c]);
+    let (mut n_act, mut n_cond) = (0, 0);
+    let mut pe_max = f64::NEG_INFINITY;
+    for k in 0..n {
+        let j = j_qa_x(k);
+        let (kappa, pe, mut cond) = match j.try_inverse().filter(|inv| inv.iter().all(|x| x.is_finite())) {
+            Some(inv) => (j.norm() * inv.norm(), position_error(&inv) * pt.encoder_scale, f64::NAN),
+            None => (f64::INFINITY, f64::INFINITY, cond6(&j)),
+        };
+        let above = |limit: f64| !(kappa <= limit);
+        if cond.is_nan() && (above(limits.actuation_singularity) || condition.is_some_and(above)) {
+            cond = cond6(&j);
+        }
+        if !cond.is_nan() {
+            if !(cond <= limits.actuation_singularity) {
+                n_act += 1;
+            }
+            if condition.is_some_and(|l| !(cond <= l)) {
+                n_cond += 1;
+            }
+        }
+        pe_max = nan_max(pe_max, pe);
+        ws.ref_cond[k] = (kappa, cond);
+    }
+    let mut cond_max =
+        ws.ref_cond[..n].iter().filter(|c| !c.1.is_nan()).fold(f64::NEG_INFINITY, |m, c| m.max(c.1));
+    loop {
+        let next = (0..n)
+            .filter(|&k| ws.ref_cond[k].1.is_nan())
+            .max_by(|&a, &b| ws.ref_cond[a].0.total_cmp(&ws.ref_cond[b].0).then(b.cmp(&a)));
+        let Some(k) = next else { break };
+        if ws.ref_cond[k].0 <= cond_max {
+            break;
+        }
+        let cond = cond6(&j_qa_x(k));
+        ws.ref_cond[k].1 = cond;
+        cond_max = nan_max(cond_max, cond);
+    }
+    (n_act, n_cond, cond_max, pe_max)
+}
+
+/// Self-collision measure, installation excess and obstacle depth of `mode` over the IK points,
+/// composed from the per-track tables of [`RefGeometry`] (the same values as evaluating each
+/// configuration with [`CollisionModel::self_collision`], [`installation_excess`] and
+/// [`obstacle_depth`]).
+fn mode_geometry(pt: &Particle<'_>, ws: &Workspace, mode: &AssemblyMode) -> (CollisionMeasure, f64, f64) {
+    let options = pt.task.options();
+    let (collide, install, obstacles) =
+        (options.self_collision, ws.spaces.has_installation_space(), !ws.spaces.obstacles().is_empty());
+    let n = ws.assembly.n_points();
+    let tracks = mode.tracks();
+    let cache = &ws.ref_geometry;
+    let pairs = ws.collision.pairs();
+    let n_pairs = pairs.len();
+    let combo = |legs: &[u8; 2]| -> usize {
+        let branch = |l: u8| if l == NOT_A_LEG { 0 } else { usize::from(mode.branches[usize::from(l)]) };
+        branch(legs[0]) + 2 * branch(legs[1])
+    };
+    let mut measure = CollisionMeasure::new();
+    let (mut excess, mut depth) = (0.0_f64, 0.0_f64);
+    for k in 0..n {
+        if collide {
+            // The §6.3 sample of this mode from the cached pair distances, in pair order.
+            let mut sample = CollisionSample {
+                penetration: 0.0,
+                colliding: 0,
+                min_distance: f64::INFINITY,
+                min_pair: None,
+                finite: true,
+            };
+            for (j, pair) in pairs.iter().enumerate() {
+                let d = cache.pair_distance[(k * n_pairs + j) * 4 + combo(&cache.pair_legs[j])];
+                if d < 0.0 {
+                    sample.penetration += d / -pair.radius_sum;
+                    sample.colliding += 1;
+                }
+                if d < sample.min_distance {
+                    sample.min_distance = d;
+                    sample.min_pair = Some(j);
+                }
+                sample.finite &= !d.is_nan();
+            }
+            measure.add(&sample);
+        }
+        if install {
+            excess = nan_max(excess, cache.base_excess[k]);
+            for &t in &tracks {
+                excess = nan_max(excess, cache.leg_excess[k * MAX_TRACKS + t]);
+            }
+        }
+        if obstacles {
+            depth = nan_max(depth, cache.other_depth[k]);
+            for &t in &tracks {
+                depth = nan_max(depth, cache.leg_depth[k * MAX_TRACKS + t]);
+            }
+        }
+    }
+    (measure, excess, depth)
 }
 
 /// Decides self-collision, installation space and obstacles in this order from their measures
@@ -310,20 +393,39 @@ pub(super) fn installation_excess(
     spaces: &Spaces,
     robot: &Robot,
     points: &CollisionPoints,
-    options: &crate::task::TaskOptions,
+    options: &TaskOptions,
 ) -> f64 {
-    let outside = |p: &Vector3<f64>, body: usize| spaces.installation_outside_distance(p, body);
-    let mut d = outside(&points.pos[CollisionPoints::BASE], 0);
-    for (i, dh) in robot.legs.iter().enumerate() {
-        d = nan_max(d, outside(&points.pos[CollisionPoints::leg(i, 0)], 0));
-        for k in 1..=6 {
-            let o = points.pos[CollisionPoints::leg(i, k)];
-            d = nan_max(d, outside(&o, k));
-            if k <= 5 && dh.segment_length(k) >= MIN_SEGMENT_LENGTH {
-                let next = points.pos[CollisionPoints::leg(i, k + 1)];
-                for p in segment_interior_points(o, next, options.installspace_segment_points) {
-                    d = nan_max(d, outside(&p, k));
-                }
+    (0..6).fold(installation_base_excess(spaces, points), |d, leg| {
+        nan_max(d, installation_leg_excess(spaces, robot, points, leg, options))
+    })
+}
+
+/// The body-0 part of [`installation_excess`]: base origin and every `A_i`.
+fn installation_base_excess(spaces: &Spaces, points: &CollisionPoints) -> f64 {
+    let mut d = spaces.installation_outside_distance(&points.pos[CollisionPoints::BASE], 0);
+    for i in 0..6 {
+        d = nan_max(d, spaces.installation_outside_distance(&points.pos[CollisionPoints::leg(i, 0)], 0));
+    }
+    d
+}
+
+/// The part of [`installation_excess`] of leg `leg`'s bodies 1..6.
+fn installation_leg_excess(
+    spaces: &Spaces,
+    robot: &Robot,
+    points: &CollisionPoints,
+    leg: usize,
+    options: &TaskOptions,
+) -> f64 {
+    let dh = &robot.legs[leg];
+    let mut d = 0.0_f64;
+    for k in 1..=6 {
+        let o = points.pos[CollisionPoints::leg(leg, k)];
+        d = nan_max(d, spaces.installation_outside_distance(&o, k));
+        if k <= 5 && dh.segment_length(k) >= MIN_SEGMENT_LENGTH {
+            let next = points.pos[CollisionPoints::leg(leg, k + 1)];
+            for p in segment_interior_points(o, next, options.installspace_segment_points) {
+                d = nan_max(d, spaces.installation_outside_distance(&p, k));
             }
         }
     }
@@ -333,15 +435,225 @@ pub(super) fn installation_excess(
 /// Largest penetration depth of any collision body (§6.1) into the obstacles (SPEC.md §4.2; m,
 /// 0 = free).
 pub(super) fn obstacle_depth(spaces: &Spaces, model: &CollisionModel, points: &CollisionPoints) -> f64 {
-    model.bodies().iter().fold(0.0, |d, body| {
+    bodies_depth(spaces, model, points, |_| true)
+}
+
+/// [`obstacle_depth`] over the bodies selected by `select`.
+fn bodies_depth(
+    spaces: &Spaces,
+    model: &CollisionModel,
+    points: &CollisionPoints,
+    select: impl Fn(&BodyKind) -> bool,
+) -> f64 {
+    model.bodies().iter().filter(|b| select(&b.kind)).fold(0.0, |d, body| {
         let (a, b) = body.axis(points);
         nan_max(d, spaces.obstacle_capsule_penetration(a, b, body.radius))
     })
 }
 
+/// Marker of a body that is not a leg link in [`RefGeometry::pair_legs`].
+pub(super) const NOT_A_LEG: u8 = u8::MAX;
+
+/// Leg (0..5) of a leg-link body, else [`NOT_A_LEG`].
+fn body_leg(kind: &BodyKind) -> u8 {
+    match kind {
+        BodyKind::LegLink { leg, .. } => *leg,
+        _ => NOT_A_LEG,
+    }
+}
+
+/// Geometry at the IK points that depends on at most two legs' tracks, computed once per particle
+/// for every branch combination and composed per mode (SPEC.md §2.3, per-track checks):
+/// every §6.2 pair distance, and the installation-space excess and obstacle depth per leg track.
+#[derive(Clone, Debug)]
+pub(super) struct RefGeometry {
+    /// Whether the tables hold the current particle.
+    pub ready: bool,
+    /// Per pair the legs of its two bodies ([`NOT_A_LEG`] for base and platform bodies).
+    pub pair_legs: Vec<[u8; 2]>,
+    /// `d` of pair j at point k for the branches `(b₁, b₂)` of its bodies' legs:
+    /// index `(k·n_pairs + j)·4 + b₁ + 2b₂` (m).
+    pub pair_distance: Vec<f64>,
+    /// Installation excess of the base points (body 0) at point k (m).
+    pub base_excess: Vec<f64>,
+    /// Installation excess of the bodies 1..6 of track t at point k: index `k·12 + t` (m).
+    pub leg_excess: Vec<f64>,
+    /// Obstacle depth of the base and platform bodies at point k (m).
+    pub other_depth: Vec<f64>,
+    /// Obstacle depth of the leg bodies of track t at point k: index `k·12 + t` (m).
+    pub leg_depth: Vec<f64>,
+}
+
+impl RefGeometry {
+    /// Tables for `n_points` IK points.
+    pub(super) fn new(n_points: usize) -> Self {
+        Self {
+            ready: false,
+            pair_legs: Vec::with_capacity(MAX_PAIRS),
+            pair_distance: vec![f64::NAN; n_points * MAX_PAIRS * 4],
+            base_excess: vec![0.0; n_points],
+            leg_excess: vec![0.0; n_points * MAX_TRACKS],
+            other_depth: vec![0.0; n_points],
+            leg_depth: vec![0.0; n_points * MAX_TRACKS],
+        }
+    }
+}
+
+/// Fills [`RefGeometry`] for the current particle (once, when the first mode reaches code 25).
+fn prepare_geometry(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty> {
+    if ws.ref_geometry.ready {
+        return Ok(());
+    }
+    let robot = &pt.robot;
+    let options = pt.task.options();
+    let n = ws.assembly.n_points();
+    let model = &ws.collision;
+    let cache = &mut ws.ref_geometry;
+    let pairs = model.pairs();
+    let bodies = model.bodies();
+    cache.pair_legs.clear();
+    cache.pair_legs.extend(pairs.iter().map(|p| {
+        [body_leg(&bodies[usize::from(p.first)].kind), body_leg(&bodies[usize::from(p.second)].kind)]
+    }));
+    let n_pairs = pairs.len();
+    let branches: [usize; 6] =
+        std::array::from_fn(|leg| (0..2).filter(|&b| ws.assembly.track(track_id(leg, b)).is_some()).count());
+    let branches_of = |l: u8| if l == NOT_A_LEG { 1 } else { branches[usize::from(l)] };
+    let (collide, install, obstacles) =
+        (options.self_collision, ws.spaces.has_installation_space(), !ws.spaces.obstacles().is_empty());
+    // points[b]: every leg on branch b (on its only branch if it has one). Tracks that failed
+    // before point k serve no complete mode there and are skipped (`solved[b][leg]`).
+    let mut points = [CollisionPoints::default(); 2];
+    let mut solved = [[false; 6]; 2];
+    for k in 0..n {
+        let t_0_p = robot.platform_pose(&ws.ik_poses[k]);
+        for (b, pts) in points.iter_mut().enumerate() {
+            for leg in 0..6 {
+                let t = track_id(leg, b.min(branches[leg].max(1) - 1));
+                let frames = ws.assembly.track(t).and_then(|tr| tr.frames(k));
+                solved[b][leg] = frames.is_some();
+                match frames {
+                    Some(f) => pts.set_leg(robot, leg, f),
+                    None => pts.pos[CollisionPoints::leg(leg, 0)] = robot.base_frames[leg].pos,
+                }
+            }
+            pts.set_platform(robot, &t_0_p);
+        }
+        let usable = |b: usize, l: u8| l == NOT_A_LEG || solved[b][usize::from(l)];
+        if collide {
+            for (j, pair) in pairs.iter().enumerate() {
+                let legs = cache.pair_legs[j];
+                let (first, second) = (&bodies[usize::from(pair.first)], &bodies[usize::from(pair.second)]);
+                for b1 in 0..branches_of(legs[0]) {
+                    for b2 in 0..branches_of(legs[1]) {
+                        if (legs[0] == legs[1] && b1 != b2) || !usable(b1, legs[0]) || !usable(b2, legs[1]) {
+                            continue;
+                        }
+                        let (p1, q1) = first.axis(&points[b1]);
+                        let (p2, q2) = second.axis(&points[b2]);
+                        cache.pair_distance[(k * n_pairs + j) * 4 + b1 + 2 * b2] =
+                            distance_segment_segment(p1, q1, p2, q2) - pair.radius_sum;
+                    }
+                }
+            }
+        }
+        if install {
+            cache.base_excess[k] = installation_base_excess(&ws.spaces, &points[0]);
+        }
+        if obstacles {
+            cache.other_depth[k] = bodies_depth(&ws.spaces, model, &points[0], |b| body_leg(b) == NOT_A_LEG);
+        }
+        for leg in 0..6 {
+            for b in (0..branches[leg]).filter(|&b| solved[b][leg]) {
+                let t = track_id(leg, b);
+                if install {
+                    cache.leg_excess[k * MAX_TRACKS + t] =
+                        installation_leg_excess(&ws.spaces, robot, &points[b], leg, options);
+                }
+                if obstacles {
+                    cache.leg_depth[k * MAX_TRACKS + t] =
+                        bodies_depth(&ws.spaces, model, &points[b], |kind| {
+                            usize::from(body_leg(kind)) == leg
+                        });
+                }
+            }
+        }
+    }
+    cache.ready = true;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::evaluation::Model;
+    use crate::evaluation::pipeline::run;
+    use crate::evaluation::pipeline::tests::{VALID, biased_particle};
+    use crate::math::SplitMix64;
+    use crate::task::hrc::hrc_definition;
+    use crate::task::{Shape, Sphere, Task};
+
+    /// The per-track tables give bitwise the same measures as evaluating every configuration of
+    /// every mode, and the bounded SVD scheme the exact largest condition number.
+    #[test]
+    fn composed_mode_checks_equal_direct_evaluation() {
+        let mut def = hrc_definition();
+        // An obstacle among the legs exercises the obstacle tables.
+        def.obstacles.push(Shape::Sphere(Sphere::new(Vector3::new(0.25, 0.0, 1.9), 0.25).unwrap()));
+        let model = Model::compile("6-RUS:G6P4", Task::new(def).unwrap(), "test").unwrap();
+        let mut ws = Workspace::new(&model);
+        let mut rng = SplitMix64::new(11);
+        let mut particles: Vec<Vec<f64>> = VALID.iter().map(|p| p.to_vec()).collect();
+        particles.extend((0..40).map(|_| biased_particle(&mut rng)));
+        let (mut checked_modes, mut colliding, mut penetrating) = (0, 0, 0);
+        for p in &particles {
+            let (_, particle) = run(&model, p, &mut ws);
+            let Some(pt) = particle else { continue };
+            prepare_geometry(&pt, &mut ws).unwrap();
+            let options = pt.task.options();
+            let n = ws.assembly.n_points();
+            for m in 0..ws.assembly.modes().len() {
+                let mode = ws.assembly.modes()[m];
+                if !mode.is_complete() {
+                    continue;
+                }
+                let tracks = mode.tracks();
+                for (leg, &t) in tracks.iter().enumerate() {
+                    prepare_track(&pt, &mut ws, leg, t).unwrap();
+                }
+                let (measure, excess, depth) = mode_geometry(&pt, &ws, &mode);
+                let (mut direct, mut d_excess, mut d_depth) = (CollisionMeasure::new(), 0.0_f64, 0.0_f64);
+                let mut points = CollisionPoints::default();
+                let (mut conds, mut pes) = (Vec::new(), Vec::new());
+                for k in 0..n {
+                    for (leg, &t) in tracks.iter().enumerate() {
+                        points.set_leg(&pt.robot, leg, ws.assembly.track(t).unwrap().frames(k).unwrap());
+                    }
+                    points.set_platform(&pt.robot, &pt.robot.platform_pose(&ws.ik_poses[k]));
+                    direct.add(&ws.collision.self_collision(&points));
+                    d_excess = d_excess.max(installation_excess(&ws.spaces, &pt.robot, &points, options));
+                    d_depth = d_depth.max(obstacle_depth(&ws.spaces, &ws.collision, &points));
+                    let j = Matrix6::from_fn(|r, c| ws.tracks[tracks[r]].actuation_row[k][c]);
+                    conds.push(cond6(&j));
+                    pes.push(position_error(&j.try_inverse().unwrap()) * pt.encoder_scale);
+                }
+                assert_eq!(measure, direct);
+                assert_eq!((excess.to_bits(), depth.to_bits()), (d_excess.to_bits(), d_depth.to_bits()));
+                let limit = 80.0;
+                let (n_act, n_cond, cond_max, pe_max) = conditioning(&pt, &mut ws, &tracks, Some(limit));
+                assert_eq!(cond_max, conds.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+                assert_eq!(pe_max, pes.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+                assert_eq!(n_act, conds.iter().filter(|&&c| c > 1e12).count());
+                assert_eq!(n_cond, conds.iter().filter(|&&c| c > limit).count());
+                checked_modes += 1;
+                colliding += usize::from(direct.collides());
+                penetrating += usize::from(depth > 0.0);
+            }
+        }
+        assert!(checked_modes >= 64, "{checked_modes} modes");
+        assert!(colliding > 0 && colliding < checked_modes, "{colliding} of {checked_modes} collide");
+        assert!(penetrating > 0, "the obstacle is hit");
+    }
 
     #[test]
     fn circular_spans() {

@@ -11,6 +11,7 @@ use super::design::SectionAffine;
 use super::detection::DetectionKernel;
 use super::model::Model;
 use super::pipeline::ModeRecord;
+use super::reference::RefGeometry;
 use super::selection::ModeSummary;
 use crate::collision::{CollisionModel, DistanceRange, F3Distance, MAX_INTER_LEG_PAIRS, MAX_PAIRS};
 use crate::dynamics::Wrench;
@@ -113,6 +114,8 @@ pub(super) enum TrajectoryFrame {
 pub struct Workspace {
     /// Dimension of the model's parameter vector (a guard against mixing models).
     pub(super) dimension: usize,
+    /// Model id the buffers were sized for.
+    pub(super) model_id: u64,
     /// Canonical structure name, the prefix of the particle seed (SPEC.md §2.2).
     pub(super) structure_name: String,
     /// Task spaces in frame 0 of the current particle.
@@ -125,6 +128,10 @@ pub struct Workspace {
     pub(super) assembly: AssemblyWorkspace,
     /// Per-track reference-point data (index [`crate::kinematics::track_id`]).
     pub(super) tracks: Vec<TrackData>,
+    /// Track-composable geometry at the IK points (pair distances, installation, obstacles).
+    pub(super) ref_geometry: RefGeometry,
+    /// Per IK point of the current mode: `(‖J‖_F‖J⁻¹‖_F, cond(J_qa_x))`, cond NaN until needed.
+    pub(super) ref_cond: Vec<(f64, f64)>,
     /// Collision model of the current particle (SPEC.md §6).
     pub(super) collision: CollisionModel,
     /// Collision model with the enlarged capsules of the §7 re-check.
@@ -172,12 +179,15 @@ impl Workspace {
         let settings = task.objectives();
         Workspace {
             dimension: model.dimension(),
+            model_id: model.id(),
             structure_name: model.structure().short_name(),
             spaces,
             ik_x: vec![[0.0; 6]; n_points],
             ik_poses: vec![Pose::IDENTITY; n_points],
             assembly: AssemblyWorkspace::new(n_points),
             tracks: (0..MAX_TRACKS).map(|_| TrackData::new(n_points)).collect(),
+            ref_geometry: RefGeometry::new(n_points),
+            ref_cond: vec![(0.0, 0.0); n_points],
             collision: CollisionModel::new(),
             design_collision: CollisionModel::new(),
             modes: Vec::with_capacity(MAX_MODES),
@@ -197,11 +207,22 @@ impl Workspace {
         }
     }
 
+    /// Whether the buffers were sized for `model` (same id — which covers the structure name —,
+    /// dimension and point/sample counts).
+    pub(super) fn fits(&self, model: &Model) -> bool {
+        let task = model.task();
+        self.model_id == model.id()
+            && self.dimension == model.dimension()
+            && self.ik_x.len() == task.ik_points().len()
+            && self.trajectory.len() == task.trajectory().map_or(0, |t| t.len())
+    }
+
     /// Forgets everything of the previous particle.
     pub(super) fn reset(&mut self) {
         for t in &mut self.tracks {
             t.ready = false;
         }
+        self.ref_geometry.ready = false;
         self.modes.clear();
         self.summaries.clear();
         self.trajectory_frame = TrajectoryFrame::Pending;

@@ -223,7 +223,8 @@ mod tests {
         let settings = ParameterSettings::hrc();
         let r = numeric_rank_check(e, &settings, &R1).unwrap();
         assert_eq!((r.verdict, r.converged), (RankVerdict::Deficient, RANK_CHECK_SAMPLES), "{r:?}");
-        assert!(r.best_ratio < 1e-14, "{r:?}");
+        // Structurally singular: σ_min/σ_max sits at the IK accuracy level, far below the limit.
+        assert!(r.best_ratio < 1e-2 * RANK_RATIO_LIMIT, "{r:?}");
         assert_eq!(numeric_rank_check(e, &settings, &R1).unwrap(), r, "deterministic");
     }
 

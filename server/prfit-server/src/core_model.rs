@@ -1,0 +1,215 @@
+//! The fitness models of `prfit-core` behind the server's model seam (SPEC.md §9.3, §10.2):
+//! [`CoreFactory`] compiles `load_model` requests into [`CoreModel`]s; `null:<d>` is delegated
+//! to [`NullFactory`].
+//!
+//! Records are written by the core's own record writer ([`evaluate_record`]) with one
+//! [`Workspace`] per pool worker, so a server record equals the in-process record of `prfit eval`
+//! bit for bit except `eval_us`. The layout and detail objects come from
+//! [`prfit_core::report`], the same builders `prfit layout --json` and `prfit eval --json` use.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use prfit_core::evaluation::model::RECORD_EXTRAS;
+use prfit_core::evaluation::{Model, Workspace, evaluate_detail, evaluate_record};
+use prfit_core::report::{Names, ParticleJson, layout_value};
+use prfit_core::robot::catalog::Catalog;
+use prfit_core::task::{Task, parse_task_file};
+use prfit_schema::control::{LoadModel, RecordInfo};
+use serde_json::Value;
+
+use crate::model::{Evaluator, FactoryContext, ModelError, ModelFactory, NullFactory, PerThread};
+
+/// Task source of the built-in HRC task (SPEC.md §4.4) in `load_model` and descriptions.
+pub const BUILTIN_TASK: &str = "hrc";
+
+/// One compiled `prfit-core` model with per-worker scratch.
+pub struct CoreModel {
+    model: Model,
+    description: String,
+    record: RecordInfo,
+    layout: Value,
+    names: Names,
+    scratch: PerThread<Workspace>,
+}
+
+impl CoreModel {
+    /// Wraps `model` for a pool of `threads` workers; `description` is its canonical description.
+    pub fn new(model: Model, description: String, threads: usize) -> Self {
+        let names = Names::new(&model);
+        let record = RecordInfo::with_extras(&names.objectives, &names.constraints, &RECORD_EXTRAS);
+        debug_assert_eq!(record.width as usize, model.record().width());
+        debug_assert_eq!(prfit_schema::RECORD_EXTRAS, RECORD_EXTRAS);
+        let layout = layout_value(&model);
+        Self { model, description, record, layout, names, scratch: PerThread::new(threads) }
+    }
+
+    /// The compiled model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+}
+
+impl Evaluator for CoreModel {
+    fn description(&self) -> &str {
+        &self.description
+    }
+
+    fn dimension(&self) -> usize {
+        self.model.dimension()
+    }
+
+    fn record_info(&self) -> &RecordInfo {
+        &self.record
+    }
+
+    fn layout_json(&self) -> &Value {
+        &self.layout
+    }
+
+    fn evaluate(&self, row: &[f64], out: &mut [f64]) {
+        let model = &self.model;
+        self.scratch.with(|| Workspace::new(model), |ws| evaluate_record(model, row, ws, out));
+    }
+
+    /// The core maps non-finite parameters to its own `invalid_input` record (SPEC.md §5.2).
+    fn evaluate_invalid_input(&self, row: &[f64], out: &mut [f64]) {
+        self.evaluate(row, out);
+    }
+
+    fn evaluate_detail(&self, row: &[f64]) -> Result<Value, ModelError> {
+        let model = &self.model;
+        let start = Instant::now();
+        let (evaluation, detail) =
+            self.scratch.with(|| Workspace::new(model), |ws| evaluate_detail(model, row, ws));
+        let eval_us = start.elapsed().as_secs_f64() * 1e6;
+        Ok(ParticleJson { names: &self.names, evaluation: &evaluation, eval_us, detail: Some(&detail) }
+            .to_value())
+    }
+}
+
+/// Factory of the `prfit-core` fitness models; `null:<d>` goes to [`NullFactory`].
+///
+/// Request: `structure` = short (`6-RUS:G6P4[:mirror]`) or catalog name of an admitted
+/// structure (SPEC.md §1.6), `task` = `"hrc"` or the text of a task file (SPEC.md §4.5), no
+/// options. The canonical description is `"<short structure name>\n<task source>"`, the string
+/// [`Model::id`] hashes, so the server's `model_id` equals the `model_id` of `prfit layout`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CoreFactory;
+
+impl CoreFactory {
+    /// Validates `request` and returns its task and canonical description (no compilation).
+    fn parse(request: &LoadModel) -> Result<(Task, String), ModelError> {
+        if let Some((k, _)) = request.options.iter().next() {
+            return Err(ModelError::InvalidOptions(format!("fitness models take no options (got {k:?})")));
+        }
+        let catalog = Catalog::builtin();
+        let (entry, structure) = catalog
+            .resolve_structure(&request.structure)
+            .map_err(|e| ModelError::UnknownStructure(e.to_string()))?;
+        entry.admission().map_err(|e| ModelError::Compile(e.to_string()))?;
+        let task = if request.task.trim() == BUILTIN_TASK {
+            Task::hrc()
+        } else {
+            parse_task_file(&request.task).map_err(|e| ModelError::InvalidTask(e.to_string()))?
+        };
+        let source = if request.task.trim() == BUILTIN_TASK { BUILTIN_TASK } else { request.task.as_str() };
+        Ok((task, format!("{}\n{source}", structure.short_name())))
+    }
+}
+
+impl ModelFactory for CoreFactory {
+    fn structures(&self) -> Vec<String> {
+        let mut names = NullFactory.structures();
+        for entry in Catalog::builtin().entries().iter().filter(|e| e.admission().is_ok()) {
+            let name = entry.structure.short_name();
+            if !names.contains(&name) {
+                names.push(name);
+            }
+        }
+        names
+    }
+
+    fn describe(&self, request: &LoadModel) -> Result<String, ModelError> {
+        if request.structure.trim().starts_with("null:") {
+            return NullFactory.describe(request);
+        }
+        Self::parse(request).map(|(_, description)| description)
+    }
+
+    fn load(
+        &self,
+        request: &LoadModel,
+        description: &str,
+        ctx: &FactoryContext,
+    ) -> Result<Arc<dyn Evaluator>, ModelError> {
+        if request.structure.trim().starts_with("null:") {
+            return NullFactory.load(request, description, ctx);
+        }
+        let (task, _) = Self::parse(request)?;
+        let source = description.split_once('\n').map_or(BUILTIN_TASK, |(_, s)| s);
+        let model = Model::compile(&request.structure, task, source)
+            .map_err(|e| ModelError::Compile(e.to_string()))?;
+        Ok(Arc::new(CoreModel::new(model, description.to_owned(), ctx.threads)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prfit_core::task::HRC_TASK_TOML;
+    use prfit_schema::{RecordLayout, model_id_of};
+
+    fn load(structure: &str, task: &str) -> Result<Arc<dyn Evaluator>, ModelError> {
+        let req = LoadModel { structure: structure.into(), task: task.into(), options: Default::default() };
+        let d = CoreFactory.describe(&req)?;
+        CoreFactory.load(&req, &d, &FactoryContext { threads: 1 })
+    }
+
+    #[test]
+    fn describe_is_canonical_and_matches_the_core_model_id() {
+        let f = CoreFactory;
+        let short = f.describe(&LoadModel::new("6-RUS:G6P4")).unwrap();
+        assert_eq!(short, "6-RUS:G6P4\nhrc");
+        assert_eq!(f.describe(&LoadModel::new("P6RRRRRR10V6G6P4A1")).unwrap(), short);
+        let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+        assert_eq!(model_id_of(&short), model.id());
+        let toml = LoadModel { task: HRC_TASK_TOML.into(), ..LoadModel::new("6-RUS:G6P4") };
+        assert_eq!(f.describe(&toml).unwrap(), format!("6-RUS:G6P4\n{HRC_TASK_TOML}"));
+        assert_eq!(f.describe(&LoadModel::new("null:3")).unwrap(), "null:3");
+    }
+
+    #[test]
+    fn describe_rejects_bad_requests() {
+        let f = CoreFactory;
+        assert!(matches!(f.describe(&LoadModel::new("6-XYZ:G1P1")), Err(ModelError::UnknownStructure(_))));
+        let bad_task = LoadModel { task: "[task]\nbogus = 1\n".into(), ..LoadModel::new("6-RUS:G6P4") };
+        assert!(matches!(f.describe(&bad_task), Err(ModelError::InvalidTask(_))));
+        let mut opts = LoadModel::new("6-RUS:G6P4");
+        opts.options.insert("x".into(), Value::from(1));
+        assert!(matches!(f.describe(&opts), Err(ModelError::InvalidOptions(_))));
+        let s = f.structures();
+        assert!(s.iter().any(|n| n == "6-RUS:G6P4") && s.iter().any(|n| n == "null:<d>"), "{s:?}");
+    }
+
+    #[test]
+    fn records_match_in_process_and_detail_has_extras() {
+        let m = load("6-RUS:G6P4", "hrc").unwrap();
+        let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+        let w = m.record_info().width as usize;
+        assert_eq!(w, model.record().width());
+        assert_eq!(m.record_info().layout().n_extras, 2);
+        assert_eq!(m.layout_json(), &layout_value(&model));
+        let row = vec![0.1; m.dimension()];
+        let (mut got, mut want) = (vec![f64::NAN; w], vec![f64::NAN; w]);
+        m.evaluate(&row, &mut got);
+        evaluate_record(&model, &row, &mut Workspace::new(&model), &mut want);
+        for k in (0..w).filter(|&k| k != RecordLayout::EVAL_US) {
+            assert_eq!(got[k].to_bits(), want[k].to_bits(), "entry {k}");
+        }
+        let v = m.evaluate_detail(&[f64::NAN]).unwrap();
+        assert_eq!(v["stage"], "invalid_input");
+        assert!(v["physical"].get("link_wall_thickness").is_some());
+        assert!(v["detail"].is_array());
+    }
+}
