@@ -3,3 +3,4 @@
 pub mod alloc_counter;
 pub mod robots;
 pub mod sample;
+pub mod valid;

@@ -7,12 +7,14 @@
 //!
 //! [`CliError`]: error::CliError
 
+mod bench;
 mod error;
 mod eval;
 mod layout;
 mod lists;
 mod model;
 mod robot;
+mod synth;
 mod table;
 
 use std::process::ExitCode;
@@ -57,14 +59,23 @@ enum Command {
     /// (INTERFACES.md §3).
     #[command(after_help = MODEL_EXIT_STATUS_HELP)]
     Layout(layout::LayoutArgs),
+    /// Combined structural and dimensional synthesis on the HRC task: one MOPSO per structure,
+    /// Pareto sets, diagrams and a report (INTERFACES.md §5).
+    Synth(synth::SynthArgs),
+    /// Evaluation latency and throughput against a running server or in-process (round-trip
+    /// percentiles, particles/s, server compute share).
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    prfit_client::quiet_ipc_logging();
     let result = match &cli.command {
         Command::Robot(args) => robot::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Layout(args) => layout::run(args),
+        Command::Synth(args) => synth::run(args),
+        Command::Bench(args) => bench::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -60,6 +60,12 @@ const CLEANUP_INTERVAL: Duration = Duration::from_millis(500);
 /// Pause between attempts to open the services.
 const OPEN_RETRY: Duration = Duration::from_millis(20);
 
+/// Sets the iceoryx2 log level from `IOX2_LOG_LEVEL`, else to errors only: for command-line
+/// tools, whose users need no notice that iceoryx2 runs with its default configuration.
+pub fn quiet_ipc_logging() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+}
+
 /// Errors of the client.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ClientError {

@@ -33,8 +33,6 @@ pub mod result;
 pub mod selection;
 pub mod stage;
 mod trajectory;
-#[cfg(test)]
-mod valid_particles;
 mod workspace;
 
 pub use batch::{BatchError, evaluate_batch, evaluate_batch_in, evaluate_record};

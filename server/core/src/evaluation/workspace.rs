@@ -167,6 +167,12 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// `(assembly mode, stage)` of every mode evaluated for the last particle, ascending by
+    /// mode (SPEC.md §2.3, §5.5): which modes got how far, e.g. into the trajectory group.
+    pub fn mode_stages(&self) -> impl Iterator<Item = (u8, super::Stage)> + '_ {
+        self.modes.iter().map(|m| (m.index, m.penalty.stage()))
+    }
+
     /// Scratch for particles of `model`, sized by its IK points, trajectory samples, pair and mode
     /// counts.
     pub fn new(model: &Model) -> Self {

@@ -63,6 +63,11 @@ impl SplitMix64 {
         Self { state: seed }
     }
 
+    /// The current state; [`SplitMix64::new`] of it continues the stream (checkpoints).
+    pub const fn state(&self) -> u64 {
+        self.state
+    }
+
     /// One SplitMix64 mixing step applied to `z` (without advancing a stream).
     #[inline]
     pub const fn mix(mut z: u64) -> u64 {

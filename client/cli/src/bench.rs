@@ -1,0 +1,656 @@
+//! `prfit bench`: round-trip latency and throughput of batch evaluation, through a running
+//! `prfit-server` (SPEC.md §9) or in-process (SPEC.md §10.3).
+//!
+//! For every (structure, batch size) one batch of particles is drawn uniformly in the layout
+//! bounds by [`SplitMix64`] from `--seed` (restarted per case, so a smaller batch is a prefix of a
+//! larger one and the cases do not depend on each other) and evaluated `--warmup` times
+//! unmeasured, then `--repeat` times (or for `--duration` seconds) measured. A round trip is
+//! `Client::evaluate_into` against the server (loan, send, wake-up, compute, response, copy out),
+//! or `evaluate_batch_in` on the in-process pool. The summary has nearest-rank percentiles of the
+//! round-trip times, the throughput `batch / mean round trip`, and the share of the round trips
+//! the server spent computing (`compute_ns` of the response headers; 1 in-process).
+
+use std::collections::BTreeMap;
+use std::io::{self, Write};
+use std::num::NonZeroUsize;
+use std::time::{Duration, Instant};
+
+use prfit_client::prfit_schema::control::StatsReply;
+use prfit_client::{Client, ClientError};
+use prfit_core::evaluation::{Model, evaluate_batch_in};
+use prfit_core::math::SplitMix64;
+use serde::Serialize;
+
+use crate::error::CliError;
+use crate::model::{BUILTIN_TASK, ModelArgs};
+
+/// Keys of the `--json` output (shown in `--help`).
+const JSON_HELP: &str = "\
+JSON output (--json): one object
+  mode              \"server\" or \"in-process\"
+  service           service name of the server (null in-process)
+  threads           evaluation threads: the server's pool, or the in-process pool
+  task              --task as given (\"hrc\" or the task file)
+  seed              --seed
+  results           one object per (structure, batch size), structures outer, in command-line order:
+    structure         as given
+    dim               parameters per particle
+    batch             particles per round trip
+    warmup            unmeasured round trips before the measurement
+    round_trips       measured round trips
+    p50_us, p90_us, p99_us, max_us, mean_us
+                      round-trip latency in microseconds (nearest-rank percentiles)
+    throughput_per_s  particles per second: batch / mean round trip
+    compute_share     server compute time (compute_ns of the responses) / round-trip time,
+                      summed over the measured round trips (0..1; exactly 1 in-process)
+    wall_s            summed measured round-trip time, seconds
+  server_stages     with --stats only: the particles the server finished during the run (including
+                    other clients' ones) per final stage, in code order:
+    stage, code       stage name and code (SPEC.md §5.2)
+    count             particles
+    mean_us           mean evaluation time per particle, microseconds
+
+Exit status:
+  0  success
+  1  no server, a server or IPC failure, or output could not be written
+  2  usage or input error (bad flag, unknown structure, null:<d> without --server, unreadable
+     task file, batch larger than the server accepts)";
+
+/// Structure benchmarked when `--structure` is not given: the transport dummy on a server.
+const DEFAULT_SERVER_STRUCTURE: &str = "null:17";
+/// Structure benchmarked when `--structure` is not given, in-process.
+const DEFAULT_LOCAL_STRUCTURE: &str = "6-RUS:G6P4";
+/// How long `--server` waits for the server's services to appear.
+const SERVER_CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Arguments of `prfit bench`.
+#[derive(Debug, clap::Args)]
+#[command(after_help = JSON_HELP)]
+pub struct BenchArgs {
+    /// Benchmark a running `prfit-server` over shared memory.
+    #[arg(long, conflicts_with_all = ["in_process", "threads"])]
+    server: bool,
+
+    /// Evaluate in this process (the default).
+    #[arg(long)]
+    in_process: bool,
+
+    /// Service name of the server (default: `$PRFIT_SERVICE`, else `prfit`).
+    #[arg(long, value_name = "NAME", requires = "server")]
+    service: Option<String>,
+
+    /// Structures, comma-separated, e.g. `null:17,6-RUS:G6P4`; `null:<d>` (the transport dummy
+    /// of the server) only with `--server` [default: null:17 with --server, else 6-RUS:G6P4].
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    structure: Vec<String>,
+
+    /// Task of the real structures: `hrc` or a task file (TOML, SPEC.md §4.5).
+    #[arg(long, value_name = "FILE|hrc", default_value = BUILTIN_TASK)]
+    task: String,
+
+    /// Batch sizes (particles per round trip), comma-separated.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "64")]
+    batch: Vec<NonZeroUsize>,
+
+    /// Seed of the particle generator.
+    #[arg(long, value_name = "SEED", default_value_t = 1)]
+    seed: u64,
+
+    /// Measured round trips per case [default: 1000 for null:<d>, 20 for real structures].
+    #[arg(long, value_name = "N", conflicts_with = "duration")]
+    repeat: Option<NonZeroUsize>,
+
+    /// Measure each case for this many seconds (at least one round trip) instead of `--repeat`.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    duration: Option<Duration>,
+
+    /// Unmeasured round trips per case before measuring [default: 100 for null:<d>, 2 for real
+    /// structures].
+    #[arg(long, value_name = "N")]
+    warmup: Option<usize>,
+
+    /// Worker threads of the in-process evaluation (default: all cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<NonZeroUsize>,
+
+    /// Print one JSON object (keys below) instead of the table.
+    #[arg(long)]
+    json: bool,
+
+    /// After the run, print the server's per-stage statistics of the run (control command
+    /// `stats`): particles and mean evaluation time per final stage.
+    #[arg(long, requires = "server")]
+    stats: bool,
+}
+
+/// clap value parser of `--duration`: positive finite seconds.
+fn parse_seconds(s: &str) -> Result<Duration, String> {
+    let secs: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
+    if !(secs > 0.0) {
+        return Err(format!("`{s}` is not a positive number of seconds"));
+    }
+    Duration::try_from_secs_f64(secs).map_err(|e| format!("`{s}`: {e}"))
+}
+
+/// Whether `structure` names the server's transport dummy `null:<d>` (SPEC.md §9.3).
+fn is_null(structure: &str) -> bool {
+    structure.trim().starts_with("null:")
+}
+
+/// When a case stops measuring.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Stop {
+    /// After this many round trips.
+    Count(usize),
+    /// Once this much time has passed (at least one round trip).
+    Time(Duration),
+}
+
+/// Warm-up count and stop rule of one structure.
+fn plan(args: &BenchArgs, structure: &str) -> (usize, Stop) {
+    let (warmup, repeat) = if is_null(structure) { (100, 1000) } else { (2, 20) };
+    let stop = match (args.duration, args.repeat) {
+        (Some(d), _) => Stop::Time(d),
+        (None, Some(n)) => Stop::Count(n.get()),
+        (None, None) => Stop::Count(repeat),
+    };
+    (args.warmup.unwrap_or(warmup), stop)
+}
+
+/// Summary of the measured round trips of one case.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+struct Summary {
+    round_trips: usize,
+    p50_us: f64,
+    p90_us: f64,
+    p99_us: f64,
+    max_us: f64,
+    mean_us: f64,
+    throughput_per_s: f64,
+    compute_share: f64,
+    wall_s: f64,
+}
+
+/// Nearest-rank percentile `p` (0 < p ≤ 100) of ascending `sorted` samples: the smallest sample
+/// with at least `p` % of the samples at or below it. `None` for no samples.
+fn percentile(sorted: &[u64], p: f64) -> Option<u64> {
+    let n = sorted.len();
+    // `as` saturates (NaN → 0); the rank is then clamped to 1..=n.
+    let rank = ((p / 100.0 * n as f64).ceil() as usize).clamp(1, n.max(1));
+    sorted.get(rank - 1).copied()
+}
+
+/// Summarizes round-trip times `latency_ns` (reordered in place) of batches of `batch` particles,
+/// with `compute_ns` the summed compute time within them. `None` for no round trips.
+fn summarize(latency_ns: &mut [u64], compute_ns: u128, batch: usize) -> Option<Summary> {
+    latency_ns.sort_unstable();
+    let us = |p: f64| percentile(latency_ns, p).map(|ns| ns as f64 * 1e-3);
+    let total_ns: u128 = latency_ns.iter().map(|&ns| u128::from(ns)).sum();
+    let n = latency_ns.len();
+    let mean_us = total_ns as f64 * 1e-3 / n as f64;
+    Some(Summary {
+        round_trips: n,
+        p50_us: us(50.0)?,
+        p90_us: us(90.0)?,
+        p99_us: us(99.0)?,
+        max_us: us(100.0)?,
+        mean_us,
+        throughput_per_s: batch as f64 / (mean_us * 1e-6),
+        compute_share: if total_ns == 0 { 1.0 } else { compute_ns as f64 / total_ns as f64 },
+        wall_s: total_ns as f64 * 1e-9,
+    })
+}
+
+/// Runs `warmup` unmeasured and then measured calls of `round_trip` (which returns the compute
+/// time within the call in ns, `None` = all of it; counted at most as the round trip) and
+/// summarizes the measured ones.
+fn measure(
+    warmup: usize,
+    stop: Stop,
+    batch: usize,
+    mut round_trip: impl FnMut() -> Result<Option<u64>, CliError>,
+) -> Result<Summary, CliError> {
+    let mut warmup_ns = 0u128;
+    for _ in 0..warmup {
+        let t = Instant::now();
+        round_trip()?;
+        warmup_ns += t.elapsed().as_nanos();
+    }
+    let capacity = match stop {
+        Stop::Count(n) => n,
+        // Estimated from the warm-up, so the sample buffer rarely grows while measuring.
+        Stop::Time(d) if warmup_ns > 0 => {
+            let per_call = (warmup_ns / warmup as u128).max(1);
+            usize::try_from(d.as_nanos() / per_call * 5 / 4 + 16).unwrap_or(1 << 20).min(1 << 24)
+        }
+        Stop::Time(_) => 1 << 12,
+    };
+    let mut latency_ns = Vec::with_capacity(capacity.max(1));
+    let mut compute_ns = 0u128;
+    let start = Instant::now();
+    loop {
+        let t = Instant::now();
+        let compute = round_trip()?;
+        let ns = u64::try_from(t.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        latency_ns.push(ns);
+        compute_ns += u128::from(compute.unwrap_or(ns).min(ns));
+        let done = match stop {
+            Stop::Count(n) => latency_ns.len() >= n,
+            Stop::Time(d) => start.elapsed() >= d,
+        };
+        if done {
+            break;
+        }
+    }
+    summarize(&mut latency_ns, compute_ns, batch)
+        .ok_or_else(|| CliError::System("no round trip was measured".to_owned()))
+}
+
+/// One batch of `n` particles drawn uniformly in `bounds` (`[lower, upper]` per parameter),
+/// row-major, from a fresh [`SplitMix64`] stream of `seed`.
+fn particles(bounds: &[(f64, f64)], n: usize, seed: u64) -> Vec<f64> {
+    let mut rng = SplitMix64::new(seed);
+    let mut x = Vec::with_capacity(n * bounds.len());
+    for _ in 0..n {
+        x.extend(bounds.iter().map(|&(lo, hi)| rng.uniform(lo, hi)));
+    }
+    x
+}
+
+/// One measured case: structure, batch size and the summary of its round trips.
+#[derive(Debug, Serialize)]
+struct CaseResult {
+    structure: String,
+    dim: usize,
+    batch: usize,
+    warmup: usize,
+    #[serde(flatten)]
+    summary: Summary,
+}
+
+/// Particles and mean evaluation time of one final stage during the run.
+#[derive(Debug, PartialEq, Serialize)]
+struct StageRow {
+    stage: String,
+    code: u32,
+    count: u64,
+    mean_us: f64,
+}
+
+/// The whole report (`--json`).
+#[derive(Debug, Serialize)]
+struct Report {
+    mode: &'static str,
+    service: Option<String>,
+    threads: usize,
+    task: String,
+    seed: u64,
+    results: Vec<CaseResult>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    server_stages: Option<Vec<StageRow>>,
+}
+
+/// Runs `prfit bench`.
+pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    let report = if args.server { run_server(args)? } else { run_in_process(args)? };
+    let mut out = io::stdout().lock();
+    if args.json {
+        serde_json::to_writer(&mut out, &report).map_err(io::Error::other)?;
+        writeln!(out)?;
+    } else {
+        write_report(&mut out, &report)?;
+    }
+    out.flush()?;
+    Ok(())
+}
+
+/// The structures to benchmark (`--structure` or the mode's default), blanks dropped.
+fn structures(args: &BenchArgs, default: &str) -> Vec<String> {
+    let given: Vec<String> =
+        args.structure.iter().map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect();
+    if given.is_empty() { vec![default.to_owned()] } else { given }
+}
+
+/// Benchmarks `evaluate_batch_in` on a pool of `--threads` threads.
+fn run_in_process(args: &BenchArgs) -> Result<Report, CliError> {
+    let structures = structures(args, DEFAULT_LOCAL_STRUCTURE);
+    if let Some(s) = structures.iter().find(|s| is_null(s)) {
+        return Err(CliError::Input(format!(
+            "`{s}` is the transport dummy of prfit-server: benchmark it with --server"
+        )));
+    }
+    let models = structures
+        .iter()
+        .map(|s| ModelArgs { structure: s.clone(), task: args.task.clone() }.compile())
+        .collect::<Result<Vec<Model>, CliError>>()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.map_or(0, NonZeroUsize::get))
+        .build()
+        .map_err(|e| CliError::System(format!("cannot start the worker threads: {e}")))?;
+    let mut results = Vec::new();
+    for (structure, model) in structures.iter().zip(&models) {
+        let bounds: Vec<(f64, f64)> =
+            model.layout().parameters().iter().map(|p| (p.lower, p.upper)).collect();
+        let (warmup, stop) = plan(args, structure);
+        for batch in args.batch.iter().map(|b| b.get()) {
+            let x = particles(&bounds, batch, args.seed);
+            let mut out = vec![f64::NAN; batch * model.record().width()];
+            let summary = measure(warmup, stop, batch, || {
+                evaluate_batch_in(&pool, model, &x, &mut out).map_err(|e| CliError::System(e.to_string()))?;
+                Ok(None)
+            })?;
+            let dim = bounds.len();
+            results.push(CaseResult { structure: structure.clone(), dim, batch, warmup, summary });
+        }
+    }
+    Ok(Report {
+        mode: "in-process",
+        service: None,
+        threads: pool.current_num_threads(),
+        task: args.task.clone(),
+        seed: args.seed,
+        results,
+        server_stages: None,
+    })
+}
+
+/// Benchmarks round trips through a running server.
+fn run_server(args: &BenchArgs) -> Result<Report, CliError> {
+    let server_error = |e: ClientError| CliError::System(format!("prfit-server: {e}"));
+    let structures = structures(args, DEFAULT_SERVER_STRUCTURE);
+    // The task source `load_model` takes: `hrc` or the task file's text (read once, validated
+    // locally only through the server's reply).
+    let task_source = if args.task == BUILTIN_TASK || structures.iter().all(|s| is_null(s)) {
+        BUILTIN_TASK.to_owned()
+    } else {
+        std::fs::read_to_string(&args.task)
+            .map_err(|e| CliError::Input(format!("cannot read task file `{}`: {e}", args.task)))?
+    };
+    let mut builder = Client::builder().connect_timeout(SERVER_CONNECT_TIMEOUT);
+    if let Some(service) = &args.service {
+        builder = builder.service(service.as_str());
+    }
+    let mut client = builder.connect().map_err(server_error)?;
+    let info = client.server_info().map_err(server_error)?;
+    if let Some(b) = args.batch.iter().find(|b| b.get() > info.max_batch_particles as usize) {
+        return Err(CliError::Input(format!(
+            "batch size {b} exceeds the server's max_batch_particles {}",
+            info.max_batch_particles
+        )));
+    }
+    let before = if args.stats { Some(client.stats(false).map_err(server_error)?) } else { None };
+
+    let mut results = Vec::new();
+    for structure in &structures {
+        let task = if is_null(structure) { BUILTIN_TASK } else { task_source.as_str() };
+        let handle = client.load_model(structure, task, Default::default()).map_err(|e| match e {
+            ClientError::Command(body) => CliError::Input(format!("{structure}: {}", body.message)),
+            e => server_error(e),
+        })?;
+        let bounds = layout_bounds(&handle.layout, handle.dim)
+            .ok_or_else(|| CliError::System(format!("prfit-server: malformed layout of {structure}")))?;
+        let width = handle.record.width as usize;
+        let (warmup, stop) = plan(args, structure);
+        for batch in args.batch.iter().map(|b| b.get()) {
+            let x = particles(&bounds, batch, args.seed);
+            let mut out = vec![f64::NAN; batch * width];
+            let summary = measure(warmup, stop, batch, || {
+                let b = client.evaluate_into(handle.model_id, &x, batch, &mut out).map_err(server_error)?;
+                Ok(Some(b.compute_ns))
+            })?;
+            results.push(CaseResult {
+                structure: structure.clone(),
+                dim: handle.dim,
+                batch,
+                warmup,
+                summary,
+            });
+        }
+    }
+
+    let server_stages = match before {
+        Some(before) => Some(stage_rows(&before, &client.stats(false).map_err(server_error)?)),
+        None => None,
+    };
+    Ok(Report {
+        mode: "server",
+        service: Some(client.service().to_owned()),
+        threads: info.threads as usize,
+        task: args.task.clone(),
+        seed: args.seed,
+        results,
+        server_stages,
+    })
+}
+
+/// `(lower, upper)` of the `dim` parameters of a `prfit layout --json` object.
+fn layout_bounds(layout: &serde_json::Value, dim: usize) -> Option<Vec<(f64, f64)>> {
+    let params = layout.get("parameters")?.as_array()?;
+    let bounds = params
+        .iter()
+        .map(|p| Some((p.get("lower")?.as_f64()?, p.get("upper")?.as_f64()?)))
+        .collect::<Option<Vec<_>>>()?;
+    (bounds.len() == dim).then_some(bounds)
+}
+
+/// Per-stage particles and mean evaluation time between two `stats` replies (code order; stages
+/// without new particles are left out). Counters reset in between count from zero.
+fn stage_rows(before: &StatsReply, after: &StatsReply) -> Vec<StageRow> {
+    let reset = after.uptime_s < before.uptime_s;
+    let mut old: BTreeMap<u32, (u64, f64)> = BTreeMap::new();
+    if !reset {
+        old.extend(before.stages.iter().map(|s| (s.code, (s.count, s.total_us))));
+    }
+    after
+        .stages
+        .iter()
+        .filter_map(|s| {
+            let (count0, us0) = old.get(&s.code).copied().unwrap_or((0, 0.0));
+            let count = s.count.checked_sub(count0).filter(|&c| c > 0)?;
+            let mean_us = (s.total_us - us0) / count as f64;
+            Some(StageRow { stage: s.stage.clone(), code: s.code, count, mean_us })
+        })
+        .collect()
+}
+
+/// Microseconds with one decimal below 10⁵, else whole.
+fn us_text(us: f64) -> String {
+    if us < 1e5 { format!("{us:.1}") } else { format!("{us:.0}") }
+}
+
+/// The readable report: heading, one row per case, then the stage table with `--stats`.
+fn write_report(out: &mut impl Write, r: &Report) -> io::Result<()> {
+    let threads = if r.threads == 1 { "1 thread".to_owned() } else { format!("{} threads", r.threads) };
+    match &r.service {
+        Some(service) => writeln!(out, "prfit-server `{service}` ({threads})")?,
+        None => writeln!(out, "in-process ({threads})")?,
+    }
+    writeln!(out, "task {}, seed {}; round-trip latency in µs", r.task, r.seed)?;
+    let w = r.results.iter().map(|c| c.structure.chars().count()).chain([9]).max().unwrap_or(9);
+    writeln!(
+        out,
+        "\n{:<w$}  {:>6}  {:>7}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>12}  {:>8}",
+        "structure", "batch", "trips", "p50", "p90", "p99", "max", "mean", "particles/s", "compute"
+    )?;
+    for c in &r.results {
+        let s = &c.summary;
+        writeln!(
+            out,
+            "{:<w$}  {:>6}  {:>7}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>12.0}  {:>6.1} %",
+            c.structure,
+            c.batch,
+            s.round_trips,
+            us_text(s.p50_us),
+            us_text(s.p90_us),
+            us_text(s.p99_us),
+            us_text(s.max_us),
+            us_text(s.mean_us),
+            s.throughput_per_s,
+            s.compute_share * 100.0
+        )?;
+    }
+    if let Some(stages) = &r.server_stages {
+        writeln!(out, "\nserver stages during the run (all clients of the server)")?;
+        let w = stages.iter().map(|s| s.stage.len()).chain([5]).max().unwrap_or(5);
+        writeln!(out, "{:<w$}  {:>4}  {:>10}  {:>12}", "stage", "code", "particles", "mean µs")?;
+        for s in stages {
+            writeln!(out, "{:<w$}  {:>4}  {:>10}  {:>12}", s.stage, s.code, s.count, us_text(s.mean_us))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prfit_client::prfit_schema::control::StageStats;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let sorted: Vec<u64> = (1..=100).collect();
+        let p = |q| percentile(&sorted, q).unwrap();
+        assert_eq!((p(50.0), p(90.0), p(99.0), p(100.0)), (50, 90, 99, 100));
+        assert_eq!((p(0.5), p(1.0), p(1.01)), (1, 1, 2));
+        let ten: Vec<u64> = (1..=10).map(|k| 10 * k).collect();
+        assert_eq!(percentile(&ten, 50.0), Some(50));
+        assert_eq!(percentile(&ten, 99.0), Some(100));
+        assert_eq!(percentile(&[7], 50.0), Some(7));
+        assert_eq!(percentile(&[], 50.0), None);
+    }
+
+    #[test]
+    fn summary_of_round_trips() {
+        // 1..=100 µs in shuffled order, 1 µs of compute in each.
+        let mut ns: Vec<u64> = (1..=100).map(|k| (k * 37 % 101) * 1000).collect();
+        let s = summarize(&mut ns, 100 * 1000, 64).unwrap();
+        assert_eq!(s.round_trips, 100);
+        assert_eq!((s.p50_us, s.p90_us, s.p99_us, s.max_us), (50.0, 90.0, 99.0, 100.0));
+        assert!((s.mean_us - 50.5).abs() < 1e-12);
+        assert!((s.throughput_per_s - 64.0 / 50.5e-6).abs() < 1e-6);
+        assert!((s.compute_share - 100.0 / 5050.0).abs() < 1e-15);
+        assert!((s.wall_s - 5050e-6).abs() < 1e-15);
+        assert!(summarize(&mut [], 0, 64).is_none());
+        let one = summarize(&mut [2000], 2000, 1).unwrap();
+        assert_eq!((one.p50_us, one.max_us, one.compute_share, one.throughput_per_s), (2.0, 2.0, 1.0, 5e5));
+    }
+
+    #[test]
+    fn measure_counts_and_charges_compute() {
+        let mut calls = 0;
+        let s = measure(3, Stop::Count(5), 2, || {
+            calls += 1;
+            Ok(Some(0))
+        })
+        .unwrap();
+        assert_eq!((calls, s.round_trips, s.compute_share), (8, 5, 0.0));
+        let s = measure(0, Stop::Time(Duration::from_millis(5)), 1, || Ok(None)).unwrap();
+        assert!(s.round_trips >= 1 && s.compute_share == 1.0);
+        assert!(s.p50_us <= s.p90_us && s.p90_us <= s.p99_us && s.p99_us <= s.max_us);
+        let e = measure(1, Stop::Count(1), 1, || Err(CliError::System("x".into())));
+        assert!(matches!(e, Err(CliError::System(_))));
+    }
+
+    #[test]
+    fn particles_are_seeded_prefixes_inside_the_bounds() {
+        let bounds = [(-1.0, 1.0), (2.0, 2.5), (0.0, 0.0)];
+        let a = particles(&bounds, 5, 7);
+        let b = particles(&bounds, 2, 7);
+        assert_eq!(a.len(), 15);
+        assert_eq!(a[..6], b[..]);
+        assert_ne!(particles(&bounds, 2, 8), b);
+        for row in a.chunks_exact(3) {
+            for (v, (lo, hi)) in row.iter().zip(bounds) {
+                assert!(*v >= lo && *v <= hi, "{v} outside [{lo}, {hi}]");
+            }
+        }
+    }
+
+    #[test]
+    fn seconds_and_bounds_parse_strictly() {
+        assert_eq!(parse_seconds("0.25").unwrap(), Duration::from_millis(250));
+        for bad in ["0", "-1", "nan", "inf", "x"] {
+            assert!(parse_seconds(bad).is_err(), "{bad}");
+        }
+        let layout =
+            serde_json::json!({"parameters": [{"lower": -1.0, "upper": 1.0}, {"lower": 0, "upper": 2}]});
+        assert_eq!(layout_bounds(&layout, 2), Some(vec![(-1.0, 1.0), (0.0, 2.0)]));
+        assert_eq!(layout_bounds(&layout, 3), None);
+        assert_eq!(layout_bounds(&serde_json::json!({"parameters": [{"lower": 1}]}), 1), None);
+    }
+
+    fn stats(uptime_s: f64, stages: &[(u32, &str, u64, f64)]) -> StatsReply {
+        StatsReply {
+            uptime_s,
+            batches: 0,
+            particles: 0,
+            compute_s: 0.0,
+            control_requests: 0,
+            models_loaded: 0,
+            batch_status: vec![],
+            stages: stages
+                .iter()
+                .map(|&(code, stage, count, total_us)| StageStats {
+                    code,
+                    stage: stage.to_owned(),
+                    count,
+                    total_us,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn stage_rows_are_the_difference_of_two_snapshots() {
+        let before = stats(1.0, &[(0, "valid", 10, 100.0), (45, "invalid_input", 3, 3.0)]);
+        let after = stats(
+            2.0,
+            &[(0, "valid", 14, 140.0), (32, "ref_ik_failed", 2, 50.0), (45, "invalid_input", 3, 3.0)],
+        );
+        let rows = stage_rows(&before, &after);
+        let expect = [("valid", 0, 4, 10.0), ("ref_ik_failed", 32, 2, 25.0)];
+        assert_eq!(rows.len(), expect.len());
+        for (r, (stage, code, count, mean_us)) in rows.iter().zip(expect) {
+            assert_eq!((r.stage.as_str(), r.code, r.count), (stage, code, count));
+            assert!((r.mean_us - mean_us).abs() < 1e-12);
+        }
+        // Counters reset in between (uptime went back): the second snapshot counts alone.
+        let rows = stage_rows(&after, &stats(0.5, &[(0, "valid", 2, 4.0)]));
+        assert_eq!((rows.len(), rows[0].count, rows[0].mean_us), (1, 2, 2.0));
+    }
+
+    #[test]
+    fn readable_report_aligns_columns() {
+        let summary = summarize(&mut [1000, 2000, 3000], 600, 64).unwrap();
+        let case = |structure: &str, batch| CaseResult {
+            structure: structure.to_owned(),
+            dim: 17,
+            batch,
+            warmup: 1,
+            summary: summary.clone(),
+        };
+        let report = Report {
+            mode: "server",
+            service: Some("prfit".into()),
+            threads: 2,
+            task: "hrc".into(),
+            seed: 1,
+            results: vec![case("null:17", 64), case("6-RUS:G6P4:mirror", 1024)],
+            server_stages: Some(vec![StageRow { stage: "valid".into(), code: 0, count: 3, mean_us: 0.3 }]),
+        };
+        let mut out = Vec::new();
+        write_report(&mut out, &report).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert!(lines[0].contains("`prfit` (2 threads)"), "{text}");
+        let (header, rows) = (lines[3], &lines[4..6]);
+        let width = |s: &str| s.chars().count();
+        assert!(rows.iter().all(|r| width(r) == width(header)), "{text}");
+        assert!(rows[0].starts_with("null:17 ") && rows[0].ends_with(" 10.0 %"), "{text}");
+        assert!(rows[1].contains("     2.0  ") && rows[1].contains(" 1024 "), "{text}");
+        assert!(text.contains("valid     0           3           0.3"), "{text}");
+        let json: serde_json::Value = serde_json::to_value(&report).unwrap();
+        assert_eq!(json["results"][1]["batch"], 1024);
+        assert_eq!(json["results"][0]["p50_us"], 2.0);
+        assert_eq!(json["server_stages"][0]["mean_us"], 0.3);
+    }
+}

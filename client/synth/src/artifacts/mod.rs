@@ -1,0 +1,162 @@
+//! The results folder of `prfit synth` (INTERFACES.md §5, SPEC.md §5.8): `summary.json`,
+//! `pareto.csv`, `structures/<NAME>/pareto.csv`, `particles.parquet` and `report.html`, plus the
+//! Parquet twins of the Pareto tables. The figures themselves are drawn by [`crate::figures`]; the
+//! report only references them.
+//!
+//! Every file is a pure function of the [`SynthResult`] (no timestamps, no evaluation times), so a
+//! seeded run reproduces its artifacts byte for byte.
+
+mod csv_io;
+mod parquet_io;
+mod report;
+mod summary;
+mod table;
+
+use std::fs;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::data::{Figure, SelectedDesign, SynthResult};
+
+pub use csv_io::read_pareto_csv;
+pub use parquet_io::{read_pareto_parquet, read_particles_parquet};
+pub use table::{ObjectiveValue, ParetoRow, ParetoTable, ParticleRow};
+
+/// Rows per Parquet row group.
+pub const ROW_GROUP_ROWS: usize = 65_536;
+
+/// Failure to write or read an artifact.
+#[derive(Debug, thiserror::Error)]
+pub enum ArtifactError {
+    /// A file or directory could not be created, written or read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A CSV file could not be written or parsed.
+    #[error("{}: CSV: {source}", path.display())]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: ::csv::Error,
+    },
+    /// A Parquet file could not be written or read.
+    #[error("{}: Parquet: {source}", path.display())]
+    Parquet {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: ::parquet::errors::ParquetError,
+    },
+    /// `summary.json` could not be serialized.
+    #[error("{}: JSON: {source}", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A file read back does not have the layout of INTERFACES.md §5.
+    #[error("{}: {message}", path.display())]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The result cannot be written as is (index out of range, unusable name).
+    #[error("inconsistent result: {0}")]
+    Inconsistent(String),
+}
+
+impl ArtifactError {
+    fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
+        move |source| Self::Io { path: path.to_owned(), source }
+    }
+
+    fn format(path: &Path, message: impl Into<String>) -> Self {
+        Self::Format { path: path.to_owned(), message: message.into() }
+    }
+}
+
+/// Writes every artifact of INTERFACES.md §5 except the figures into `dir` (created if needed):
+/// `summary.json`, `pareto.csv`/`.parquet` (combined non-dominated set),
+/// `structures/<NAME>/pareto.csv`/`.parquet` (each structure's Pareto set), `particles.parquet`
+/// (every evaluated particle) and `report.html` (referencing `figures/<stem>.svg` of `figures`).
+pub fn write_artifacts(
+    result: &SynthResult,
+    designs: &[SelectedDesign],
+    figures: &[Figure],
+    dir: &Path,
+) -> Result<(), ArtifactError> {
+    check(result, designs)?;
+    fs::create_dir_all(dir).map_err(ArtifactError::io(dir))?;
+
+    summary::write(result, designs, &dir.join("summary.json"))?;
+
+    let combined = table::pareto_table(result, None, &result.combined_pareto);
+    csv_io::write_pareto_csv(&combined, &dir.join("pareto.csv"))?;
+    parquet_io::write_pareto_parquet(&combined, &dir.join("pareto.parquet"))?;
+
+    for (s, run) in result.structures.iter().enumerate() {
+        let sub = dir.join("structures").join(&run.name);
+        fs::create_dir_all(&sub).map_err(ArtifactError::io(&sub))?;
+        let members: Vec<(usize, usize)> = run.pareto.iter().map(|&i| (s, i)).collect();
+        let own = table::pareto_table(result, Some(s), &members);
+        csv_io::write_pareto_csv(&own, &sub.join("pareto.csv"))?;
+        parquet_io::write_pareto_parquet(&own, &sub.join("pareto.parquet"))?;
+    }
+
+    parquet_io::write_particles_parquet(result, &dir.join("particles.parquet"))?;
+
+    let html = report::render(result, designs, figures);
+    write_file(&dir.join("report.html"), html.as_bytes())
+}
+
+/// Rejects results whose indices are out of range or whose structure names cannot be used as
+/// directory names (empty, `.`/`..`, path separators, duplicates).
+fn check(result: &SynthResult, designs: &[SelectedDesign]) -> Result<(), ArtifactError> {
+    let in_range = |(s, i): (usize, usize)| result.structures.get(s).is_some_and(|r| i < r.particles.len());
+    for (s, run) in result.structures.iter().enumerate() {
+        let name = run.name.as_str();
+        if name.is_empty() || name == "." || name == ".." || name.contains(['/', '\\', '\0']) {
+            return Err(ArtifactError::Inconsistent(format!(
+                "structure name {name:?} is not a directory name"
+            )));
+        }
+        if result.structures[..s].iter().any(|r| r.name == run.name) {
+            return Err(ArtifactError::Inconsistent(format!("structure name {name:?} occurs twice")));
+        }
+        if let Some(&i) = run.pareto.iter().find(|&&i| i >= run.particles.len()) {
+            return Err(ArtifactError::Inconsistent(format!("{name}: Pareto member {i} out of range")));
+        }
+    }
+    if let Some(m) = result.combined_pareto.iter().find(|&&m| !in_range(m)) {
+        return Err(ArtifactError::Inconsistent(format!("combined Pareto member {m:?} out of range")));
+    }
+    if let Some(d) = designs.iter().find(|d| !in_range(d.member)) {
+        return Err(ArtifactError::Inconsistent(format!(
+            "design {:?}: member {:?} out of range",
+            d.label, d.member
+        )));
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` (replacing it).
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ArtifactError> {
+    let file = fs::File::create(path).map_err(ArtifactError::io(path))?;
+    let mut w = BufWriter::new(file);
+    w.write_all(bytes).and_then(|()| w.flush()).map_err(ArtifactError::io(path))
+}
+
+#[cfg(test)]
+mod tests;

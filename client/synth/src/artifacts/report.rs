@@ -1,0 +1,382 @@
+//! `report.html` (INTERFACES.md §5): a self-contained summary report. Inline CSS; the only
+//! external references are the figures `figures/<stem>.svg`. Every string is HTML-escaped and
+//! the output depends on the result only.
+
+use std::fmt::Write as _;
+
+use super::summary::{Best, best_values, stage_histogram};
+use crate::data::{Figure, ObjectiveMeta, SelectedDesign, StructureRun, SynthResult};
+
+/// Explanations of the objectives (SPEC.md §5.3): name, title, description.
+const OBJECTIVES: [(&str, &str, &str); 14] = [
+    (
+        "f1",
+        "Detection torque",
+        "Largest actuator torque caused by a 140 N contact force, minimized over the contact points on \
+         the links and the end effector inside the interaction space and over the force directions: the \
+         least detectable contact (paper Alg. 1). Larger is better: every collision is detected early. \
+         Normalized 1e3·sat(10 Nm/τ_det).",
+    ),
+    (
+        "f2",
+        "Clamping angle",
+        "Smallest angle between consecutive link segments at a passive joint inside the interaction space \
+         (π = straight). Larger is better: less risk of clamping a hand. Normalized 1e3(π − θ_min)/π.",
+    ),
+    (
+        "f3",
+        "Clamping distance",
+        "Smallest clearance between link capsules of different legs inside the interaction space. Larger \
+         is better: no gap that traps a body part. Normalized 1e2·sat(0.1 m/d) for d > 0.",
+    ),
+    (
+        "f4",
+        "Effective mass",
+        "Largest translational reflected mass at the end effector over the trajectory (worst direction). \
+         Smaller is better: lower impact force. Normalized 1e3·sat(m/10 kg).",
+    ),
+    (
+        "f5",
+        "Maximum actuator torque",
+        "Largest actuator torque over the trajectory (gravity, payload, inertia). Smaller is better. \
+         Normalized 1e3·sat(τ/100 Nm).",
+    ),
+    (
+        "f6",
+        "Maximum actuator speed",
+        "Largest actuator speed over the trajectory. Smaller is better. Normalized 1e3·sat(q̇/2 rad/s).",
+    ),
+    ("mass", "Moved mass", "Mass of the moving parts. Normalized 1e3·sat(m/100 kg)."),
+    ("condition", "Condition number", "Largest condition number of the Jacobian over the trajectory."),
+    ("positionerror", "Position error", "Largest end-effector position error from joint errors."),
+    ("colldist", "Collision distance", "Smallest distance over all collision pairs (normalized as f3)."),
+    ("jointrange", "Joint range", "Span of the critical joint relative to its allowed range."),
+    ("materialstress", "Material stress", "Largest link stress relative to the admissible stress."),
+    ("energy", "Energy", "Positive actuator energy over the trajectory. Normalized 1e3·sat(E/100 J)."),
+    ("power", "Power", "6·τ_max·q̇_max. Normalized 1e3·sat(P/100 W)."),
+];
+
+const STYLE: &str = "body{font-family:system-ui,sans-serif;margin:2em auto;max-width:75em;color:#222;\
+line-height:1.4}h1,h2,h3{color:#134}table{border-collapse:collapse;margin:.5em 0 1.5em}\
+th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right}th{background:#eef2f6}\
+td.l,th.l{text-align:left}td.key{font-weight:bold;background:#f6f9e8}tr.novalid td{color:#999}\
+small{color:#777}figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}\
+figcaption{margin-top:.3em}dt{font-weight:bold;margin-top:.5em}code{background:#f3f3f3;padding:0 .2em}";
+
+/// HTML-escapes `s` (text and attribute values).
+pub(super) fn esc(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A value with 4 significant digits (`–` for none).
+fn num(v: Option<f64>) -> String {
+    match v {
+        None => "–".to_owned(),
+        Some(v) if !v.is_finite() => v.to_string(),
+        Some(0.0) => "0".to_owned(),
+        Some(v) => {
+            let e = v.abs().log10().floor();
+            if (-3.0..6.0).contains(&e) {
+                let decimals = (3.0 - e).max(0.0) as usize;
+                format!("{v:.decimals$}")
+            } else {
+                format!("{v:.3e}")
+            }
+        }
+    }
+}
+
+/// Physical value with its normalized value below.
+fn value_cell(phys: Option<f64>, norm: Option<f64>) -> String {
+    format!("{}<br><small>{}</small>", esc(&num(phys)), esc(&num(norm)))
+}
+
+/// Renders the report.
+pub(super) fn render(result: &SynthResult, designs: &[SelectedDesign], figures: &[Figure]) -> String {
+    let metas = objective_metas(result);
+    let criteria = criteria(result, &metas);
+    let bests: Vec<Vec<Best>> = result.structures.iter().map(best_values).collect();
+
+    let mut h = String::new();
+    h.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    h.push_str("<title>prfit synth report</title>\n<style>");
+    h.push_str(STYLE);
+    h.push_str("</style>\n</head>\n<body>\n<h1>Combined structural and dimensional synthesis</h1>\n");
+    settings_section(&mut h, result);
+    structures_section(&mut h, result);
+    ranking_section(&mut h, result, &criteria, &bests);
+    designs_section(&mut h, result, designs, &metas);
+    figures_section(&mut h, figures);
+    objectives_section(&mut h, result, &metas);
+    h.push_str("</body>\n</html>\n");
+    h
+}
+
+/// Every reported objective of the run, first appearance wins.
+fn objective_metas(result: &SynthResult) -> Vec<&ObjectiveMeta> {
+    let mut metas: Vec<&ObjectiveMeta> = Vec::new();
+    for o in result.structures.iter().flat_map(|r| &r.objectives) {
+        if !metas.iter().any(|m| m.name == o.name) {
+            metas.push(o);
+        }
+    }
+    metas
+}
+
+/// The ranking criteria: the optimized objectives (all reported ones if none is selected).
+fn criteria<'a>(result: &SynthResult, metas: &[&'a ObjectiveMeta]) -> Vec<&'a ObjectiveMeta> {
+    let selected: Vec<&str> = result
+        .structures
+        .iter()
+        .flat_map(|r| r.selected.iter().filter_map(|&k| r.objectives.get(k)))
+        .map(|o| o.name.as_str())
+        .collect();
+    let chosen: Vec<&ObjectiveMeta> =
+        metas.iter().copied().filter(|m| selected.contains(&m.name.as_str())).collect();
+    if chosen.is_empty() { metas.to_vec() } else { chosen }
+}
+
+/// `name [unit]` column heading.
+fn heading(m: &ObjectiveMeta) -> String {
+    format!("{} [{}]", esc(&m.name), esc(&m.unit))
+}
+
+/// The best value of objective `name` of structure `s`.
+fn best_of(run: &StructureRun, bests: &[Best], name: &str) -> Best {
+    run.objectives
+        .iter()
+        .position(|o| o.name == name)
+        .and_then(|k| bests.get(k).copied())
+        .unwrap_or(Best { phys: None, norm: None })
+}
+
+fn settings_section(h: &mut String, r: &SynthResult) {
+    let s = &r.settings;
+    let evaluations: usize = r.structures.iter().map(|run| run.particles.len()).sum();
+    let rows: [(&str, String); 11] = [
+        ("Task", s.task.clone()),
+        ("Evaluator", s.evaluator.clone()),
+        ("Structures", format!("{} ({})", s.structures.len(), s.structures.join(", "))),
+        ("Particles per swarm", s.particles.to_string()),
+        ("Iterations", s.iterations.to_string()),
+        ("Time limit", s.time_limit_s.map_or("none".to_owned(), |t| format!("{} s", num(Some(t))))),
+        ("Seed", s.seed.to_string()),
+        ("Optimized objectives", s.objectives.join(", ")),
+        (
+            "Wall time",
+            format!(
+                "{} s{}",
+                num(Some(r.wall_s)),
+                if r.time_limited { " (ended by the time limit)" } else { "" }
+            ),
+        ),
+        ("Evaluations", evaluations.to_string()),
+        ("Combined Pareto set", format!("{} designs", r.combined_pareto.len())),
+    ];
+    h.push_str("<h2>Run</h2>\n<table>\n");
+    for (k, v) in rows {
+        let _ = writeln!(h, "<tr><th class=\"l\">{}</th><td class=\"l\">{}</td></tr>", esc(k), esc(&v));
+    }
+    h.push_str("</table>\n");
+}
+
+fn structures_section(h: &mut String, r: &SynthResult) {
+    h.push_str(
+        "<h2>Structures</h2>\n<table>\n<tr><th class=\"l\">Structure</th><th class=\"l\">Catalog name</th>",
+    );
+    h.push_str(
+        "<th class=\"l\">Chain</th><th>Evaluations</th><th>Valid</th><th>Pareto</th><th>Iterations</th>",
+    );
+    h.push_str("<th>Wall time [s]</th><th class=\"l\">Stages</th></tr>\n");
+    for run in &r.structures {
+        let stages: Vec<String> =
+            stage_histogram(run).iter().map(|(s, n)| format!("{} {n}", s.name())).collect();
+        let _ = writeln!(
+            h,
+            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td>\
+             <td>{}</td><td>{}</td><td>{}</td><td class=\"l\"><small>{}</small></td></tr>",
+            esc(&run.name),
+            esc(&run.catalog_name),
+            esc(&run.chain),
+            run.particles.len(),
+            run.valid_count(),
+            run.pareto.len(),
+            run.iterations,
+            esc(&num(Some(run.wall_s))),
+            esc(&stages.join(", ")),
+        );
+    }
+    h.push_str("</table>\n");
+}
+
+fn ranking_section(h: &mut String, r: &SynthResult, criteria: &[&ObjectiveMeta], bests: &[Vec<Best>]) {
+    h.push_str(
+        "<h2>Ranking of the structures</h2>\n<p>One table per optimized objective, best structure first \
+                (by the best normalized value over its valid designs). Cells: best physical value over the \
+                valid designs, normalized value below (smaller is better). Structures without a valid design \
+                come last.</p>\n",
+    );
+    for c in criteria {
+        let mut order: Vec<(u8, f64, usize)> = r
+            .structures
+            .iter()
+            .enumerate()
+            .map(|(s, run)| match (run.valid_count(), best_of(run, &bests[s], &c.name).norm) {
+                (0, _) => (2, 0.0, s),
+                (_, None) => (1, 0.0, s),
+                (_, Some(v)) => (0, v, s),
+            })
+            .collect();
+        order.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let dir = if c.maximize { "maximized" } else { "minimized" };
+        let _ =
+            writeln!(h, "<h3>{} ({} [{}], {dir})</h3>", esc(&c.name), esc(title_of(&c.name)), esc(&c.unit));
+        h.push_str("<table>\n<tr><th>Rank</th><th class=\"l\">Structure</th>");
+        for m in criteria {
+            let _ = write!(h, "<th>{}</th>", heading(m));
+        }
+        h.push_str("<th>Pareto</th><th>Valid</th><th>Evaluations</th></tr>\n");
+        for (rank, &(tier, _, s)) in order.iter().enumerate() {
+            let run = &r.structures[s];
+            let (class, rank_text, note) = match tier {
+                2 => (" class=\"novalid\"", "–".to_owned(), " <small>(no valid design)</small>"),
+                _ => ("", (rank + 1).to_string(), ""),
+            };
+            let _ = write!(h, "<tr{class}><td>{rank_text}</td><td class=\"l\">{}{note}</td>", esc(&run.name));
+            for m in criteria {
+                let b = best_of(run, &bests[s], &m.name);
+                let key = if m.name == c.name { " class=\"key\"" } else { "" };
+                let _ = write!(h, "<td{key}>{}</td>", value_cell(b.phys, b.norm));
+            }
+            let _ = writeln!(
+                h,
+                "<td>{}</td><td>{}</td><td>{}</td></tr>",
+                run.pareto.len(),
+                run.valid_count(),
+                run.particles.len()
+            );
+        }
+        h.push_str("</table>\n");
+    }
+}
+
+fn designs_section(h: &mut String, r: &SynthResult, designs: &[SelectedDesign], metas: &[&ObjectiveMeta]) {
+    h.push_str("<h2>Selected designs</h2>\n");
+    if designs.is_empty() {
+        h.push_str("<p>No valid design was found.</p>\n");
+        return;
+    }
+    h.push_str("<p>Picked from the combined Pareto set: the compromise is the member nearest to the ideal point \
+                after scaling every optimized objective to [0, 1] over the set. Physical values, normalized \
+                below.</p>\n<table>\n<tr><th class=\"l\">Design</th><th class=\"l\">Structure</th><th>Iteration</th>");
+    for m in metas {
+        let _ = write!(h, "<th>{}</th>", heading(m));
+    }
+    h.push_str("<th>Soft limits</th></tr>\n");
+    for d in designs {
+        let run = &r.structures[d.member.0];
+        let p = &run.particles[d.member.1];
+        let _ = write!(
+            h,
+            "<tr><td class=\"l\">{}<br><small>{}</small></td><td class=\"l\">{}</td><td>{}</td>",
+            esc(&d.title),
+            esc(&d.label),
+            esc(&run.name),
+            p.iteration
+        );
+        for m in metas {
+            let k = run.objectives.iter().position(|o| o.name == m.name);
+            let at = |v: &[f64]| k.and_then(|k| v.get(k)).copied().filter(|x| !x.is_nan());
+            let _ = write!(h, "<td>{}</td>", value_cell(at(&p.phys), at(&p.norm)));
+        }
+        let soft = if p.soft_ok(&run.constraints) { "met" } else { "violated" };
+        let _ = writeln!(h, "<td>{soft}</td></tr>");
+    }
+    h.push_str("</table>\n");
+}
+
+fn figures_section(h: &mut String, figures: &[Figure]) {
+    if figures.is_empty() {
+        return;
+    }
+    h.push_str("<h2>Figures</h2>\n");
+    for f in figures {
+        let _ = writeln!(
+            h,
+            "<figure>\n<img src=\"figures/{}.svg\" alt=\"{}\">\n<figcaption><strong>{}.</strong> {}</figcaption>\n</figure>",
+            esc(&f.stem),
+            esc(&f.title),
+            esc(&f.title),
+            esc(&f.caption)
+        );
+    }
+}
+
+/// Title of a known objective (empty if unknown).
+fn title_of(name: &str) -> &'static str {
+    OBJECTIVES.iter().find(|o| o.0 == name).map_or("", |o| o.1)
+}
+
+fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta]) {
+    h.push_str(
+        "<h2>Objectives</h2>\n<p>Every objective has a physical value (SI units) and a normalized value \
+                in [0, 1000) that the swarms minimize; the Pareto sets compare the normalized values of the \
+                optimized objectives of valid designs.</p>\n<dl>\n",
+    );
+    // f1..f6 always, the reference objectives if reported.
+    for (i, (name, title, text)) in OBJECTIVES.into_iter().enumerate() {
+        let meta = metas.iter().find(|m| m.name == name);
+        if meta.is_none() && i >= 6 {
+            continue;
+        }
+        let unit = meta.map_or_else(|| default_unit(name).to_owned(), |m| m.unit.clone());
+        let _ = writeln!(h, "<dt>{} — {} [{}]</dt><dd>{}</dd>", esc(name), esc(title), esc(&unit), esc(text));
+    }
+    for m in metas.iter().filter(|m| title_of(&m.name).is_empty()) {
+        let dir = if m.maximize { "larger" } else { "smaller" };
+        let _ = writeln!(h, "<dt>{} [{}]</dt><dd>{dir} is better.</dd>", esc(&m.name), esc(&m.unit));
+    }
+    h.push_str(
+        "</dl>\n<h3>Soft thresholds</h3>\n<p>A hard limit discards a design (its stage is the violated \
+                constraint). A soft limit does not: a design that violates one stays valid and may be \
+                Pareto-optimal, but it is marked <code>soft_ok = false</code> in the tables and drawn \
+                transparent in the figures.</p>\n",
+    );
+    let mut soft: Vec<String> = Vec::new();
+    for c in r.structures.iter().flat_map(|run| &run.constraints).filter(|c| !c.hard) {
+        let text = match c.limit {
+            Some(l) => format!("{} (limit {} {})", c.name, num(Some(l)), c.unit),
+            None => c.name.clone(),
+        };
+        if !soft.contains(&text) {
+            soft.push(text);
+        }
+    }
+    if !soft.is_empty() {
+        let items: Vec<String> = soft.iter().map(|s| format!("<li>{}</li>", esc(s))).collect();
+        let _ = writeln!(h, "<p>Soft limits of this run:</p>\n<ul>{}</ul>", items.concat());
+    }
+}
+
+/// SI unit of a built-in objective (SPEC.md §5.3), for objectives the run does not report.
+fn default_unit(name: &str) -> &'static str {
+    match name {
+        "f1" | "f5" => "Nm",
+        "f2" => "rad",
+        "f3" => "m",
+        "f4" => "kg",
+        "f6" => "rad/s",
+        _ => "",
+    }
+}

@@ -1,0 +1,352 @@
+use std::fs;
+use std::path::Path;
+
+use prfit_core::evaluation::Stage;
+
+use super::*;
+use crate::data::tests::sample_result;
+use crate::data::{ParameterMeta, Particle, StructureRun, select_designs};
+
+fn figures() -> Vec<Figure> {
+    vec![
+        Figure {
+            stem: "pareto_f1_f3".into(),
+            title: "Pareto front f1 <vs> f3".into(),
+            caption: "a & b".into(),
+        },
+        Figure { stem: "radar_compromise".into(), title: "Radar".into(), caption: "\"quoted\"".into() },
+    ]
+}
+
+/// The sample with a third parameter for the second structure, NaN, -0, ±inf and inexact
+/// decimals in places the files must reproduce exactly.
+fn varied_result() -> SynthResult {
+    let mut r = sample_result();
+    let s1 = &mut r.structures[1];
+    s1.parameters.push(ParameterMeta { name: "c".into(), lower: 0.0, upper: 1.0, unit: "m".into() });
+    for p in &mut s1.particles {
+        p.params.push(0.1 + 0.2);
+    }
+    let s0 = &mut r.structures[0].particles;
+    s0[0].phys[0] = f64::NAN; // valid Pareto member without a physical f1
+    s0[0].params[0] = -0.0;
+    s0[2].phys[1] = f64::INFINITY;
+    s0[2].phys[2] = 1.0 / 3.0;
+    s0[1].fval = f64::NAN;
+    s0[3].params[1] = f64::MIN_POSITIVE;
+    r
+}
+
+fn bits(v: Option<f64>) -> Option<u64> {
+    v.map(f64::to_bits)
+}
+
+fn nan_null(v: f64) -> Option<u64> {
+    bits((!v.is_nan()).then_some(v))
+}
+
+/// Asserts that `row` holds exactly particle `i` of `run` with `n` parameter columns.
+fn assert_pareto_row(row: &ParetoRow, run: &StructureRun, i: usize, n: usize, names: &[&str]) {
+    let p = &run.particles[i];
+    assert_eq!(row.structure, run.name);
+    assert_eq!(row.params.len(), n);
+    for (j, &v) in row.params.iter().enumerate() {
+        assert_eq!(bits(v), p.params.get(j).and_then(|&x| nan_null(x)), "{} p{}", run.name, j + 1);
+    }
+    let got: Vec<&str> = row.objectives.iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(got, names);
+    for (k, o) in row.objectives.iter().enumerate() {
+        assert_eq!(bits(o.phys), nan_null(p.phys[k]), "{} {}_phys", run.name, o.name);
+        assert_eq!(bits(o.norm), nan_null(p.norm[k]), "{} {}_norm", run.name, o.name);
+    }
+    assert_eq!(row.soft_ok, p.soft_ok(&run.constraints));
+}
+
+fn write(r: &SynthResult, dir: &Path) {
+    write_artifacts(r, &select_designs(r), &figures(), dir).unwrap();
+}
+
+#[test]
+fn files_exist_and_parse() {
+    let r = varied_result();
+    let dir = tempfile::tempdir().unwrap();
+    write(&r, dir.path());
+    for f in ["summary.json", "pareto.csv", "pareto.parquet", "particles.parquet", "report.html"] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    for run in &r.structures {
+        let sub = dir.path().join("structures").join(&run.name);
+        assert!(read_pareto_csv(sub.join("pareto.csv")).is_ok());
+        assert!(read_pareto_parquet(sub.join("pareto.parquet")).is_ok());
+    }
+    assert!(dir.path().join("structures/6-RUS:G6P4/pareto.csv").is_file());
+    let text = fs::read_to_string(dir.path().join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // An infinite best value is spelled out, not confused with "none".
+    assert_eq!(v["structures"][0]["best"]["f3"]["phys"], "inf");
+    assert_eq!(v["structures"][0]["best"]["f1"]["phys"], 4.0);
+}
+
+#[test]
+fn csv_header_is_the_interface() {
+    let r = varied_result();
+    let dir = tempfile::tempdir().unwrap();
+    write(&r, dir.path());
+    let first_line = |p: &Path| fs::read_to_string(p).unwrap().lines().next().unwrap().to_owned();
+    assert_eq!(
+        first_line(&dir.path().join("pareto.csv")),
+        "structure,p1,p2,p3,f1_phys,f1_norm,f3_phys,f3_norm,f4_phys,f4_norm,soft_ok"
+    );
+    assert_eq!(
+        first_line(&dir.path().join("structures/6-RUS:G6P4/pareto.csv")),
+        "structure,p1,p2,f1_phys,f1_norm,f3_phys,f3_norm,f4_phys,f4_norm,soft_ok"
+    );
+    let t = read_pareto_csv(dir.path().join("pareto.csv")).unwrap();
+    assert_eq!(t.parameters, 3);
+    assert_eq!(t.objectives, ["f1", "f3", "f4"]);
+}
+
+#[test]
+fn pareto_rows_are_the_pareto_members_bit_for_bit() {
+    let r = varied_result();
+    let dir = tempfile::tempdir().unwrap();
+    write(&r, dir.path());
+    let names = ["f1", "f3", "f4"];
+    for table in [
+        read_pareto_csv(dir.path().join("pareto.csv")).unwrap(),
+        read_pareto_parquet(dir.path().join("pareto.parquet")).unwrap(),
+    ] {
+        assert_eq!(table.rows.len(), r.combined_pareto.len());
+        for (row, &(s, i)) in table.rows.iter().zip(&r.combined_pareto) {
+            assert_pareto_row(row, &r.structures[s], i, 3, &names);
+        }
+        // The 2-parameter structure leaves p3 empty.
+        let short = table.rows.iter().find(|row| row.structure == "6-RUS:G6P4").unwrap();
+        assert_eq!(short.params[2], None);
+    }
+    for run in &r.structures {
+        let sub = dir.path().join("structures").join(&run.name);
+        for table in [
+            read_pareto_csv(sub.join("pareto.csv")).unwrap(),
+            read_pareto_parquet(sub.join("pareto.parquet")).unwrap(),
+        ] {
+            assert_eq!(table.parameters, run.parameters.len());
+            assert_eq!(table.rows.len(), run.pareto.len());
+            for (row, &i) in table.rows.iter().zip(&run.pareto) {
+                assert_pareto_row(row, run, i, run.parameters.len(), &names);
+            }
+        }
+    }
+    // The soft_ok column distinguishes the soft violator (0, 2) from (0, 0).
+    let own = read_pareto_csv(dir.path().join("structures/6-RUS:G6P4/pareto.csv")).unwrap();
+    assert_eq!(own.rows.iter().map(|row| row.soft_ok).collect::<Vec<_>>(), [true, false]);
+    // NaN is an empty field, -0 and inf survive.
+    let text = fs::read_to_string(dir.path().join("structures/6-RUS:G6P4/pareto.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[1].starts_with("6-RUS:G6P4,-0,0.5,,100,"), "{}", lines[1]);
+    assert!(lines[2].contains(",inf,"), "{}", lines[2]);
+}
+
+#[test]
+fn particles_parquet_holds_every_particle() {
+    let r = varied_result();
+    let dir = tempfile::tempdir().unwrap();
+    write(&r, dir.path());
+    let rows = read_particles_parquet(dir.path().join("particles.parquet")).unwrap();
+    let all: Vec<(&StructureRun, &Particle)> =
+        r.structures.iter().flat_map(|run| run.particles.iter().map(move |p| (run, p))).collect();
+    assert_eq!(rows.len(), all.len());
+    for (row, (run, p)) in rows.iter().zip(all) {
+        assert_eq!(row.structure, run.name);
+        assert_eq!(row.iteration, p.iteration as i32);
+        assert_eq!(row.params.len(), 3);
+        for (j, &v) in row.params.iter().enumerate() {
+            assert_eq!(bits(v), p.params.get(j).and_then(|&x| nan_null(x)));
+        }
+        assert_eq!(row.fval.to_bits(), p.fval.to_bits());
+        assert_eq!(row.stage, p.stage.name());
+        assert_eq!(row.stage_code, i32::from(p.stage.code()));
+        assert_eq!(row.assembly_mode, p.assembly_mode.map(i32::from));
+        for (k, o) in row.objectives.iter().enumerate() {
+            assert_eq!(o.name, run.objectives[k].name);
+            assert_eq!(bits(o.phys), nan_null(p.phys[k]));
+            assert_eq!(bits(o.norm), nan_null(p.norm[k]));
+        }
+        assert_eq!(row.valid, p.is_valid());
+        assert_eq!(row.soft_ok, p.soft_ok(&run.constraints));
+    }
+    assert_eq!(rows[1].stage, "ref_ik_failed");
+    assert!(rows[1].fval.is_nan() && rows[1].assembly_mode.is_none());
+}
+
+#[test]
+fn parquet_row_groups_split_and_rejoin() {
+    let r = varied_result();
+    let members: Vec<(usize, usize)> =
+        (0..40).map(|k| (k % 2, k % r.structures[k % 2].particles.len())).collect();
+    let t = table::pareto_table(&r, None, &members);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("t.parquet");
+    parquet_io::write_pareto_parquet_grouped(&t, &path, 7).unwrap();
+    use parquet::file::reader::FileReader;
+    let reader =
+        parquet::file::serialized_reader::SerializedFileReader::new(fs::File::open(&path).unwrap()).unwrap();
+    assert_eq!(reader.metadata().num_row_groups(), 6);
+    let back = read_pareto_parquet(&path).unwrap();
+    assert_eq!(back.rows.len(), 40);
+    for (a, b) in back.rows.iter().zip(&t.rows) {
+        assert_eq!(a.structure, b.structure);
+        assert_eq!(
+            a.params.iter().map(|&v| bits(v)).collect::<Vec<_>>(),
+            b.params.iter().map(|&v| bits(v)).collect::<Vec<_>>()
+        );
+        for (x, y) in a.objectives.iter().zip(&b.objectives) {
+            assert_eq!((bits(x.phys), bits(x.norm)), (bits(y.phys), bits(y.norm)));
+        }
+    }
+}
+
+#[test]
+fn summary_json_fields() {
+    let r = sample_result();
+    let dir = tempfile::tempdir().unwrap();
+    write(&r, dir.path());
+    let text = fs::read_to_string(dir.path().join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["settings"]["seed"], 1);
+    assert_eq!(v["settings"]["structures"][1], "6-RRRS:G6P4");
+    assert_eq!(v["wall_s"], 1.0);
+    assert_eq!(v["time_limited"], false);
+    assert_eq!(v["evaluations"], 6);
+    assert_eq!(v["combined_pareto_size"], 3);
+    let s0 = &v["structures"][0];
+    assert_eq!(s0["name"], "6-RUS:G6P4");
+    assert_eq!(s0["catalog_name"], "CAT_6-RUS");
+    assert_eq!(s0["chain"], "6-RUS");
+    assert_eq!(
+        (s0["evaluations"].as_u64(), s0["valid"].as_u64(), s0["pareto_size"].as_u64()),
+        (Some(4), Some(3), Some(2))
+    );
+    assert_eq!(s0["iterations"], 1);
+    assert_eq!(s0["wall_s"], 0.5);
+    assert_eq!(s0["stages"], serde_json::json!({ "valid": 3, "ref_ik_failed": 1 }));
+    // f1 maximized: phys over valid 1, 3, 4 → 4; f4 minimized: 3, 2.5, 4 → 2.5.
+    assert_eq!(
+        s0["best"]["f1"],
+        serde_json::json!({ "unit": "Nm", "maximize": true, "phys": 4.0, "norm": 100.0 })
+    );
+    assert_eq!(s0["best"]["f4"]["phys"], 2.5);
+    assert_eq!(s0["best"]["f4"]["norm"], 250.0);
+    let designs = v["selected_designs"].as_array().unwrap();
+    let labels: Vec<&str> = designs.iter().map(|d| d["label"].as_str().unwrap()).collect();
+    assert_eq!(labels, ["compromise", "best_f1", "best_f3", "best_f4"]);
+    assert_eq!(designs[1]["structure"], "6-RRRS:G6P4");
+    assert_eq!(designs[1]["objectives"]["f1"], serde_json::json!({ "phys": 0.5, "norm": 50.0 }));
+    assert_eq!(designs[1]["parameters"], serde_json::json!({ "a": 0.0, "b": 0.5 }));
+    // Fixed key order: settings first, objectives in record order.
+    let pos = |k: &str| text.find(k).unwrap();
+    let top = ["settings", "wall_s", "time_limited", "evaluations", "structures", "combined_pareto_size"];
+    let at: Vec<usize> = top.iter().map(|k| pos(&format!("\n  \"{k}\": "))).collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{at:?}");
+    assert!(pos("\"f1\": {") < pos("\"f3\": {") && pos("\"f3\": {") < pos("\"f4\": {"));
+}
+
+#[test]
+fn summary_best_is_null_without_valid_particles() {
+    let mut r = sample_result();
+    for p in &mut r.structures[1].particles {
+        p.stage = Stage::from_code(32).unwrap();
+    }
+    r.update_pareto();
+    let dir = tempfile::tempdir().unwrap();
+    write(&r, dir.path());
+    let v: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(v["structures"][1]["valid"], 0);
+    assert!(v["structures"][1]["best"]["f1"]["phys"].is_null());
+    assert!(v["structures"][1]["best"]["f1"]["norm"].is_null());
+    let html = fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(
+        html.contains("<tr class=\"novalid\"><td>–</td><td class=\"l\">6-RRRS:G6P4 <small>(no valid design)")
+    );
+    // The structure without valid designs comes last in each ranking table.
+    let table = &html[html.find("<h3>f1").unwrap()..];
+    assert!(table.find("6-RUS:G6P4").unwrap() < table.find("6-RRRS:G6P4").unwrap());
+}
+
+#[test]
+fn report_references_figures_and_structures_escaped() {
+    let mut r = sample_result();
+    r.structures[0].catalog_name = "CAT<script>".into();
+    let dir = tempfile::tempdir().unwrap();
+    write(&r, dir.path());
+    let html = fs::read_to_string(dir.path().join("report.html")).unwrap();
+    for f in figures() {
+        assert!(html.contains(&format!("src=\"figures/{}.svg\"", f.stem)), "{}", f.stem);
+    }
+    for run in &r.structures {
+        assert!(html.contains(&run.name));
+    }
+    assert!(html.contains("Pareto front f1 &lt;vs&gt; f3"));
+    assert!(html.contains("a &amp; b") && html.contains("&quot;quoted&quot;"));
+    assert!(html.contains("CAT&lt;script&gt;") && !html.contains("<script>"));
+    assert!(html.contains("Compromise") && html.contains("Best f4"));
+    for f in ["f1", "f2", "f3", "f4", "f5", "f6"] {
+        assert!(html.contains(&format!("<dt>{f} — ")), "{f}");
+    }
+    assert!(html.contains("soft_ok = false"));
+    // Ranking by f1: 6-RRRS has the best normalized f1 (50 < 100).
+    let table = &html[html.find("<h3>f1").unwrap()..];
+    assert!(table.find("6-RRRS:G6P4").unwrap() < table.find("6-RUS:G6P4").unwrap());
+    assert!(!html.contains("http://") && !html.contains("https://"));
+}
+
+#[test]
+fn writing_twice_is_byte_identical() {
+    let r = varied_result();
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    write(&r, a.path());
+    write(&r, b.path());
+    write(&r, b.path()); // overwriting gives the same bytes too
+    let files = [
+        "summary.json",
+        "pareto.csv",
+        "pareto.parquet",
+        "particles.parquet",
+        "report.html",
+        "structures/6-RUS:G6P4/pareto.csv",
+        "structures/6-RUS:G6P4/pareto.parquet",
+        "structures/6-RRRS:G6P4/pareto.csv",
+        "structures/6-RRRS:G6P4/pareto.parquet",
+    ];
+    for f in files {
+        assert_eq!(fs::read(a.path().join(f)).unwrap(), fs::read(b.path().join(f)).unwrap(), "{f}");
+    }
+}
+
+#[test]
+fn inconsistent_results_are_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut r = sample_result();
+    r.structures[0].name = "../escape".into();
+    assert!(matches!(write_artifacts(&r, &[], &[], dir.path()), Err(ArtifactError::Inconsistent(_))));
+    let r = sample_result();
+    let mut designs = select_designs(&r);
+    designs[0].member = (0, 99);
+    assert!(matches!(write_artifacts(&r, &designs, &[], dir.path()), Err(ArtifactError::Inconsistent(_))));
+    let mut r = sample_result();
+    r.combined_pareto.push((5, 0));
+    assert!(matches!(write_artifacts(&r, &[], &[], dir.path()), Err(ArtifactError::Inconsistent(_))));
+}
+
+#[test]
+fn readers_report_bad_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.csv");
+    fs::write(&p, "structure,p1,f1_phys,soft_ok\nx,1,2,true\n").unwrap();
+    assert!(matches!(read_pareto_csv(&p), Err(ArtifactError::Format { .. })));
+    fs::write(&p, "structure,p1,f1_phys,f1_norm,soft_ok\nx,1,oops,2,true\n").unwrap();
+    assert!(matches!(read_pareto_csv(&p), Err(ArtifactError::Format { .. })));
+    assert!(matches!(read_pareto_csv(dir.path().join("missing.csv")), Err(ArtifactError::Io { .. })));
+    assert!(matches!(read_particles_parquet(&p), Err(ArtifactError::Parquet { .. })));
+}

@@ -1,0 +1,271 @@
+//! The diagrams of `prfit synth` (INTERFACES.md §5, SPEC.md §5.8), each written as
+//! `figures/<stem>.svg` and a PNG rendering `figures/<stem>.png`:
+//!
+//! * [`pareto`] — two-objective Pareto diagrams per structure (paper Fig. 4);
+//! * [`radar`] — radar charts of the selected designs against the other leg chains (Fig. 6/7);
+//! * [`robot`] — kinematic sketches of the selected designs in three views (Fig. 5).
+//!
+//! Output is deterministic: the same result gives byte-identical SVG and PNG files.
+
+mod pareto;
+mod radar;
+mod render;
+mod robot;
+mod style;
+
+use std::path::{Path, PathBuf};
+
+use crate::data::{Figure, SelectedDesign, SynthResult};
+
+/// Why the figures could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    /// Creating the folder or writing a file failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The folder or file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Drawing a chart failed.
+    #[error("cannot draw figure {stem}: {message}")]
+    Draw {
+        /// File stem of the figure.
+        stem: String,
+        /// The cause.
+        message: String,
+    },
+    /// Rendering the SVG to PNG failed.
+    #[error("cannot render figure {stem} to PNG: {message}")]
+    Render {
+        /// File stem of the figure.
+        stem: String,
+        /// The cause.
+        message: String,
+    },
+}
+
+/// A drawn figure before writing.
+struct Drawn {
+    stem: String,
+    title: String,
+    caption: String,
+    svg: String,
+}
+
+/// Writes every figure into `dir` (created if missing) and returns them in report order: the
+/// Pareto diagrams `pareto_f3_f4`, `pareto_f3_f5`, `pareto_f1_f5`, `pareto_f5_f6` (those whose
+/// objectives are reported), then per design of `designs` its radar chart `radar_<label>` and
+/// robot sketch `robot_<label>`. Designs that do not exist in `result` are skipped; a design
+/// whose sketch cannot be computed gets a figure stating why. System fonts are loaded once;
+/// without fonts the PNG files lack text (INTERFACES.md §5, SPEC.md §5.8).
+pub fn write_figures(
+    result: &SynthResult,
+    designs: &[SelectedDesign],
+    dir: &Path,
+) -> Result<Vec<Figure>, FigureError> {
+    std::fs::create_dir_all(dir).map_err(|source| FigureError::Io { path: dir.to_owned(), source })?;
+    let renderer = render::Renderer::new();
+    let mut figures = Vec::new();
+    let mut emit = |drawn: Drawn| -> Result<(), FigureError> {
+        let png = renderer
+            .png(&drawn.svg)
+            .map_err(|message| FigureError::Render { stem: drawn.stem.clone(), message })?;
+        for (ext, bytes) in [("svg", drawn.svg.as_bytes()), ("png", png.as_slice())] {
+            let path = dir.join(format!("{}.{ext}", drawn.stem));
+            std::fs::write(&path, bytes).map_err(|source| FigureError::Io { path, source })?;
+        }
+        figures.push(Figure { stem: drawn.stem, title: drawn.title, caption: drawn.caption });
+        Ok(())
+    };
+    for pair in pareto::PAIRS {
+        if let Some(drawn) = pareto::draw(result, pair)? {
+            emit(drawn)?;
+        }
+    }
+    for design in designs {
+        if let Some(drawn) = radar::draw(result, design) {
+            emit(drawn)?;
+        }
+        if let Some(drawn) = robot::draw(result, design)? {
+            emit(drawn)?;
+        }
+    }
+    Ok(figures)
+}
+
+/// A design label as a file-name part: ASCII letters, digits, `-` and `_` kept, the rest `_`.
+fn file_label(label: &str) -> String {
+    let s: String = label
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+        .collect();
+    if s.is_empty() { "design".to_owned() } else { s }
+}
+
+#[cfg(test)]
+mod tests {
+    use prfit_core::evaluation::Stage;
+    use resvg::{tiny_skia, usvg};
+
+    use super::*;
+    use crate::data::select_designs;
+    use crate::data::tests::sample_result;
+
+    fn read(dir: &Path, stem: &str, ext: &str) -> Vec<u8> {
+        std::fs::read(dir.join(format!("{stem}.{ext}"))).expect("figure file exists")
+    }
+
+    /// Parses the SVG (no fonts needed) and decodes the PNG; checks the PNG is the SVG at
+    /// [`render::PNG_SCALE`].
+    fn check_files(dir: &Path, stem: &str) -> String {
+        let svg = String::from_utf8(read(dir, stem, "svg")).expect("UTF-8 SVG");
+        let tree = usvg::Tree::from_str(&svg, &usvg::Options::default()).expect("valid SVG");
+        let png = read(dir, stem, "png");
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{stem}: PNG signature");
+        let pixmap = tiny_skia::Pixmap::decode_png(&png).expect("PNG decodes");
+        let scale = render::PNG_SCALE;
+        let expected =
+            ((tree.size().width() * scale).ceil() as u32, (tree.size().height() * scale).ceil() as u32);
+        assert_eq!((pixmap.width(), pixmap.height()), expected, "{stem}: PNG size");
+        svg
+    }
+
+    /// The sample result with the best-f3 design (6-RUS:G6P4, particle 2) given real parameters.
+    fn result_with_real_robot() -> SynthResult {
+        let mut r = sample_result();
+        r.structures[0].particles[2].params = robot::tests::rus_g6p4().to_vec();
+        r
+    }
+
+    #[test]
+    fn writes_every_figure_as_svg_and_png_in_report_order() {
+        let r = result_with_real_robot();
+        let designs = select_designs(&r);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("figures");
+        let figures = write_figures(&r, &designs, &out).unwrap();
+        let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
+        // Only (f3, f4) of the Pareto pairs is reported by the sample (f1, f3, f4).
+        assert_eq!(
+            stems,
+            [
+                "pareto_f3_f4",
+                "radar_compromise",
+                "robot_compromise",
+                "radar_best_f1",
+                "robot_best_f1",
+                "radar_best_f3",
+                "robot_best_f3",
+                "radar_best_f4",
+                "robot_best_f4"
+            ]
+        );
+        for f in &figures {
+            assert!(!f.title.is_empty() && f.caption.len() > 80, "{}", f.stem);
+            let svg = check_files(&out, &f.stem);
+            assert!(!svg.contains("NaN") && !svg.contains("inf"), "{}", f.stem);
+        }
+        // best_f3 is particle 2 of 6-RUS:G6P4 with real parameters: a drawn sketch; the fake
+        // parameters of the others give a figure with the reason.
+        let real = String::from_utf8(read(&out, "robot_best_f3", "svg")).unwrap();
+        assert!(!real.contains("sketch unavailable") && real.matches("<polyline").count() > 20);
+        assert!(figures[6].title.contains("assembly mode"));
+        let fake = String::from_utf8(read(&out, "robot_best_f1", "svg")).unwrap();
+        assert!(fake.contains("sketch unavailable"));
+    }
+
+    #[test]
+    fn transparency_marks_exactly_the_soft_violators() {
+        let r = sample_result();
+        let dir = tempfile::tempdir().unwrap();
+        write_figures(&r, &[], dir.path()).unwrap();
+        let svg = check_files(dir.path(), "pareto_f3_f4");
+        let violators: usize = r
+            .structures
+            .iter()
+            .map(|run| pareto::front_2d(run, 1, 2).0.iter().filter(|p| !p.soft_ok).count())
+            .sum();
+        // 6-RUS:G6P4's only (f3, f4) front member is particle 2, which exceeds the soft limit.
+        assert_eq!(violators, 1);
+        let transparent = format!("opacity=\"{}\"", style::SOFT_VIOLATION_OPACITY);
+        assert_eq!(svg.matches(&transparent).count(), violators);
+        // Opaque markers: the 6-RRRS:G6P4 member and the two legend entries.
+        assert!(svg.contains("6-RUS:G6P4 (1)") && svg.contains("6-RRRS:G6P4 (1)"));
+    }
+
+    #[test]
+    fn output_is_byte_identical_for_the_same_result() {
+        let r = result_with_real_robot();
+        let designs = select_designs(&r);
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let figures = write_figures(&r, &designs, a.path()).unwrap();
+        assert_eq!(write_figures(&r, &designs, b.path()).unwrap(), figures);
+        for f in &figures {
+            for ext in ["svg", "png"] {
+                assert!(read(a.path(), &f.stem, ext) == read(b.path(), &f.stem, ext), "{}.{ext}", f.stem);
+            }
+        }
+    }
+
+    #[test]
+    fn no_valid_designs_and_no_structures_do_not_panic() {
+        let mut r = sample_result();
+        let invalid = r.structures[0].particles[1].stage;
+        assert_ne!(invalid, Stage::Valid);
+        for run in &mut r.structures {
+            for p in &mut run.particles {
+                p.stage = invalid;
+            }
+        }
+        r.update_pareto();
+        let designs = select_designs(&r);
+        assert!(designs.is_empty());
+        let dir = tempfile::tempdir().unwrap();
+        let figures = write_figures(&r, &designs, dir.path()).unwrap();
+        assert_eq!(figures.len(), 1);
+        assert!(check_files(dir.path(), "pareto_f3_f4").contains("no valid designs"));
+
+        r.structures.clear();
+        r.combined_pareto.clear();
+        assert!(write_figures(&r, &[], dir.path()).unwrap().is_empty());
+        // A design pointing nowhere is skipped.
+        let ghost = SelectedDesign { label: "best_f1".into(), title: "Best f1".into(), member: (3, 7) };
+        assert!(write_figures(&r, &[ghost], dir.path()).unwrap().is_empty());
+    }
+
+    #[test]
+    fn all_four_pairs_with_the_paper_objectives() {
+        let mut r = sample_result();
+        for run in &mut r.structures {
+            for (name, unit, max) in [("f5", "Nm", false), ("f6", "rad/s", false)] {
+                run.objectives.push(crate::data::ObjectiveMeta {
+                    name: name.into(),
+                    unit: unit.into(),
+                    maximize: max,
+                });
+            }
+            for (k, p) in run.particles.iter_mut().enumerate() {
+                let v = 100.0 + 37.0 * k as f64;
+                p.norm.extend([v, 900.0 - v]);
+                p.phys.extend([v / 10.0, f64::NAN]);
+            }
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let figures = write_figures(&r, &[], dir.path()).unwrap();
+        let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
+        assert_eq!(stems, ["pareto_f3_f4", "pareto_f3_f5", "pareto_f1_f5", "pareto_f5_f6"]);
+        // f6 has no physical values: nothing to plot, stated in the figure and the caption.
+        assert!(check_files(dir.path(), "pareto_f5_f6").contains("no valid designs"));
+        assert!(figures[3].caption.contains("without a physical value"));
+    }
+
+    #[test]
+    fn file_labels_are_safe() {
+        assert_eq!(file_label("best_f1"), "best_f1");
+        assert_eq!(file_label("a/b c"), "a_b_c");
+        assert_eq!(file_label(""), "design");
+    }
+}
