@@ -11,5 +11,6 @@ pub mod checkpoint;
 pub mod data;
 pub mod evaluator;
 pub mod figures;
+mod markup;
 pub mod mopso;
 pub mod run;

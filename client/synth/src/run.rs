@@ -2,7 +2,6 @@
 //! each swarm evaluated as one batch per iteration, swarms advanced round-robin so that every
 //! structure has done the same number of iterations when the run stops (time limit, interrupt).
 
-use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -412,9 +411,4 @@ fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<Str
         .or_else(|| differs("seed", saved.seed.to_string(), now.seed.to_string()))
         .or_else(|| differs("objectives", saved.objectives.join(","), now.objectives.join(",")))
         .or_else(|| differs("task", saved.task.clone(), now.task.clone()))
-}
-
-/// Whether `dir` holds a checkpoint to resume.
-pub fn has_checkpoint(dir: &Path) -> bool {
-    Checkpoint::new(dir).exists()
 }

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use super::summary::{Best, best_values, stage_histogram};
 use crate::data::{Figure, ObjectiveMeta, SelectedDesign, StructureRun, SynthResult};
+use crate::markup::escape;
 
 /// Explanations of the objectives (SPEC.md §5.3): name, title, description.
 const OBJECTIVES: [(&str, &str, &str); 14] = [
@@ -63,22 +64,6 @@ td.l,th.l{text-align:left}td.key{font-weight:bold;background:#f6f9e8}tr.novalid 
 small{color:#777}figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}\
 figcaption{margin-top:.3em}dt{font-weight:bold;margin-top:.5em}code{background:#f3f3f3;padding:0 .2em}";
 
-/// HTML-escapes `s` (text and attribute values).
-pub(super) fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
-
 /// A value with 4 significant digits (`–` for none).
 fn num(v: Option<f64>) -> String {
     match v {
@@ -99,7 +84,7 @@ fn num(v: Option<f64>) -> String {
 
 /// Physical value with its normalized value below.
 fn value_cell(phys: Option<f64>, norm: Option<f64>) -> String {
-    format!("{}<br><small>{}</small>", esc(&num(phys)), esc(&num(norm)))
+    format!("{}<br><small>{}</small>", escape(&num(phys)), escape(&num(norm)))
 }
 
 /// Renders the report.
@@ -149,7 +134,7 @@ fn criteria<'a>(result: &SynthResult, metas: &[&'a ObjectiveMeta]) -> Vec<&'a Ob
 
 /// `name [unit]` column heading.
 fn heading(m: &ObjectiveMeta) -> String {
-    format!("{} [{}]", esc(&m.name), esc(&m.unit))
+    format!("{} [{}]", escape(&m.name), escape(&m.unit))
 }
 
 /// The best value of objective `name` of structure `s`.
@@ -186,7 +171,7 @@ fn settings_section(h: &mut String, r: &SynthResult) {
     ];
     h.push_str("<h2>Run</h2>\n<table>\n");
     for (k, v) in rows {
-        let _ = writeln!(h, "<tr><th class=\"l\">{}</th><td class=\"l\">{}</td></tr>", esc(k), esc(&v));
+        let _ = writeln!(h, "<tr><th class=\"l\">{}</th><td class=\"l\">{}</td></tr>", escape(k), escape(&v));
     }
     h.push_str("</table>\n");
 }
@@ -206,15 +191,15 @@ fn structures_section(h: &mut String, r: &SynthResult) {
             h,
             "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td>\
              <td>{}</td><td>{}</td><td>{}</td><td class=\"l\"><small>{}</small></td></tr>",
-            esc(&run.name),
-            esc(&run.catalog_name),
-            esc(&run.chain),
+            escape(&run.name),
+            escape(&run.catalog_name),
+            escape(&run.chain),
             run.particles.len(),
             run.valid_count(),
             run.pareto.len(),
             run.iterations,
-            esc(&num(Some(run.wall_s))),
-            esc(&stages.join(", ")),
+            escape(&num(Some(run.wall_s))),
+            escape(&stages.join(", ")),
         );
     }
     h.push_str("</table>\n");
@@ -240,8 +225,13 @@ fn ranking_section(h: &mut String, r: &SynthResult, criteria: &[&ObjectiveMeta],
             .collect();
         order.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
         let dir = if c.maximize { "maximized" } else { "minimized" };
-        let _ =
-            writeln!(h, "<h3>{} ({} [{}], {dir})</h3>", esc(&c.name), esc(title_of(&c.name)), esc(&c.unit));
+        let _ = writeln!(
+            h,
+            "<h3>{} ({} [{}], {dir})</h3>",
+            escape(&c.name),
+            escape(title_of(&c.name)),
+            escape(&c.unit)
+        );
         h.push_str("<table>\n<tr><th>Rank</th><th class=\"l\">Structure</th>");
         for m in criteria {
             let _ = write!(h, "<th>{}</th>", heading(m));
@@ -253,7 +243,8 @@ fn ranking_section(h: &mut String, r: &SynthResult, criteria: &[&ObjectiveMeta],
                 2 => (" class=\"novalid\"", "–".to_owned(), " <small>(no valid design)</small>"),
                 _ => ("", (rank + 1).to_string(), ""),
             };
-            let _ = write!(h, "<tr{class}><td>{rank_text}</td><td class=\"l\">{}{note}</td>", esc(&run.name));
+            let _ =
+                write!(h, "<tr{class}><td>{rank_text}</td><td class=\"l\">{}{note}</td>", escape(&run.name));
             for m in criteria {
                 let b = best_of(run, &bests[s], &m.name);
                 let key = if m.name == c.name { " class=\"key\"" } else { "" };
@@ -290,9 +281,9 @@ fn designs_section(h: &mut String, r: &SynthResult, designs: &[SelectedDesign], 
         let _ = write!(
             h,
             "<tr><td class=\"l\">{}<br><small>{}</small></td><td class=\"l\">{}</td><td>{}</td>",
-            esc(&d.title),
-            esc(&d.label),
-            esc(&run.name),
+            escape(&d.title),
+            escape(&d.label),
+            escape(&run.name),
             p.iteration
         );
         for m in metas {
@@ -315,10 +306,10 @@ fn figures_section(h: &mut String, figures: &[Figure]) {
         let _ = writeln!(
             h,
             "<figure>\n<img src=\"figures/{}.svg\" alt=\"{}\">\n<figcaption><strong>{}.</strong> {}</figcaption>\n</figure>",
-            esc(&f.stem),
-            esc(&f.title),
-            esc(&f.title),
-            esc(&f.caption)
+            escape(&f.stem),
+            escape(&f.title),
+            escape(&f.title),
+            escape(&f.caption)
         );
     }
 }
@@ -341,11 +332,18 @@ fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta])
             continue;
         }
         let unit = meta.map_or_else(|| default_unit(name).to_owned(), |m| m.unit.clone());
-        let _ = writeln!(h, "<dt>{} — {} [{}]</dt><dd>{}</dd>", esc(name), esc(title), esc(&unit), esc(text));
+        let _ = writeln!(
+            h,
+            "<dt>{} — {} [{}]</dt><dd>{}</dd>",
+            escape(name),
+            escape(title),
+            escape(&unit),
+            escape(text)
+        );
     }
     for m in metas.iter().filter(|m| title_of(&m.name).is_empty()) {
         let dir = if m.maximize { "larger" } else { "smaller" };
-        let _ = writeln!(h, "<dt>{} [{}]</dt><dd>{dir} is better.</dd>", esc(&m.name), esc(&m.unit));
+        let _ = writeln!(h, "<dt>{} [{}]</dt><dd>{dir} is better.</dd>", escape(&m.name), escape(&m.unit));
     }
     h.push_str(
         "</dl>\n<h3>Soft thresholds</h3>\n<p>A hard limit discards a design (its stage is the violated \
@@ -364,7 +362,7 @@ fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta])
         }
     }
     if !soft.is_empty() {
-        let items: Vec<String> = soft.iter().map(|s| format!("<li>{}</li>", esc(s))).collect();
+        let items: Vec<String> = soft.iter().map(|s| format!("<li>{}</li>", escape(s))).collect();
         let _ = writeln!(h, "<p>Soft limits of this run:</p>\n<ul>{}</ul>", items.concat());
     }
 }

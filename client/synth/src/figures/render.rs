@@ -6,6 +6,8 @@ use std::sync::Arc;
 use resvg::tiny_skia;
 use resvg::usvg;
 
+use crate::markup::escape;
+
 /// PNG pixels per SVG pixel.
 pub(super) const PNG_SCALE: f32 = 2.0;
 
@@ -265,21 +267,6 @@ fn num(v: f64) -> String {
     let s = format!("{v:.2}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
     if s == "-0" || s.is_empty() { "0".to_owned() } else { s.to_owned() }
-}
-
-/// XML text escaping.
-pub(super) fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            _ => out.push(c),
-        }
-    }
-    out
 }
 
 /// A figure with only a title and a centred message (e.g. “no valid designs”).
