@@ -15,9 +15,10 @@ use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 pub mod control;
+pub mod ipc;
 
 /// Version of the wire layout; bumped on every change of a header, record or command (SPEC.md §9.3).
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// iceoryx2 version the services are created with; peers must use exactly this one (SPEC.md §9.1).
 pub const ICEORYX2_VERSION: &str = "0.10.0";
@@ -48,7 +49,7 @@ pub type ControlElement = u8;
 pub struct EvalRequestHeader {
     /// Must equal [`PROTOCOL_VERSION`]; otherwise the batch fails with [`BatchStatus::ProtocolMismatch`].
     pub protocol_version: u32,
-    /// Reserved request flags; must be 0 in protocol version 1 (else [`BatchStatus::Malformed`]).
+    /// Reserved request flags; must be 0 (else [`BatchStatus::Malformed`]).
     pub flags: u32,
     /// Caller-chosen batch identifier, echoed in the response.
     pub batch_id: u64,
@@ -176,13 +177,24 @@ pub enum BatchStatus {
     Internal = -8,
     /// Control: invalid JSON, unknown `cmd`, missing or ill-typed fields.
     BadCommand = -9,
-    /// Control: `load_model` failed (unknown structure or model, invalid task or options).
+    /// Control: `load_model` failed (unknown structure or model, invalid task or options, a task
+    /// whose evaluation would exceed the server's memory budget).
     ModelError = -10,
+    /// Evaluation stopped between chunks because the deadline passed during compute or the
+    /// client disconnected; the payload holds the records of the first `n_particles` particles
+    /// (request order), the rest were not evaluated.
+    Cancelled = -11,
+    /// The request exceeds a per-client limit: the particles this client has queued or in flight
+    /// (`server_info.max_client_particles`) or the client ports of its process
+    /// (`server_info.max_clients_per_process`); nothing was evaluated.
+    ClientLimit = -12,
+    /// Control: the payload is larger than `server_info.max_control_bytes`; it was not parsed.
+    PayloadTooLarge = -13,
 }
 
 impl BatchStatus {
     /// All status values in code order (0, −1, −2, …).
-    pub const ALL: [BatchStatus; 11] = [
+    pub const ALL: [BatchStatus; 14] = [
         BatchStatus::Ok,
         BatchStatus::Malformed,
         BatchStatus::UnknownModel,
@@ -194,6 +206,9 @@ impl BatchStatus {
         BatchStatus::Internal,
         BatchStatus::BadCommand,
         BatchStatus::ModelError,
+        BatchStatus::Cancelled,
+        BatchStatus::ClientLimit,
+        BatchStatus::PayloadTooLarge,
     ];
 
     /// Wire integer.
@@ -220,6 +235,9 @@ impl BatchStatus {
             BatchStatus::Internal => "internal",
             BatchStatus::BadCommand => "bad_command",
             BatchStatus::ModelError => "model_error",
+            BatchStatus::Cancelled => "cancelled",
+            BatchStatus::ClientLimit => "client_limit",
+            BatchStatus::PayloadTooLarge => "payload_too_large",
         }
     }
 }

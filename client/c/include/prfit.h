@@ -67,7 +67,7 @@
 /**
  * Wire protocol version this library speaks (schema/README.md §7).
  */
-#define PRFIT_PROTOCOL_VERSION 1
+#define PRFIT_PROTOCOL_VERSION 2
 
 /**
  * Per-call deadline used when `prfit_client_new` gets `deadline_s <= 0` or NaN, in s (SPEC.md §9.4).
@@ -116,7 +116,7 @@
 #define PRFIT_STAGE_INVALID_INPUT 45
 
 /**
- * Status of a `prfit_*` call (`int` return value). 0 is success; -1 ..= -10 mirror the wire
+ * Status of a `prfit_*` call (`int` return value). 0 is success; -1 ..= -13 mirror the wire
  * status codes of the server (schema/README.md §3), -100 and below come from this library.
  */
 enum prfit_status
@@ -169,6 +169,19 @@ enum prfit_status
      * Server: `prfit_load_model` failed (unknown structure, invalid task or options).
      */
     PRFIT_STATUS_MODEL_ERROR = -10,
+    /**
+     * Server: evaluation stopped between chunks (deadline passed during compute, or the client
+     * disconnected); the records of the particles finished first were returned.
+     */
+    PRFIT_STATUS_CANCELLED = -11,
+    /**
+     * Server: a per-client limit (queued particles, client ports per process) was exceeded.
+     */
+    PRFIT_STATUS_CLIENT_LIMIT = -12,
+    /**
+     * Server: the control payload exceeds the server's `max_control_bytes`.
+     */
+    PRFIT_STATUS_PAYLOAD_TOO_LARGE = -13,
     /**
      * NULL or misaligned pointer, overlapping buffers, zero sizes, invalid UTF-8 or deadline.
      */

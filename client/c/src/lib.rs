@@ -41,7 +41,7 @@ use prfit_client::{Client, ClientError};
 // ---------------------------------------------------------------------------------------------
 
 /// Wire protocol version this library speaks (schema/README.md §7).
-pub const PRFIT_PROTOCOL_VERSION: u32 = 1;
+pub const PRFIT_PROTOCOL_VERSION: u32 = 2;
 /// Per-call deadline used when `prfit_client_new` gets `deadline_s <= 0` or NaN, in s (SPEC.md §9.4).
 pub const PRFIT_DEFAULT_DEADLINE_S: f64 = 600.0;
 /// Largest accepted per-call deadline, s (one year).
@@ -66,7 +66,7 @@ pub const PRFIT_STAGE_INVALID_INPUT: u32 = 45;
 // Status codes
 // ---------------------------------------------------------------------------------------------
 
-/// Status of a `prfit_*` call (`int` return value). 0 is success; -1 ..= -10 mirror the wire
+/// Status of a `prfit_*` call (`int` return value). 0 is success; -1 ..= -13 mirror the wire
 /// status codes of the server (schema/README.md §3), -100 and below come from this library.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(i32)]
@@ -94,6 +94,13 @@ pub enum PrfitStatus {
     BadCommand = -9,
     /// Server: `prfit_load_model` failed (unknown structure, invalid task or options).
     ModelError = -10,
+    /// Server: evaluation stopped between chunks (deadline passed during compute, or the client
+    /// disconnected); the records of the particles finished first were returned.
+    Cancelled = -11,
+    /// Server: a per-client limit (queued particles, client ports per process) was exceeded.
+    ClientLimit = -12,
+    /// Server: the control payload exceeds the server's `max_control_bytes`.
+    PayloadTooLarge = -13,
     /// NULL or misaligned pointer, overlapping buffers, zero sizes, invalid UTF-8 or deadline.
     InvalidArgument = -100,
     /// `out_len` is smaller than `n * record_width`; nothing was sent.
@@ -114,7 +121,7 @@ pub enum PrfitStatus {
 
 impl PrfitStatus {
     /// Every status, success first.
-    const ALL: [PrfitStatus; 19] = [
+    const ALL: [PrfitStatus; 22] = [
         Self::Ok,
         Self::Malformed,
         Self::UnknownModel,
@@ -126,6 +133,9 @@ impl PrfitStatus {
         Self::Internal,
         Self::BadCommand,
         Self::ModelError,
+        Self::Cancelled,
+        Self::ClientLimit,
+        Self::PayloadTooLarge,
         Self::InvalidArgument,
         Self::BufferTooSmall,
         Self::NoServer,
@@ -160,6 +170,9 @@ impl PrfitStatus {
             BatchStatus::Internal => Self::Internal,
             BatchStatus::BadCommand => Self::BadCommand,
             BatchStatus::ModelError => Self::ModelError,
+            BatchStatus::Cancelled => Self::Cancelled,
+            BatchStatus::ClientLimit => Self::ClientLimit,
+            BatchStatus::PayloadTooLarge => Self::PayloadTooLarge,
         }
     }
 
@@ -177,6 +190,9 @@ impl PrfitStatus {
             Self::Internal => c"internal",
             Self::BadCommand => c"bad_command",
             Self::ModelError => c"model_error",
+            Self::Cancelled => c"cancelled",
+            Self::ClientLimit => c"client_limit",
+            Self::PayloadTooLarge => c"payload_too_large",
             Self::InvalidArgument => c"invalid_argument",
             Self::BufferTooSmall => c"buffer_too_small",
             Self::NoServer => c"no_server",
@@ -244,7 +260,7 @@ impl From<ClientError> for Failure {
                 PrfitStatus::InvalidArgument
             }
             ClientError::ServiceNotFound { .. } | ClientError::NoServer => PrfitStatus::NoServer,
-            ClientError::Ipc { .. } => PrfitStatus::IpcError,
+            ClientError::Ipc { .. } | ClientError::IpcRoot(_) => PrfitStatus::IpcError,
             ClientError::ServerGone => PrfitStatus::ServerGone,
             ClientError::Timeout(_) => PrfitStatus::Timeout,
             ClientError::Batch(s) => PrfitStatus::from_batch(*s),

@@ -44,13 +44,14 @@ type ErrArgs = (String, Option<i32>, Option<&'static str>);
 ///
 /// | client error | exception (bases) |
 /// |---|---|
-/// | `Timeout`, batch `deadline_expired` | `DeadlineExceeded` (`PrfitError`, `TimeoutError`) |
+/// | `Timeout`, batch `deadline_expired` or `cancelled` | `DeadlineExceeded` (`PrfitError`, `TimeoutError`) |
 /// | `ServiceNotFound`, `NoServer`, `ServerGone`, batch `shutting_down` | `ServerUnavailable` (`PrfitError`, `ConnectionError`) |
 /// | `InvalidArgument`, `InvalidServiceName`, `dimension_mismatch`, `oversized_batch` | `InvalidInput` (`PrfitError`, `ValueError`) |
+/// | command `payload_too_large` | `InvalidInput` |
 /// | command `model_error` | `ModelError` (`ServerError`) |
 /// | other batch or command statuses | `ServerError` (`PrfitError`) |
 /// | `Protocol`, `UnknownStatus` | `ProtocolError` (`PrfitError`) |
-/// | `Ipc` | `IpcError` (`PrfitError`) |
+/// | `Ipc`, `IpcRoot` | `IpcError` (`PrfitError`) |
 pub fn to_py_err(e: ClientError) -> PyErr {
     let msg = e.to_string();
     let status = |s: BatchStatus| -> ErrArgs { (msg.clone(), Some(s.code()), Some(s.name())) };
@@ -65,7 +66,7 @@ pub fn to_py_err(e: ClientError) -> PyErr {
         ClientError::Batch(s) => {
             let args = status(*s);
             match s {
-                BatchStatus::DeadlineExpired => DeadlineExceeded::new_err(args),
+                BatchStatus::DeadlineExpired | BatchStatus::Cancelled => DeadlineExceeded::new_err(args),
                 BatchStatus::ShuttingDown => ServerUnavailable::new_err(args),
                 BatchStatus::DimensionMismatch | BatchStatus::OversizedBatch => InvalidInput::new_err(args),
                 _ => ServerError::new_err(args),
@@ -76,7 +77,9 @@ pub fn to_py_err(e: ClientError) -> PyErr {
             let args = (msg, Some(body.code), known.map(BatchStatus::name));
             match known {
                 Some(BatchStatus::ModelError) => ModelError::new_err(args),
-                Some(BatchStatus::DimensionMismatch) => InvalidInput::new_err(args),
+                Some(BatchStatus::DimensionMismatch | BatchStatus::PayloadTooLarge) => {
+                    InvalidInput::new_err(args)
+                }
                 Some(BatchStatus::DeadlineExpired) => DeadlineExceeded::new_err(args),
                 Some(BatchStatus::ShuttingDown) => ServerUnavailable::new_err(args),
                 _ => ServerError::new_err(args),
@@ -84,7 +87,9 @@ pub fn to_py_err(e: ClientError) -> PyErr {
         }
         ClientError::UnknownStatus(c) => ProtocolError::new_err((msg, Some(*c), None::<&str>)),
         ClientError::Protocol(_) => ProtocolError::new_err((msg, None::<i32>, None::<&str>)),
-        ClientError::Ipc { .. } => IpcError::new_err((msg, None::<i32>, None::<&str>)),
+        ClientError::Ipc { .. } | ClientError::IpcRoot(_) => {
+            IpcError::new_err((msg, None::<i32>, None::<&str>))
+        }
     }
 }
 

@@ -307,7 +307,7 @@ def test_service_defaults_to_environment(server, monkeypatch):
     monkeypatch.setenv("PRFIT_SERVICE", server.service)
     with prfit.Client(deadline=20.0) as c:
         assert c.service == server.service
-        assert c.ping()["protocol_version"] == 1
+        assert c.ping()["protocol_version"] == prfit.PROTOCOL_VERSION
     assert c.closed
     with pytest.raises(prfit.InvalidInput):
         c.ping()
@@ -420,7 +420,7 @@ def test_client_inherited_through_fork_is_disowned(server, client, null17):
     p.join(30)
     assert p.exitcode == 0
     # The parent's connection is untouched by the child.
-    assert client.ping()["protocol_version"] == 1
+    assert client.ping()["protocol_version"] == prfit.PROTOCOL_VERSION
     assert_bitwise(client.evaluate(null17, X).records, expected_records(X))
 
 

@@ -80,6 +80,9 @@ pub enum ClientError {
         /// Time spent waiting.
         waited: Duration,
     },
+    /// The private iceoryx2 root directory is unusable (schema/README.md §1.1).
+    #[error("{0}")]
+    IpcRoot(String),
     /// An iceoryx2 operation failed (open, port creation, loan, send, receive).
     #[error("iceoryx2 error during {op}: {detail}")]
     Ipc {
@@ -224,10 +227,12 @@ impl ClientBuilder {
         let sn = |s: &str| ServiceName::new(s).map_err(|_| ClientError::InvalidServiceName(s.to_owned()));
         let (eval_n, control_n) = (sn(&names.eval)?, sn(&names.control)?);
         let (rq_n, rs_n) = (sn(&names.request_ready)?, sn(&names.response_ready)?);
+        let config = prfit_schema::ipc::ipc_config().map_err(|e| ClientError::IpcRoot(e.to_string()))?;
         let node = ipc!(
             "node creation",
             NodeBuilder::new()
                 .name(&NodeName::new("prfit-client").map_err(|e| ipc_err("node name")(&e))?)
+                .config(&config)
                 .signal_handling_mode(SignalHandlingMode::Disabled)
                 .create::<Svc>()
         )?;

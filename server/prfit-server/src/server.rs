@@ -417,8 +417,10 @@ pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutd
     let mut state = ServerState::new(config, factory)?;
     let cfg = state.config.clone();
     let node_name = NodeName::new("prfit-server").map_err(|e| ServerError::Setup(format!("{e:?}")))?;
+    let ipc_config = prfit_schema::ipc::ipc_config().map_err(|e| ServerError::Setup(e.to_string()))?;
     let node = NodeBuilder::new()
         .name(&node_name)
+        .config(&ipc_config)
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<Ipc>()
         .map_err(|e| ServerError::Setup(format!("node: {e:?}")))?;

@@ -97,7 +97,10 @@ impl Drop for ServerGuard {
             let _ = self.wait_exit(Duration::from_secs(5));
         }
         self.kill();
-        if let Ok(node) = iceoryx2::prelude::NodeBuilder::new().create::<iceoryx2::prelude::ipc::Service>() {
+        if let Ok(node) = iceoryx2::prelude::NodeBuilder::new()
+            .config(&prfit_schema::ipc::ipc_config().unwrap())
+            .create::<iceoryx2::prelude::ipc::Service>()
+        {
             let _ = node.try_cleanup_dead_nodes();
         }
         if std::thread::panicking() {
@@ -492,7 +495,10 @@ fn helper_stale_service_holder() {
     let Ok(svc) = std::env::var(STALE_ENV) else {
         return;
     };
-    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let node = NodeBuilder::new()
+        .config(&prfit_schema::ipc::ipc_config().unwrap())
+        .create::<ipc::Service>()
+        .unwrap();
     let name = ServiceName::new(&format!("{svc}/eval")).unwrap();
     let _stale = node
         .service_builder(&name)
