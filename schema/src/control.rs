@@ -107,6 +107,12 @@ pub struct ServerInfoReply {
     pub model_cache_capacity: u32,
     /// Models currently loaded.
     pub models_loaded: u32,
+    /// Largest accepted control payload in bytes; longer ones get `payload_too_large` unparsed
+    /// (README §5).
+    pub max_control_bytes: u32,
+    /// Whether the `null:<d>` transport dummy (and its `sleep_us` option) is served
+    /// (`prfit-server --null-model`, README §5).
+    pub null_model: bool,
     /// Process id of the server.
     pub pid: u32,
 }

@@ -508,9 +508,11 @@ pub fn format_model_id(id: u64) -> String {
     format!("{id:016x}")
 }
 
-/// Parses the JSON spelling of a model identifier (1–16 hex digits, either case).
+/// Parses the JSON spelling of a model identifier: exactly 16 lower-case hex digits, the output of
+/// [`format_model_id`] (README §5). Everything else (fewer or more digits, upper case, a sign,
+/// `0x`, whitespace) is `None`, so every identifier has exactly one spelling.
 pub fn parse_model_id(s: &str) -> Option<u64> {
-    if s.is_empty() || s.len() > 16 {
+    if s.len() != 16 || !s.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')) {
         return None;
     }
     u64::from_str_radix(s, 16).ok()
@@ -748,6 +750,32 @@ mod tests {
         assert_eq!(parse_model_id(""), None);
         assert_eq!(parse_model_id("12345678901234567"), None);
         assert_eq!(parse_model_id("xyz"), None);
+    }
+
+    #[test]
+    fn model_ids_have_one_spelling() {
+        for id in [0, 1, 0xdead_beef, model_id_of("null:17"), u64::MAX] {
+            assert_eq!(parse_model_id(&format_model_id(id)), Some(id), "{id:#x}");
+        }
+        assert_eq!(parse_model_id("00000000deadbeef"), Some(0xdead_beef));
+        for bad in [
+            "+1",
+            "+000000000000001",
+            "-000000000000001",
+            "00000000DEADBEEF",
+            "00000000DeadBeef",
+            "000000000000001",
+            "00000000000000001",
+            "0x00000000000001",
+            "0x0000000000000001",
+            " 000000000000001",
+            "000000000000001 ",
+            "0000000\n00000001",
+            "1",
+            "",
+        ] {
+            assert_eq!(parse_model_id(bad), None, "{bad:?}");
+        }
     }
 
     #[test]

@@ -6,6 +6,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::registry::DEFAULT_MODEL_CACHE_CAPACITY;
 
+/// Default of [`ServerConfig::max_control_bytes`]: 4 MiB.
+pub const DEFAULT_MAX_CONTROL_BYTES: usize = 4 << 20;
+
+/// Smallest accepted [`ServerConfig::max_control_bytes`] in bytes.
+pub const MIN_CONTROL_BYTES: usize = 4096;
+
 /// Settings of one server instance. Every field is optional in the TOML file.
 ///
 /// ```toml
@@ -15,7 +21,13 @@ use crate::registry::DEFAULT_MODEL_CACHE_CAPACITY;
 /// initial_max_slice_len = 8192   # f64 per response chunk before power-of-two growth
 /// model_cache_capacity = 64      # LRU capacity
 /// force_recreate = false         # remove an incompatible stale service (never with live clients)
+/// max_control_bytes = 4194304    # longer control payloads get `payload_too_large`, unparsed (≥ 4096)
+/// null_model = false             # serve the `null:<d>` transport dummy (also `--null-model`)
 /// ```
+///
+/// `null_model` is for transport tests and benchmarks only: `null:<d>` with `sleep_us` lets any
+/// client keep the evaluation threads busy, so production servers leave it off
+/// (schema/README.md §5).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServerConfig {
@@ -32,6 +44,12 @@ pub struct ServerConfig {
     /// Remove a stale service that cannot be opened with this server's QoS (SPEC.md §9.4); only
     /// safe when no client uses it.
     pub force_recreate: bool,
+    /// Largest accepted control payload in bytes (≥ [`MIN_CONTROL_BYTES`], ≤ 2³²−1); a longer
+    /// one is answered `payload_too_large` without being parsed (schema/README.md §5).
+    pub max_control_bytes: usize,
+    /// Serve the `null:<d>` transport dummy and its `sleep_us` option (schema/README.md §5);
+    /// off by default, on with `--null-model`.
+    pub null_model: bool,
 }
 
 impl Default for ServerConfig {
@@ -43,6 +61,8 @@ impl Default for ServerConfig {
             initial_max_slice_len: 8_192,
             model_cache_capacity: DEFAULT_MODEL_CACHE_CAPACITY,
             force_recreate: false,
+            max_control_bytes: DEFAULT_MAX_CONTROL_BYTES,
+            null_model: false,
         }
     }
 }
@@ -98,6 +118,11 @@ impl ServerConfig {
         if self.model_cache_capacity == 0 {
             return Err(ConfigError::Value("model_cache_capacity must be ≥ 1".into()));
         }
+        if self.max_control_bytes < MIN_CONTROL_BYTES || self.max_control_bytes > u32::MAX as usize {
+            return Err(ConfigError::Value(format!(
+                "max_control_bytes must be in {MIN_CONTROL_BYTES}..=2^32-1"
+            )));
+        }
         Ok(self)
     }
 
@@ -124,5 +149,15 @@ mod tests {
         assert!(ServerConfig::from_toml("thread = 3\n", "x").is_err());
         assert!(ServerConfig::from_toml("max_batch_particles = 0\n", "x").is_err());
         assert!(ServerConfig { threads: 0, ..Default::default() }.effective_threads() >= 1);
+    }
+
+    #[test]
+    fn control_limit_and_null_model_keys() {
+        let d = ServerConfig::default();
+        assert_eq!((d.max_control_bytes, d.null_model), (4 << 20, false));
+        let c = ServerConfig::from_toml("max_control_bytes = 4096\nnull_model = true\n", "x").unwrap();
+        assert_eq!((c.max_control_bytes, c.null_model), (4096, true));
+        assert!(ServerConfig::from_toml("max_control_bytes = 4095\n", "x").is_err());
+        assert!(ServerConfig::from_toml("max_control_bytes = 4294967296\n", "x").is_err());
     }
 }

@@ -1,4 +1,4 @@
-//! `prfit-server [--config FILE] [--service NAME] [--threads N]` (INTERFACES.md §4).
+//! `prfit-server [--config FILE] [--service NAME] [--threads N] [--null-model]` (INTERFACES.md §4).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -21,6 +21,11 @@ struct Args {
     /// Evaluation threads (0 = all cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
+    /// Serve the `null:<d>` transport dummy (and its `sleep_us` option), for transport tests and
+    /// benchmarks only: it lets any client keep the evaluation threads busy. Overrides
+    /// `null_model` of the configuration file.
+    #[arg(long)]
+    null_model: bool,
 }
 
 fn main() -> ExitCode {
@@ -51,6 +56,9 @@ fn main() -> ExitCode {
     if let Some(t) = args.threads {
         config.threads = t;
     }
+    if args.null_model {
+        config.null_model = true;
+    }
     let config = match config.validated() {
         Ok(c) => c,
         Err(e) => {
@@ -58,7 +66,8 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    // The model hook: the prfit-core fitness models, plus the `null:<d>` transport dummy.
+    // The model hook: the prfit-core fitness models, plus the `null:<d>` transport dummy (served
+    // only with `null_model`, see `ServerState`).
     match prfit_server::run(config, Arc::new(CoreFactory)) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {

@@ -18,6 +18,10 @@
 //!    per-thread scratch workspaces (SPEC.md §10.2) live inside the evaluator, e.g. in a
 //!    [`PerThread`] indexed by the rayon worker;
 //! 3. delegates `null:` structures to [`NullFactory`] so transport benchmarks keep working.
+//!
+//! Factories need not check whether the dummy is enabled: [`crate::state::ServerState`] refuses
+//! `null:` requests and hides `null:<d>` from `list_structures` unless `null_model` is on
+//! (`--null-model`, schema/README.md §5).
 
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
@@ -44,6 +48,12 @@ pub enum ModelError {
     /// The operation is not supported by this model.
     #[error("unsupported: {0}")]
     Unsupported(String),
+    /// `null:<d>` was requested from a server without `null_model` (schema/README.md §5).
+    #[error(
+        "the null:<d> transport dummy is disabled on this server; start prfit-server with \
+         --null-model (or null_model = true in its configuration) to enable it"
+    )]
+    NullModelDisabled,
 }
 
 /// One compiled model: a pure, deterministic map from a normalized parameter row to a result
@@ -155,13 +165,21 @@ impl<W: Send> PerThread<W> {
 /// Largest dimension accepted for `null:<d>`.
 pub const NULL_MAX_DIM: usize = 4096;
 
+/// Largest `sleep_us` option of `null:<d>` in µs per particle (1 s): enough to test deadlines,
+/// cancellation and dead servers, small enough that one particle cannot hold a worker for long.
+pub const NULL_MAX_SLEEP_US: u64 = 1_000_000;
+
+/// Structure-name prefix of the transport dummy.
+const NULL_PREFIX: &str = "null:";
+
 /// Deterministic transport dummy `null:<d>` (SPEC.md §9.3).
 ///
 /// For a row `x` of length `d`: `fval = Σ xᵢ²`, stage `valid` (0), assembly mode 0,
 /// objectives `sum_sq = Σ xᵢ²` and `sum_abs = Σ |xᵢ|` (normalized) with the physical values
 /// `√Σ xᵢ²` and `max |xᵢ|`, one constraint `max_minus_one = max xᵢ − 1`.
-/// Sums run in index order (bitwise reproducible). Option `sleep_us` (integer) makes each
-/// particle busy-wait that long, to test deadlines and cancellation.
+/// Sums run in index order (bitwise reproducible). Option `sleep_us` (integer µs,
+/// ≤ [`NULL_MAX_SLEEP_US`]) makes each particle busy-wait that long, to test deadlines and
+/// cancellation. Servers serve it only with `null_model` (`--null-model`).
 #[derive(Debug, Clone)]
 pub struct NullModel {
     description: String,
@@ -208,9 +226,15 @@ impl NullModel {
         })
     }
 
+    /// Whether `structure` names the dummy (starts with `null:` after trimming), the same test
+    /// the factories use to route a request to [`NullFactory`].
+    pub fn is_null_structure(structure: &str) -> bool {
+        structure.trim().starts_with(NULL_PREFIX)
+    }
+
     /// Parses `null:<d>` (`None` if `structure` does not start with `null:`).
     pub fn parse_dim(structure: &str) -> Option<Result<usize, ModelError>> {
-        let rest = structure.trim().strip_prefix("null:")?;
+        let rest = structure.trim().strip_prefix(NULL_PREFIX)?;
         Some(rest.parse::<usize>().map_err(|_| ModelError::UnknownStructure(structure.to_owned())))
     }
 }
@@ -270,7 +294,7 @@ impl NullFactory {
         let mut sleep_us = 0;
         for (k, v) in &request.options {
             match (k.as_str(), v.as_u64()) {
-                ("sleep_us", Some(us)) if us <= 60_000_000 => sleep_us = us,
+                ("sleep_us", Some(us)) if us <= NULL_MAX_SLEEP_US => sleep_us = us,
                 _ => return Err(ModelError::InvalidOptions(format!("null model: {k} = {v}"))),
             }
         }
@@ -325,6 +349,11 @@ mod tests {
         assert!(matches!(f.describe(&LoadModel::new("6-RUS:G6P4")), Err(ModelError::UnknownStructure(_))));
         assert!(f.describe(&LoadModel::new("null:0")).is_err());
         assert!(f.describe(&LoadModel::new("null:x")).is_err());
+        req.options.insert("sleep_us".into(), json!(NULL_MAX_SLEEP_US));
+        assert!(f.describe(&req).is_ok());
+        req.options.insert("sleep_us".into(), json!(NULL_MAX_SLEEP_US + 1));
+        assert!(matches!(f.describe(&req), Err(ModelError::InvalidOptions(_))));
+        req.options.insert("sleep_us".into(), json!(10));
         req.options.insert("bogus".into(), json!(1));
         assert!(matches!(f.describe(&req), Err(ModelError::InvalidOptions(_))));
         let m = f.load(&LoadModel::new("null:4"), "null:4", &FactoryContext { threads: 1 }).unwrap();

@@ -40,7 +40,7 @@ impl ServerGuard {
     fn spawn(service: &str, config: Option<&str>) -> Self {
         let log = std::env::temp_dir().join(format!("{service}-{}.log", log_id()));
         let mut cmd = Command::new(SERVER);
-        cmd.args(["--service", service, "--threads", "2"]);
+        cmd.args(["--service", service, "--threads", "2", "--null-model"]);
         let config = config.map(|text| {
             let path = std::env::temp_dir().join(format!("{service}-{}.toml", log_id()));
             std::fs::write(&path, text).unwrap();
@@ -378,7 +378,7 @@ fn killed_server_fails_pending_call_and_restart_recovers() {
     let mut client = connect(&svc, deadline);
     let fast = client.load_model("null:17", "hrc", Map::new()).unwrap();
     let mut opts = Map::new();
-    opts.insert("sleep_us".into(), json!(3_000_000));
+    opts.insert("sleep_us".into(), json!(1_000_000));
     let slow = client.load_model("null:2", "hrc", opts).unwrap();
 
     let pid = server.pid();
