@@ -60,7 +60,7 @@ impl Server {
         )?;
         let service = format!("prfit-bench-ipc-{}", std::process::id());
         let child = Command::new(&binary)
-            .args(["--service", &service, "--threads", &THREADS.to_string()])
+            .args(["--service", &service, "--threads", &THREADS.to_string(), "--null-model"])
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::null())

@@ -127,7 +127,7 @@ impl Server {
         let log = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{service}.log"));
         let file = std::fs::File::create(&log).expect("server log file");
         let child = Command::new(server_binary())
-            .args(["--service", &service, "--threads", "1"])
+            .args(["--service", &service, "--threads", "1", "--null-model"])
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(file)

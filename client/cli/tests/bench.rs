@@ -35,7 +35,7 @@ impl Server {
     fn start(tag: &str) -> Self {
         let service = format!("prfit-bench-test-{tag}-{}", std::process::id());
         let child = Command::new(server_binary())
-            .args(["--service", &service, "--threads", "1"])
+            .args(["--service", &service, "--threads", "1", "--null-model"])
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::null())

@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.spawn:
         service = f"prfit-bench-py-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         server = subprocess.Popen(
-            [a.spawn, "--service", service, "--threads", str(a.threads)],
+            [a.spawn, "--service", service, "--threads", str(a.threads), "--null-model"],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,

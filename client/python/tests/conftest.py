@@ -22,7 +22,8 @@ def server_binary() -> Path:
 
 
 class Server:
-    """A spawned `prfit-server --service <unique>`; stopped with SIGTERM (then SIGKILL) and reaped."""
+    """A spawned `prfit-server --service <unique> --null-model` (the tests use the `null:<d>`
+    transport dummy); stopped with SIGTERM (then SIGKILL) and reaped."""
 
     def __init__(self, log_dir: Path, threads: int = 2):
         binary = server_binary()
@@ -36,7 +37,7 @@ class Server:
         self.log_path = log_dir / f"{self.service}.log"
         with open(self.log_path, "wb") as log:
             self.proc: subprocess.Popen | None = subprocess.Popen(
-                [str(binary), "--service", self.service, "--threads", str(threads)],
+                [str(binary), "--service", self.service, "--threads", str(threads), "--null-model"],
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
                 stderr=log,

@@ -257,7 +257,7 @@ def test_non_finite_rows_give_stage_invalid_input(client, null17):
 
 def test_deadline_expiry_raises_timeout_within_the_deadline(fresh_server):
     c = fresh_server.client(deadline=0.4)
-    slow = c.load_model("null:2", options={"sleep_us": 1_500_000})
+    slow = c.load_model("null:2", options={"sleep_us": 1_000_000})
     t = time.monotonic()
     with pytest.raises(TimeoutError) as e:
         c.evaluate(slow, [[0.1, 0.2]])
@@ -276,7 +276,7 @@ def test_killed_server_fails_the_pending_call_within_the_deadline(fresh_server):
     deadline = 3.0
     c = fresh_server.client(deadline=deadline)
     fast = c.load_model("null:17")
-    slow = c.load_model("null:2", options={"sleep_us": 3_000_000})
+    slow = c.load_model("null:2", options={"sleep_us": 1_000_000})
     killer = threading.Timer(0.3, fresh_server.kill)
     killer.start()
     t = time.monotonic()
