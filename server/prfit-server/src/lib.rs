@@ -4,7 +4,9 @@
 //! * [`server::run`] owns every iceoryx2 port on the calling (I/O) thread and evaluates batches
 //!   inside a rayon pool;
 //! * [`model`] is the seam for models: the [`model::Evaluator`] trait object per loaded model and
-//!   the [`model::ModelFactory`] hook (today [`model::NullFactory`], `null:<d>` only);
+//!   the [`model::ModelFactory`] hook ([`CoreFactory`] for the `prfit-core` fitness models,
+//!   [`model::NullFactory`] for the `null:<d>` transport dummy, which [`state::ServerState`]
+//!   serves only with `null_model` / `--null-model`);
 //! * [`batch`], [`registry`], [`state`], [`stats`] are transport-independent and unit-tested;
 //! * the wire format lives in `prfit-schema`.
 

@@ -124,8 +124,19 @@ fn oversized_control_payload_is_refused_and_the_server_keeps_serving() {
     let r = client.evaluate(h.model_id, &[0.5, -0.25, 1.0], 1).unwrap();
     assert_eq!(r.record(0).unwrap().fval(), 0.25 + 0.0625 + 1.0);
 
-    // Model ids have one spelling: 16 lower-case hex digits.
+    // The largest command that is parsed: ~4 MiB of numbers, answered after a full parse.
     let id = prfit_schema::format_model_id(h.model_id);
+    let mut json = format!(r#"{{"cmd":"evaluate_detail","model_id":"{id}","params":[0.1234567890123456"#);
+    while json.len() < DEFAULT_LIMIT - 20 {
+        json.push_str(",0.1234567890123456");
+    }
+    json.push_str("]}");
+    let t = Instant::now();
+    let (status, _) = command_error(client.control_raw(json.as_bytes()));
+    assert_eq!(status, BatchStatus::DimensionMismatch);
+    eprintln!("{} byte evaluate_detail (parsed, refused) answered after {:?}", json.len(), t.elapsed());
+
+    // Model ids have one spelling: 16 lower-case hex digits.
     for bad in [format!("+{}", &id[1..]), id.to_uppercase(), id[1..].to_owned(), format!(" {id}")] {
         let (status, message) =
             command_error(client.control(&json!({"cmd": "unload_model", "model_id": bad})));
