@@ -103,6 +103,14 @@ pub struct ServerInfoReply {
     pub threads: u32,
     /// Largest accepted batch (particles).
     pub max_batch_particles: u32,
+    // --- scheduling and per-client limits (README §6) ---
+    /// Particles per evaluation chunk (config `chunk_particles`; 0 = automatic, about 5 ms of
+    /// compute per chunk).
+    pub chunk_particles: u32,
+    /// Particles queued or in flight per client port before `client_limit` (effective value).
+    pub max_client_particles: u32,
+    /// Client ports of one process that may hold queued eval requests before `client_limit`.
+    pub max_clients_per_process: u32,
     /// Capacity of the model LRU cache.
     pub model_cache_capacity: u32,
     /// Models currently loaded.

@@ -60,7 +60,10 @@ pub struct EvalRequestHeader {
     /// Number of parameters per particle (columns); must equal the model dimension.
     pub n_params: u32,
     /// Absolute deadline in ns since the UNIX epoch (CLOCK_REALTIME); 0 = none. A batch received
-    /// after its deadline fails with [`BatchStatus::DeadlineExpired`] without evaluation.
+    /// after its deadline fails with [`BatchStatus::DeadlineExpired`] without evaluation. At
+    /// receipt the server converts the time left into a monotonic deadline once (realtime is
+    /// compared only then, clock steps later do not matter); when that passes before the batch is
+    /// finished, it stops after the current chunk with [`BatchStatus::Cancelled`].
     pub deadline_unix_ns: u64,
 }
 

@@ -3,7 +3,7 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use prfit_schema::{
     BatchStatus, EvalRequestHeader, FVAL_INVALID_INPUT, PROTOCOL_VERSION, RecordLayout, STAGE_NUMERIC_ERROR,
@@ -19,16 +19,34 @@ pub fn unix_now_ns() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
 }
 
+/// Target compute time of one automatic chunk (`chunk_particles = 0`): long enough that the
+/// per-chunk overhead (one dispatch to the pool, some µs) is negligible, short enough that a small
+/// batch of another client waits at most this long per queued client.
+pub const AUTO_CHUNK_TARGET: Duration = Duration::from_millis(5);
+
+/// Particles per automatic chunk while a model's cost is still unknown (times the pool size).
+const PROBE_PARTICLES_PER_THREAD: usize = 4;
+
+/// A request that passed [`validate_request`].
+pub struct ValidRequest {
+    /// The model to evaluate with.
+    pub model: Arc<dyn Evaluator>,
+    /// Time left until `deadline_unix_ns` at validation (`None`: no deadline). The server adds it
+    /// to the monotonic receipt time once; realtime is compared only at this one point.
+    pub time_left: Option<Duration>,
+}
+
 /// Checks a request before any indexing (SPEC.md §9.3): protocol version, reserved flags,
 /// `n_particles·n_params == payload_len`, batch limit, known model, model dimension, deadline
-/// (`now_unix_ns`). Returns the model on success, else the status of the error response.
+/// (against the realtime clock `now_unix_ns`). Returns the model and the time left until the
+/// deadline on success, else the status of the error response.
 pub fn validate_request(
     header: &EvalRequestHeader,
     payload_len: usize,
     max_batch_particles: usize,
     registry: &mut ModelRegistry,
     now_unix_ns: u64,
-) -> Result<Arc<dyn Evaluator>, BatchStatus> {
+) -> Result<ValidRequest, BatchStatus> {
     if header.protocol_version != PROTOCOL_VERSION {
         return Err(BatchStatus::ProtocolMismatch);
     }
@@ -47,10 +65,31 @@ pub fn validate_request(
     if model.dimension() != header.n_params as usize {
         return Err(BatchStatus::DimensionMismatch);
     }
-    if header.deadline_unix_ns != 0 && now_unix_ns > header.deadline_unix_ns {
-        return Err(BatchStatus::DeadlineExpired);
-    }
-    Ok(model)
+    let time_left = match header.deadline_unix_ns {
+        0 => None,
+        d if now_unix_ns > d => return Err(BatchStatus::DeadlineExpired),
+        d => Some(Duration::from_nanos(d - now_unix_ns)),
+    };
+    Ok(ValidRequest { model, time_left })
+}
+
+/// Particles in the next chunk of a batch with `remaining` particles left: `configured`
+/// (`chunk_particles`) if nonzero, else about [`AUTO_CHUNK_TARGET`] at the measured `cost_ns` per
+/// particle (a small probe of 4 particles per thread while unknown), rounded up to a multiple of
+/// `threads`. Always in `1..=remaining` (for `remaining ≥ 1`).
+pub fn chunk_len(configured: usize, threads: usize, cost_ns: Option<f64>, remaining: usize) -> usize {
+    let threads = threads.max(1);
+    let n = if configured > 0 {
+        configured
+    } else {
+        let auto = match cost_ns {
+            Some(ns) if ns > 0.0 => (AUTO_CHUNK_TARGET.as_nanos() as f64 / ns).min(u32::MAX as f64) as usize,
+            Some(_) => usize::MAX,
+            None => PROBE_PARTICLES_PER_THREAD * threads,
+        };
+        auto.max(1).div_ceil(threads).saturating_mul(threads)
+    };
+    n.clamp(1, remaining.max(1))
 }
 
 /// Evaluates one particle into `out` (one record): non-finite input → `invalid_input`
@@ -102,7 +141,14 @@ mod tests {
     fn validation_statuses() {
         let (mut r, id) = registry();
         let ok = EvalRequestHeader::new(1, id, 2, 3, 0);
-        assert!(validate_request(&ok, 6, 10, &mut r, 0).is_ok());
+        assert_eq!(validate_request(&ok, 6, 10, &mut r, 0).ok().map(|v| v.time_left), Some(None));
+        let zero = EvalRequestHeader { n_particles: 0, ..ok };
+        assert!(validate_request(&zero, 0, 10, &mut r, 0).is_ok(), "zero particles are a valid batch");
+        let later = EvalRequestHeader { deadline_unix_ns: 1_000_100, ..ok };
+        assert_eq!(
+            validate_request(&later, 6, 10, &mut r, 1_000).ok().and_then(|v| v.time_left),
+            Some(Duration::from_nanos(999_100))
+        );
         let v = |h: EvalRequestHeader, len: usize, r: &mut ModelRegistry| {
             validate_request(&h, len, 10, r, 100).err()
         };
@@ -131,6 +177,46 @@ mod tests {
             Some(BatchStatus::DeadlineExpired)
         );
         assert_eq!(v(EvalRequestHeader { deadline_unix_ns: 100, ..ok }, 6, &mut r), None);
+    }
+
+    #[test]
+    fn chunk_lengths() {
+        assert_eq!(chunk_len(7, 2, None, 100), 7);
+        assert_eq!(chunk_len(7, 2, None, 3), 3);
+        assert_eq!(chunk_len(0, 2, None, 100), 8, "probe: 4 per thread");
+        assert_eq!(chunk_len(0, 2, Some(1e6), 100), 6, "5 ms at 1 ms/particle, multiple of 2 threads");
+        assert_eq!(chunk_len(0, 4, Some(1e9), 100), 4, "at least one particle per thread");
+        assert_eq!(chunk_len(0, 2, Some(50.0), 64), 64);
+        assert_eq!(chunk_len(0, 2, Some(0.0), 64), 64);
+        assert_eq!(chunk_len(0, 2, Some(50.0), 0), 1);
+    }
+
+    #[test]
+    fn chunked_evaluation_is_bit_identical() {
+        let m = NullModel::new(5, 0).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let input: Vec<f64> = (0..23 * 5).map(|i| (i as f64 * 0.37).sin()).collect();
+        let mut whole = vec![0.0; 23 * 9];
+        evaluate_batch(&pool, &m, &input, &mut whole);
+        for chunk in [1, 2, 5, 22] {
+            let mut out = vec![0.0; 23 * 9];
+            let mut done = 0;
+            while done < 23 {
+                let k = chunk_len(chunk, 2, None, 23 - done);
+                evaluate_batch(
+                    &pool,
+                    &m,
+                    &input[done * 5..(done + k) * 5],
+                    &mut out[done * 9..(done + k) * 9],
+                );
+                done += k;
+            }
+            for (a, b) in whole.chunks_exact(9).zip(out.chunks_exact(9)) {
+                for k in (0..9).filter(|&k| k != RecordLayout::EVAL_US) {
+                    assert_eq!(a[k].to_bits(), b[k].to_bits(), "chunk {chunk}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -15,6 +15,10 @@ use crate::registry::DEFAULT_MODEL_CACHE_CAPACITY;
 /// initial_max_slice_len = 8192   # f64 per response chunk before power-of-two growth
 /// model_cache_capacity = 64      # LRU capacity
 /// force_recreate = false         # remove an incompatible stale service (never with live clients)
+/// # scheduling and per-client limits (SPEC.md §9.1, schema/README.md §6)
+/// chunk_particles = 0            # particles per evaluation chunk, 0 = automatic (≈ 5 ms of compute)
+/// max_client_particles = 0       # particles queued or in flight per client port, 0 = 2 × max_batch_particles
+/// max_clients_per_process = 8    # client ports of one process with queued requests
 /// ```
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -32,6 +36,17 @@ pub struct ServerConfig {
     /// Remove a stale service that cannot be opened with this server's QoS (SPEC.md §9.4); only
     /// safe when no client uses it.
     pub force_recreate: bool,
+    // --- scheduling and per-client limits (SPEC.md §9.1, schema/README.md §6) ---
+    /// Particles per evaluation chunk: between chunks the server serves other clients' work and
+    /// checks deadlines and disconnects. 0 = automatic (about [`crate::batch::AUTO_CHUNK_TARGET`]
+    /// of compute, measured per model; at least one particle per worker thread).
+    pub chunk_particles: usize,
+    /// Particles queued or in flight per client port; a request beyond it gets `client_limit`.
+    /// 0 = 2 × `max_batch_particles` (see [`ServerConfig::client_particle_limit`]).
+    pub max_client_particles: usize,
+    /// Client ports of one process (pid of the request's node) that may hold queued eval
+    /// requests at once; a request from a further port gets `client_limit`.
+    pub max_clients_per_process: usize,
 }
 
 impl Default for ServerConfig {
@@ -43,6 +58,9 @@ impl Default for ServerConfig {
             initial_max_slice_len: 8_192,
             model_cache_capacity: DEFAULT_MODEL_CACHE_CAPACITY,
             force_recreate: false,
+            chunk_particles: 0,
+            max_client_particles: 0,
+            max_clients_per_process: 8,
         }
     }
 }
@@ -98,7 +116,29 @@ impl ServerConfig {
         if self.model_cache_capacity == 0 {
             return Err(ConfigError::Value("model_cache_capacity must be ≥ 1".into()));
         }
+        if self.chunk_particles > u32::MAX as usize || self.max_client_particles > u32::MAX as usize {
+            return Err(ConfigError::Value(
+                "chunk_particles and max_client_particles must be ≤ 2^32-1".into(),
+            ));
+        }
+        if self.max_clients_per_process == 0 || self.max_clients_per_process > prfit_schema::qos::MAX_CLIENTS
+        {
+            return Err(ConfigError::Value(format!(
+                "max_clients_per_process must be in 1..={}",
+                prfit_schema::qos::MAX_CLIENTS
+            )));
+        }
         Ok(self)
+    }
+
+    /// Effective per-client-port particle limit (`max_client_particles`, 0 = 2 ×
+    /// `max_batch_particles`, at most 2^32-1).
+    pub fn client_particle_limit(&self) -> usize {
+        if self.max_client_particles > 0 {
+            self.max_client_particles
+        } else {
+            self.max_batch_particles.saturating_mul(2).min(u32::MAX as usize)
+        }
     }
 
     /// Effective number of worker threads.
@@ -124,5 +164,16 @@ mod tests {
         assert!(ServerConfig::from_toml("thread = 3\n", "x").is_err());
         assert!(ServerConfig::from_toml("max_batch_particles = 0\n", "x").is_err());
         assert!(ServerConfig { threads: 0, ..Default::default() }.effective_threads() >= 1);
+    }
+
+    #[test]
+    fn scheduling_keys_default_and_validate() {
+        let c = ServerConfig::from_toml("max_batch_particles = 10\n", "x").unwrap();
+        assert_eq!((c.chunk_particles, c.client_particle_limit(), c.max_clients_per_process), (0, 20, 8));
+        let c = ServerConfig::from_toml("chunk_particles = 7\nmax_client_particles = 3\n", "x").unwrap();
+        assert_eq!((c.chunk_particles, c.client_particle_limit()), (7, 3));
+        assert!(ServerConfig::from_toml("max_clients_per_process = 0\n", "x").is_err());
+        assert!(ServerConfig::from_toml("max_clients_per_process = 65\n", "x").is_err());
+        assert!(ServerConfig::from_toml("chunk_particles = 4294967296\n", "x").is_err());
     }
 }

@@ -11,6 +11,8 @@ struct Entry {
     id: u64,
     model: Arc<dyn Evaluator>,
     last_used: u64,
+    /// Measured wall-clock cost of one particle on the whole pool (ns), see [`ModelRegistry::cost_ns`].
+    cost_ns: Option<f64>,
 }
 
 /// Least-recently-used cache of loaded models. Lookups by id are linear (capacity is small) and
@@ -62,6 +64,7 @@ impl ModelRegistry {
         if let Some(e) = self.entries.iter_mut().find(|e| e.id == id) {
             e.model = model;
             e.last_used = now;
+            e.cost_ns = None;
             return None;
         }
         let mut evicted = None;
@@ -71,8 +74,25 @@ impl ModelRegistry {
                 evicted = Some(self.entries.swap_remove(i).id);
             }
         }
-        self.entries.push(Entry { id, model, last_used: now });
+        self.entries.push(Entry { id, model, last_used: now, cost_ns: None });
         evicted
+    }
+
+    /// Measured wall-clock time per particle of the model `id` when evaluated on the whole pool
+    /// (ns; an exponential average over chunks), `None` before its first chunk or if not loaded.
+    /// Does not count as a use for the LRU order.
+    pub fn cost_ns(&self, id: u64) -> Option<f64> {
+        self.entries.iter().find(|e| e.id == id).and_then(|e| e.cost_ns)
+    }
+
+    /// Adds one measurement (`ns` per particle) to the cost estimate of model `id` (ignored if
+    /// the model is no longer loaded or `ns` is not finite).
+    pub fn record_cost(&mut self, id: u64, ns: f64) {
+        if let Some(e) = self.entries.iter_mut().find(|e| e.id == id)
+            && ns.is_finite()
+        {
+            e.cost_ns = Some(e.cost_ns.map_or(ns, |old| 0.5 * (old + ns)));
+        }
     }
 
     /// Removes the model with `id`; returns whether it was loaded.
@@ -103,6 +123,11 @@ mod tests {
         assert_eq!(r.get(3).unwrap().dimension(), 3);
         assert_eq!(r.insert(3, m(4)), None, "replacing does not evict");
         assert_eq!(r.len(), 2);
+        assert_eq!(r.cost_ns(3), None);
+        r.record_cost(3, 100.0);
+        r.record_cost(3, 300.0);
+        r.record_cost(9, 1.0);
+        assert_eq!((r.cost_ns(3), r.cost_ns(9)), (Some(200.0), None));
         assert!(r.remove(1));
         assert!(!r.remove(1));
         assert_eq!(r.len(), 1);

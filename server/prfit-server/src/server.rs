@@ -1,16 +1,31 @@
 //! The iceoryx2 side of the server (SPEC.md §9.1–§9.4): services with explicit QoS, one I/O
 //! thread owning every port, a WaitSet on the `request_ready` listener plus a 1 s interval, batch
 //! evaluation inside the rayon pool, and targeted `response_ready` notifications.
+//!
+//! # Scheduling (schema/README.md §6)
+//!
+//! Before every step the I/O thread moves all pending requests (eval and control) from the ports
+//! into one queue, bounded by the QoS (every client port with all its active requests). Eval
+//! requests are validated there; their response slice is loaned at once and filled chunk by chunk.
+//! A step serves the request at the front: a control command completely, an eval batch for one
+//! chunk (`chunk_particles`, automatic by measured cost). Then every queued request of that
+//! client port moves to the back, so client ports take turns (round robin per client, FIFO within
+//! one client) and a small batch waits at most one chunk per other client. Before each chunk a
+//! batch whose deadline has passed is answered `cancelled` with its finished prefix; one whose
+//! client disconnected is dropped.
 
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
 use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::identifiers::{UniqueClientId, UniqueNodeId};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
+use iceoryx2::response_mut::ResponseMut;
 use iceoryx2::service::port_factory::{event, request_response};
 use iceoryx2::waitset::WaitSetRunResult;
 use prfit_schema::control::{ErrorBody, error_reply};
@@ -19,9 +34,9 @@ use prfit_schema::{
 };
 use tracing::{debug, error, info, warn};
 
-use crate::batch::{evaluate_batch, unix_now_ns, validate_request};
+use crate::batch::{ValidRequest, chunk_len, evaluate_batch, unix_now_ns, validate_request};
 use crate::config::ServerConfig;
-use crate::model::ModelFactory;
+use crate::model::{Evaluator, ModelFactory};
 use crate::state::ServerState;
 
 type Ipc = ipc::Service;
@@ -31,13 +46,20 @@ type EvalServer = Server<Ipc, [f64], EvalRequestHeader, [f64], EvalResponseHeade
 type ControlServer = Server<Ipc, [u8], ControlHeader, [u8], ControlHeader>;
 type EvalActive = ActiveRequest<Ipc, [f64], EvalRequestHeader, [f64], EvalResponseHeader>;
 type ControlActive = ActiveRequest<Ipc, [u8], ControlHeader, [u8], ControlHeader>;
+type EvalResponse = ResponseMut<Ipc, [f64], EvalResponseHeader>;
 
 /// Attempts to create or open a service or port before giving up (SPEC.md §9.4).
 const SETUP_ATTEMPTS: usize = 5;
 /// Pause between setup attempts.
 const SETUP_BACKOFF: Duration = Duration::from_millis(100);
-/// WaitSet interval: dead-node cleanup and a fallback poll of the request queues.
+/// WaitSet interval: dead-node cleanup and a fallback poll of the request queues; also the
+/// cleanup interval while batches are being computed (a killed client is noticed after it).
 const TICK: Duration = Duration::from_secs(1);
+/// Requests the scheduler holds at most: every client port of both request-response services
+/// with all its active requests (QoS, README §1).
+const QUEUE_CAPACITY: usize = 2 * qos::MAX_CLIENTS * qos::MAX_ACTIVE_REQUESTS_PER_CLIENT;
+/// Longest client-supplied text written into one log field (characters, after escaping).
+const LOG_TEXT_MAX: usize = 200;
 
 /// Fatal server error (setup failed or the event loop broke).
 #[derive(Debug, thiserror::Error)]
@@ -53,6 +75,17 @@ pub enum ServerError {
     Pool(#[from] crate::state::PoolError),
 }
 
+/// Client-supplied `text` made safe for one log field: Debug-escaped (quotes, `\n`, control
+/// characters), truncated to 200 characters with a trailing `…`, so that it cannot forge log lines.
+pub fn log_text(text: &str) -> String {
+    let mut escaped = format!("{text:?}");
+    if let Some((cut, _)) = escaped.char_indices().nth(LOG_TEXT_MAX) {
+        escaped.truncate(cut);
+        escaped.push('…');
+    }
+    escaped
+}
+
 /// Why [`run`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Shutdown {
@@ -60,6 +93,57 @@ pub enum Shutdown {
     Terminate,
     /// SIGINT.
     Interrupt,
+}
+
+/// A sticky record of SIGINT/SIGTERM. iceoryx2 keeps only the *last* signal (SIGCONT, SIGTSTP,
+/// SIGUSR1 … overwrite it) and its WaitSet reports every interrupted wait as `Interrupt`; a stop
+/// by a service manager (SIGTERM immediately followed by SIGCONT) would be lost, and a plain
+/// SIGCONT would look like an interrupt. This handler replaces iceoryx2's for SIGINT and SIGTERM
+/// only (installed after iceoryx2 set up its own), so other signals keep resuming the loop.
+#[allow(unsafe_code)]
+mod termination {
+    use std::sync::atomic::{AtomicI32, Ordering};
+
+    use super::Shutdown;
+
+    /// First termination signal received (0 = none).
+    static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+    extern "C" fn on_signal(signal: libc::c_int) {
+        // Only an atomic operation: async-signal-safe. The first termination signal is kept.
+        let _ = SIGNAL.compare_exchange(0, signal, Ordering::SeqCst, Ordering::SeqCst);
+    }
+
+    /// Installs the handler for SIGINT and SIGTERM (process-wide).
+    pub(super) fn install() -> std::io::Result<()> {
+        let handler: extern "C" fn(libc::c_int) = on_signal;
+        for signal in [libc::SIGINT, libc::SIGTERM] {
+            // SAFETY: `action` is zero-initialized (a valid `sigaction`), then gets a handler that
+            // only performs an atomic store and an empty mask; the old action is not requested.
+            // SA_RESTART keeps blocking calls of the pool going; the WaitSet's wait is never
+            // restarted by the kernel, so it still returns on the signal.
+            let rc = unsafe {
+                let mut action: libc::sigaction = std::mem::zeroed();
+                action.sa_sigaction = handler as libc::sighandler_t;
+                action.sa_flags = libc::SA_RESTART;
+                libc::sigemptyset(&mut action.sa_mask);
+                libc::sigaction(signal, &action, std::ptr::null_mut())
+            };
+            if rc != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+        }
+        Ok(())
+    }
+
+    /// The requested shutdown, if SIGINT or SIGTERM arrived since [`install`].
+    pub(super) fn requested() -> Option<Shutdown> {
+        match SIGNAL.load(Ordering::SeqCst) {
+            0 => None,
+            libc::SIGINT => Some(Shutdown::Interrupt),
+            _ => Some(Shutdown::Terminate),
+        }
+    }
 }
 
 /// Retries `f` up to [`SETUP_ATTEMPTS`] times, cleaning up dead nodes between attempts.
@@ -257,7 +341,7 @@ fn setup(node: &Node<Ipc>, cfg: &ServerConfig) -> Result<Ports, ServerError> {
 }
 
 /// Notifies the `response_ready` listeners created under `node_id` only (SPEC.md §9.2).
-fn notify_origin(notifier: &Notifier<Ipc>, node_id: iceoryx2::identifiers::UniqueNodeId) {
+fn notify_origin(notifier: &Notifier<Ipc>, node_id: UniqueNodeId) {
     notifier.for_each_listener(|monofier, details| {
         if details.node_id == node_id
             && let Err(e) = monofier.notify()
@@ -268,81 +352,280 @@ fn notify_origin(notifier: &Notifier<Ipc>, node_id: iceoryx2::identifiers::Uniqu
     });
 }
 
+/// Response header for request `h`: `n` records of the layout `record` (`None` for an error
+/// without records).
+fn response_header(
+    h: &EvalRequestHeader,
+    status: BatchStatus,
+    record: Option<&prfit_schema::control::RecordInfo>,
+    n: usize,
+    compute_ns: u64,
+) -> EvalResponseHeader {
+    let mut header = EvalResponseHeader {
+        protocol_version: PROTOCOL_VERSION,
+        batch_status: status.code(),
+        batch_id: h.batch_id,
+        model_id: h.model_id,
+        compute_ns,
+        ..Default::default()
+    };
+    if let Some(info) = record {
+        header.n_particles = n as u32;
+        header.record_width = info.width;
+        header.n_objectives = info.n_objectives;
+        header.n_constraints = info.n_constraints;
+    }
+    header
+}
+
+/// An accepted eval batch, evaluated chunk by chunk into its loaned response.
+struct EvalJob {
+    req: EvalActive,
+    resp: EvalResponse,
+    header: EvalRequestHeader,
+    model: Arc<dyn Evaluator>,
+    /// Monotonic receipt time (start of `compute_ns`).
+    received: Instant,
+    /// `deadline_unix_ns` converted once at receipt.
+    deadline: Option<Instant>,
+    /// Process of the client's node (for `max_clients_per_process`).
+    pid: Option<i32>,
+    /// Particles finished (a prefix in request order).
+    done: usize,
+    /// Time spent evaluating chunks, ns (the `stats` compute time).
+    busy_ns: u64,
+}
+
+enum Work {
+    Eval(Box<EvalJob>),
+    Control(ControlActive),
+}
+
+/// A queued request and the client port that sent it (the round-robin key).
+struct Queued {
+    client: UniqueClientId,
+    work: Work,
+}
+
+/// The bounded queue of received requests (see the module docs).
+struct Scheduler {
+    queue: VecDeque<Queued>,
+    last_cleanup: Instant,
+}
+
+impl Scheduler {
+    fn new() -> Self {
+        Self { queue: VecDeque::with_capacity(QUEUE_CAPACITY), last_cleanup: Instant::now() }
+    }
+
+    fn eval_jobs(&self) -> impl Iterator<Item = (UniqueClientId, &EvalJob)> {
+        self.queue.iter().filter_map(|q| match &q.work {
+            Work::Eval(job) => Some((q.client, job.as_ref())),
+            Work::Control(_) => None,
+        })
+    }
+
+    /// Particles of the batches queued or in flight for `client`.
+    fn client_particles(&self, client: UniqueClientId) -> usize {
+        self.eval_jobs().filter(|(c, _)| *c == client).map(|(_, j)| j.header.n_particles as usize).sum()
+    }
+
+    /// Whether `client` of process `pid` may queue a batch: it already has one queued, or fewer
+    /// than `max` other client ports of `pid` have.
+    fn admits_process(&self, client: UniqueClientId, pid: i32, max: usize) -> bool {
+        let jobs: Vec<UniqueClientId> =
+            self.eval_jobs().filter(|(_, j)| j.pid == Some(pid)).map(|(c, _)| c).collect();
+        if jobs.contains(&client) {
+            return true;
+        }
+        let distinct = jobs.iter().enumerate().filter(|(i, c)| !jobs[..*i].contains(c)).count();
+        distinct < max
+    }
+
+    /// Puts `served` (if unfinished) and then every other queued request of `client` behind all
+    /// other clients' requests, keeping their order: the next step serves another client.
+    fn rotate(&mut self, client: UniqueClientId, served: Option<Queued>) {
+        let mut boundary = self.queue.len();
+        if let Some(q) = served {
+            self.queue.push_back(q);
+        }
+        let mut i = 0;
+        while i < boundary {
+            if self.queue[i].client == client {
+                if let Some(q) = self.queue.remove(i) {
+                    self.queue.push_back(q);
+                }
+                boundary -= 1;
+            } else {
+                i += 1;
+            }
+        }
+    }
+}
+
 impl Ports {
     fn send_eval_error(&self, req: &EvalActive, h: &EvalRequestHeader, status: BatchStatus, compute_ns: u64) {
         match req.loan_slice(0) {
             Ok(mut resp) => {
-                *resp.user_header_mut() = EvalResponseHeader {
-                    protocol_version: PROTOCOL_VERSION,
-                    batch_status: status.code(),
-                    batch_id: h.batch_id,
-                    model_id: h.model_id,
-                    compute_ns,
-                    ..Default::default()
-                };
+                *resp.user_header_mut() = response_header(h, status, None, 0, compute_ns);
                 if let Err(e) = resp.send() {
                     warn!(error = ?e, "sending error response failed");
                 }
             }
             Err(e) => warn!(error = ?e, "cannot loan error response"),
         }
+        notify_origin(&self.notifier, req.header().node_id());
     }
 
-    fn serve_eval(&self, state: &mut ServerState, req: EvalActive, shutting_down: bool) {
-        let t0 = Instant::now();
+    /// Validates a received eval request and applies the per-client limits; answers it at once
+    /// on error, else returns the job with its loaned response slice.
+    fn admit(
+        &self,
+        state: &mut ServerState,
+        sched: &Scheduler,
+        req: EvalActive,
+        shutting_down: bool,
+    ) -> Option<Box<EvalJob>> {
+        let received = Instant::now();
         let h = *req.user_header();
-        let input = req.payload();
+        let client = req.origin();
+        let pid = req.header().node_id().pid::<Ipc>().ok().map(|p| p.value());
+        let n = h.n_particles as usize;
         let validated = if shutting_down {
             Err(BatchStatus::ShuttingDown)
         } else {
             validate_request(
                 &h,
-                input.len(),
+                req.payload().len(),
                 state.config.max_batch_particles,
                 &mut state.registry,
                 unix_now_ns(),
             )
-        };
-        match validated {
-            Err(status) => {
-                warn!(batch_id = h.batch_id, model_id = h.model_id, n_particles = h.n_particles,
-                      n_params = h.n_params, len = input.len(), %status, "eval request rejected");
-                state.stats.record_failed_batch(status);
-                self.send_eval_error(&req, &h, status, t0.elapsed().as_nanos() as u64);
+        }
+        .and_then(|v| {
+            let queued = sched.client_particles(client);
+            let per_process = state.config.max_clients_per_process;
+            if queued.saturating_add(n) > state.config.client_particle_limit()
+                || pid.is_some_and(|p| !sched.admits_process(client, p, per_process))
+            {
+                warn!(batch_id = h.batch_id, n_particles = n, queued, ?pid, "client limit exceeded");
+                return Err(BatchStatus::ClientLimit);
             }
-            Ok(model) => {
-                let info = model.record_info();
-                let (n, w) = (h.n_particles as usize, info.width as usize);
+            Ok(v)
+        });
+        let status = match validated {
+            Ok(ValidRequest { model, time_left }) => {
+                let w = model.record_info().width as usize;
                 match req.loan_slice(n * w) {
+                    Ok(resp) => {
+                        return Some(Box::new(EvalJob {
+                            req,
+                            resp,
+                            header: h,
+                            model,
+                            received,
+                            deadline: time_left.map(|t| received + t),
+                            pid,
+                            done: 0,
+                            busy_ns: 0,
+                        }));
+                    }
                     Err(e) => {
                         error!(error = ?e, n, w, "cannot loan response slice");
-                        state.stats.record_failed_batch(BatchStatus::Internal);
-                        self.send_eval_error(&req, &h, BatchStatus::Internal, t0.elapsed().as_nanos() as u64);
-                    }
-                    Ok(mut resp) => {
-                        evaluate_batch(&state.pool, model.as_ref(), input, resp.payload_mut());
-                        let compute_ns = t0.elapsed().as_nanos() as u64;
-                        *resp.user_header_mut() = EvalResponseHeader {
-                            protocol_version: PROTOCOL_VERSION,
-                            batch_status: BatchStatus::Ok.code(),
-                            batch_id: h.batch_id,
-                            model_id: h.model_id,
-                            n_particles: h.n_particles,
-                            record_width: info.width,
-                            n_objectives: info.n_objectives,
-                            n_constraints: info.n_constraints,
-                            compute_ns,
-                        };
-                        state.stats.record_batch(resp.payload(), w, compute_ns);
-                        debug!(batch_id = h.batch_id, n, compute_us = compute_ns as f64 * 1e-3, "batch done");
-                        if let Err(e) = resp.send() {
-                            warn!(batch_id = h.batch_id, error = ?e, "sending response failed (client gone?)");
-                        }
+                        BatchStatus::Internal
                     }
                 }
             }
+            Err(status) => status,
+        };
+        if status != BatchStatus::ClientLimit {
+            warn!(batch_id = h.batch_id, model_id = h.model_id, n_particles = h.n_particles,
+                  n_params = h.n_params, len = req.payload().len(), %status, "eval request rejected");
         }
-        notify_origin(&self.notifier, req.header().node_id());
+        state.stats.record_failed_batch(status);
+        self.send_eval_error(&req, &h, status, received.elapsed().as_nanos() as u64);
+        None
+    }
+
+    /// Evaluates the next chunk of `job` unless it is cancelled; returns it if unfinished.
+    fn advance(&self, state: &mut ServerState, mut job: Box<EvalJob>) -> Option<Box<EvalJob>> {
+        let n = job.header.n_particles as usize;
+        let w = job.model.record_info().width as usize;
+        if !job.req.is_connected() {
+            debug!(batch_id = job.header.batch_id, done = job.done, n, "client disconnected: batch dropped");
+            state.stats.record_cancelled(&job.resp.payload()[..job.done * w], w, job.busy_ns);
+            return None;
+        }
+        if job.done < n && job.deadline.is_some_and(|d| Instant::now() >= d) {
+            self.finish(state, job, BatchStatus::Cancelled);
+            return None;
+        }
+        if job.done < n {
+            let d = job.model.dimension();
+            let k = chunk_len(
+                state.config.chunk_particles,
+                state.threads(),
+                state.registry.cost_ns(job.header.model_id),
+                n - job.done,
+            );
+            let (lo, hi) = (job.done, job.done + k);
+            let t = Instant::now();
+            evaluate_batch(
+                &state.pool,
+                job.model.as_ref(),
+                &job.req.payload()[lo * d..hi * d],
+                &mut job.resp.payload_mut()[lo * w..hi * w],
+            );
+            let ns = t.elapsed().as_nanos() as u64;
+            state.registry.record_cost(job.header.model_id, ns as f64 / k as f64);
+            job.busy_ns += ns;
+            job.done = hi;
+        }
+        if job.done < n {
+            return Some(job);
+        }
+        self.finish(state, job, BatchStatus::Ok);
+        None
+    }
+
+    /// Sends the response of `job`: `Ok` with all records, or `Cancelled` with the finished
+    /// prefix (copied into a response slice of that length).
+    fn finish(&self, state: &mut ServerState, job: Box<EvalJob>, status: BatchStatus) {
+        let EvalJob { req, resp, header: h, model, received, done, busy_ns, .. } = *job;
+        let info = model.record_info();
+        let w = info.width as usize;
+        let resp = if status == BatchStatus::Ok {
+            state.stats.record_batch(resp.payload(), w, busy_ns);
+            Ok(resp)
+        } else {
+            let prefix = resp.payload()[..done * w].to_vec();
+            state.stats.record_cancelled(&prefix, w, busy_ns);
+            drop(resp);
+            req.loan_slice_uninit(prefix.len()).map(|r| r.write_from_slice(&prefix))
+        };
+        let compute_ns = received.elapsed().as_nanos() as u64;
+        match resp {
+            Ok(mut resp) => {
+                *resp.user_header_mut() = response_header(&h, status, Some(info), done, compute_ns);
+                debug!(batch_id = h.batch_id, done, %status, compute_us = compute_ns as f64 * 1e-3, "batch done");
+                if let Err(e) = resp.send() {
+                    warn!(batch_id = h.batch_id, error = ?e, "sending response failed (client gone?)");
+                }
+                notify_origin(&self.notifier, req.header().node_id());
+            }
+            Err(e) => {
+                error!(error = ?e, done, w, "cannot loan the response of a cancelled batch");
+                self.send_eval_error(&req, &h, BatchStatus::Internal, compute_ns);
+            }
+        }
+    }
+
+    /// Answers a job that will not be evaluated further (shutdown) with `status`.
+    fn reject_job(&self, state: &mut ServerState, job: Box<EvalJob>, status: BatchStatus) {
+        let EvalJob { req, resp, header, received, .. } = *job;
+        drop(resp);
+        state.stats.record_failed_batch(status);
+        self.send_eval_error(&req, &header, status, received.elapsed().as_nanos() as u64);
     }
 
     fn serve_control(&self, state: &mut ServerState, req: ControlActive, shutting_down: bool) {
@@ -354,7 +637,11 @@ impl Ports {
                 format!("protocol version {} (server: {PROTOCOL_VERSION})", h.protocol_version),
             );
             (BatchStatus::ProtocolMismatch, error_reply(&e))
-        } else if h.payload_len as usize != payload.len() || h.reserved0 != 0 {
+        } else if h.reserved0 != 0 {
+            let e =
+                ErrorBody::new(BatchStatus::Malformed, format!("reserved0 is {}, must be 0", h.reserved0));
+            (BatchStatus::Malformed, error_reply(&e))
+        } else if h.payload_len as usize != payload.len() {
             let e = ErrorBody::new(
                 BatchStatus::Malformed,
                 format!("payload_len {} but {} bytes", h.payload_len, payload.len()),
@@ -384,35 +671,110 @@ impl Ports {
         notify_origin(&self.notifier, req.header().node_id());
     }
 
-    /// Serves every queued request (eval and control), FIFO per service.
-    fn serve_all(&self, state: &mut ServerState, shutting_down: bool) {
+    /// Moves every pending request from the ports into the queue (up to its capacity).
+    fn collect(&self, state: &mut ServerState, sched: &mut Scheduler) {
         loop {
-            let mut served = false;
-            match self.control.receive() {
-                Ok(Some(req)) => {
-                    self.serve_control(state, req, shutting_down);
-                    served = true;
+            let mut received = false;
+            if sched.queue.len() < QUEUE_CAPACITY {
+                match self.control.receive() {
+                    Ok(Some(req)) => {
+                        received = true;
+                        sched.queue.push_back(Queued { client: req.origin(), work: Work::Control(req) });
+                    }
+                    Ok(None) => {}
+                    Err(e) => warn!(error = ?e, "control receive failed"),
                 }
-                Ok(None) => {}
-                Err(e) => warn!(error = ?e, "control receive failed"),
             }
-            match self.eval.receive() {
-                Ok(Some(req)) => {
-                    self.serve_eval(state, req, shutting_down);
-                    served = true;
+            if sched.queue.len() < QUEUE_CAPACITY {
+                match self.eval.receive() {
+                    Ok(Some(req)) => {
+                        received = true;
+                        let client = req.origin();
+                        if let Some(job) = self.admit(state, sched, req, false) {
+                            sched.queue.push_back(Queued { client, work: Work::Eval(job) });
+                        }
+                    }
+                    Ok(None) => {}
+                    Err(e) => warn!(error = ?e, "eval receive failed"),
                 }
-                Ok(None) => {}
-                Err(e) => warn!(error = ?e, "eval receive failed"),
             }
-            if !served {
-                break;
+            if !received {
+                return;
+            }
+        }
+    }
+
+    /// One scheduling step (module docs); false when there was nothing to do.
+    fn step(&self, state: &mut ServerState, sched: &mut Scheduler) -> bool {
+        self.collect(state, sched);
+        let Some(Queued { client, work }) = sched.queue.pop_front() else {
+            return false;
+        };
+        let unfinished = match work {
+            Work::Control(req) => {
+                self.serve_control(state, req, false);
+                None
+            }
+            Work::Eval(job) => self.advance(state, job).map(|job| Queued { client, work: Work::Eval(job) }),
+        };
+        sched.rotate(client, unfinished);
+        true
+    }
+
+    /// Serves until the queue and the ports are empty; returns the shutdown reason if SIGINT or
+    /// SIGTERM arrived (checked between steps). Cleans up dead nodes every [`TICK`] meanwhile.
+    fn serve(&self, node: &Node<Ipc>, state: &mut ServerState, sched: &mut Scheduler) -> Option<Shutdown> {
+        loop {
+            if let Some(reason) = termination::requested() {
+                return Some(reason);
+            }
+            if sched.last_cleanup.elapsed() >= TICK {
+                cleanup_dead_nodes(node);
+                sched.last_cleanup = Instant::now();
+            }
+            if !self.step(state, sched) {
+                return None;
+            }
+        }
+    }
+
+    /// Answers everything queued or pending with `shutting_down`.
+    fn shut_down(&self, state: &mut ServerState, sched: &mut Scheduler) {
+        for Queued { work, .. } in sched.queue.drain(..) {
+            match work {
+                Work::Control(req) => self.serve_control(state, req, true),
+                Work::Eval(job) => self.reject_job(state, job, BatchStatus::ShuttingDown),
+            }
+        }
+        loop {
+            let mut received = false;
+            if let Ok(Some(req)) = self.control.receive() {
+                received = true;
+                self.serve_control(state, req, true);
+            }
+            if let Ok(Some(req)) = self.eval.receive() {
+                received = true;
+                // Always answered (shutting_down), never queued.
+                let _ = self.admit(state, sched, req, true);
+            }
+            if !received {
+                return;
             }
         }
     }
 }
 
+fn cleanup_dead_nodes(node: &Node<Ipc>) {
+    let c = node.try_cleanup_dead_nodes();
+    if c.cleanups + c.failed_cleanups > 0 {
+        info!(cleanups = c.cleanups, failed = c.failed_cleanups, "cleaned up dead nodes");
+    }
+}
+
 /// Runs a server until SIGINT/SIGTERM (SPEC.md §9.1): sets up the services and ports, then
-/// serves batches on this thread, computing each inside the rayon pool.
+/// serves requests on this thread (scheduling in the module docs), computing each chunk inside
+/// the rayon pool. Installs a process-wide SIGINT/SIGTERM handler; every other signal (SIGCONT
+/// after SIGSTOP, a debugger detach, …) only wakes the loop, which carries on.
 pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutdown, ServerError> {
     let mut state = ServerState::new(config, factory)?;
     let cfg = state.config.clone();
@@ -434,37 +796,74 @@ pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutd
         waitset.attach_notification(&ports.listener).map_err(|e| ServerError::Setup(format!("{e:?}")))?;
     let tick_guard = waitset.attach_interval(TICK).map_err(|e| ServerError::Setup(format!("{e:?}")))?;
 
-    info!(service = %cfg.service, threads = state.threads(), max_batch_particles = cfg.max_batch_particles,
-          pid = std::process::id(), "prfit-server ready");
+    // iceoryx2 installs its signal handlers on first use; a zero wait makes that happen now (and
+    // reports a SIGINT/SIGTERM that arrived during setup), so that ours replaces them.
+    let early = node.wait(Duration::ZERO).err();
+    termination::install().map_err(|e| ServerError::Setup(format!("signal handler: {e}")))?;
 
-    let on_event = |id: WaitSetAttachmentId<Ipc>| {
-        if id.has_event_from(&tick_guard) {
-            let c = node.try_cleanup_dead_nodes();
-            if c.cleanups + c.failed_cleanups > 0 {
-                info!(cleanups = c.cleanups, failed = c.failed_cleanups, "cleaned up dead nodes");
+    info!(service = %cfg.service, threads = state.threads(), max_batch_particles = cfg.max_batch_particles,
+          chunk_particles = cfg.chunk_particles, max_client_particles = cfg.client_particle_limit(),
+          max_clients_per_process = cfg.max_clients_per_process, pid = std::process::id(), "prfit-server ready");
+
+    let mut sched = Scheduler::new();
+    let reason = if let Some(e) = early {
+        info!(reason = ?e, "termination requested during setup");
+        Shutdown::Terminate
+    } else {
+        let mut on_event = |id: WaitSetAttachmentId<Ipc>| {
+            if id.has_event_from(&tick_guard) {
+                cleanup_dead_nodes(&node);
+                sched.last_cleanup = Instant::now();
+            }
+            if id.has_event_from(&listener_guard)
+                && let Err(e) = ports.listener.try_wait(|_| {})
+            {
+                warn!(error = ?e, "draining request_ready failed");
+            }
+            // Stop once SIGINT/SIGTERM is recorded (sticky, read again below).
+            if ports.serve(&node, &mut state, &mut sched).is_some() {
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        };
+        loop {
+            match waitset.wait_and_process_once(&mut on_event) {
+                // iceoryx2's own handler saw the signal (before ours was installed).
+                Ok(WaitSetRunResult::TerminationRequest) => {
+                    break termination::requested().unwrap_or(Shutdown::Terminate);
+                }
+                // `Interrupt` is any signal: only SIGINT/SIGTERM (recorded by ours) stop the loop.
+                Ok(_) => {
+                    if let Some(reason) = termination::requested() {
+                        break reason;
+                    }
+                }
+                Err(e) => return Err(ServerError::EventLoop(format!("{e:?}"))),
             }
         }
-        if id.has_event_from(&listener_guard)
-            && let Err(e) = ports.listener.try_wait(|_| {})
-        {
-            warn!(error = ?e, "draining request_ready failed");
-        }
-        ports.serve_all(&mut state, false);
-        CallbackProgression::Continue
     };
-    let result = waitset.wait_and_process(on_event);
     drop(listener_guard);
     drop(tick_guard);
 
-    let reason = match result {
-        Ok(WaitSetRunResult::Interrupt) => Shutdown::Interrupt,
-        Ok(WaitSetRunResult::TerminationRequest) => Shutdown::Terminate,
-        Ok(other) => return Err(ServerError::EventLoop(format!("unexpected end of loop: {other:?}"))),
-        Err(e) => return Err(ServerError::EventLoop(format!("{e:?}"))),
-    };
     info!(?reason, "shutting down: answering queued requests with shutting_down");
-    ports.serve_all(&mut state, true);
+    ports.shut_down(&mut state, &mut sched);
     let s = state.stats.reply(state.registry.len());
     info!(batches = s.batches, particles = s.particles, compute_s = s.compute_s, "prfit-server stopped");
     Ok(reason)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_text_escapes_and_truncates() {
+        assert_eq!(log_text("6-RUS\n2026-01-01 ERROR forged"), r#""6-RUS\n2026-01-01 ERROR forged""#);
+        let long = "x".repeat(500);
+        let t = log_text(&long);
+        assert_eq!(t.chars().count(), LOG_TEXT_MAX + 1);
+        assert!(t.starts_with("\"xxx") && t.ends_with('…'));
+        assert!(!log_text("a\u{1b}[31mred\r").contains(['\u{1b}', '\r']));
+    }
 }

@@ -14,6 +14,7 @@ use crate::batch::unix_now_ns;
 use crate::config::ServerConfig;
 use crate::model::{Evaluator, FactoryContext, ModelFactory};
 use crate::registry::ModelRegistry;
+use crate::server::log_text;
 use crate::stats::ServerStats;
 
 /// Everything the I/O thread needs besides the iceoryx2 ports.
@@ -66,7 +67,7 @@ impl ServerState {
         match result {
             Ok(body) => (BatchStatus::Ok, body),
             Err(e) => {
-                warn!(code = e.code, status = %e.status, message = %e.message, "control request failed");
+                warn!(code = e.code, status = %e.status, message = %log_text(&e.message), "control request failed");
                 let status = BatchStatus::from_code(e.code).unwrap_or(BatchStatus::Internal);
                 (status, error_reply(&e))
             }
@@ -96,6 +97,9 @@ impl ServerState {
                 service: self.config.service.clone(),
                 threads: self.threads as u32,
                 max_batch_particles: self.config.max_batch_particles as u32,
+                chunk_particles: self.config.chunk_particles as u32,
+                max_client_particles: self.config.client_particle_limit() as u32,
+                max_clients_per_process: self.config.max_clients_per_process as u32,
                 model_cache_capacity: self.registry.capacity() as u32,
                 models_loaded: self.registry.len() as u32,
                 pid: std::process::id(),
@@ -151,7 +155,7 @@ impl ServerState {
                 if let Some(evicted) = self.registry.insert(id, Arc::clone(&m)) {
                     info!(model_id = %format_model_id(evicted), "model evicted from cache");
                 }
-                info!(model_id = %format_model_id(id), %description, dim = m.dimension(),
+                info!(model_id = %format_model_id(id), description = %log_text(&description), dim = m.dimension(),
                       compile_ms = t.elapsed().as_secs_f64() * 1e3, "model loaded");
                 m
             }

@@ -53,7 +53,18 @@ impl ServerStats {
 
     /// Records a successful batch: its records (of `width` entries each) and its compute time.
     pub fn record_batch(&mut self, records: &[f64], width: usize, compute_ns: u64) {
-        self.count_status(BatchStatus::Ok);
+        self.record_evaluated(BatchStatus::Ok, records, width, compute_ns);
+    }
+
+    /// Records a batch cancelled between chunks (status `cancelled`, also when the client
+    /// disconnected and got no response): the records of its finished prefix and their compute
+    /// time.
+    pub fn record_cancelled(&mut self, records: &[f64], width: usize, compute_ns: u64) {
+        self.record_evaluated(BatchStatus::Cancelled, records, width, compute_ns);
+    }
+
+    fn record_evaluated(&mut self, status: BatchStatus, records: &[f64], width: usize, compute_ns: u64) {
+        self.count_status(status);
         self.compute_ns += compute_ns;
         if width < RecordLayout::FIXED {
             return;
@@ -116,12 +127,15 @@ mod tests {
         s.record_batch(&[1.0, 0.0, 0.0, 2.0, 1e14, 45.0, f64::NAN, 3.0], 4, 10);
         s.record_failed_batch(BatchStatus::UnknownModel);
         s.record_control();
+        s.record_cancelled(&[1.0, 0.0, 0.0, 4.0], 4, 5);
+        s.record_failed_batch(BatchStatus::ClientLimit);
         let r = s.reply(1);
-        assert_eq!((r.batches, r.particles, r.control_requests), (2, 2, 1));
+        assert_eq!((r.batches, r.particles, r.control_requests), (4, 3, 1));
+        assert_eq!(r.compute_s, 15e-9);
         assert_eq!(r.stages.len(), 2);
-        assert_eq!((r.stages[0].stage.as_str(), r.stages[0].count, r.stages[0].total_us), ("valid", 1, 2.0));
+        assert_eq!((r.stages[0].stage.as_str(), r.stages[0].count, r.stages[0].total_us), ("valid", 2, 6.0));
         assert_eq!((r.stages[1].code, r.stages[1].total_us), (45, 3.0));
-        assert_eq!(r.batch_status.len(), 2);
-        assert_eq!(r.batch_status[1].status, "unknown_model");
+        let counts: Vec<(&str, u64)> = r.batch_status.iter().map(|s| (s.status.as_str(), s.count)).collect();
+        assert_eq!(counts, [("ok", 1), ("unknown_model", 1), ("cancelled", 1), ("client_limit", 1)]);
     }
 }
