@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use prfit_client::{Client, ClientError};
-use prfit_schema::{BatchStatus, EvalRequestHeader, PROTOCOL_VERSION, RecordLayout};
+use prfit_schema::{BatchStatus, EvalRequestHeader, EvalResponseHeader, PROTOCOL_VERSION, RecordLayout};
 use prfit_server::batch::evaluate_particle;
 use prfit_server::{Evaluator, NullModel};
 use serde_json::{Map, Value, json};
@@ -28,6 +28,15 @@ fn log_id() -> u64 {
     NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
+/// Whether the server needs `--null-model` to accept `null:<d>` (the flag exists).
+fn null_model_flag() -> bool {
+    static HAS: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *HAS.get_or_init(|| {
+        let out = Command::new(SERVER).arg("--help").output().expect("prfit-server --help");
+        String::from_utf8_lossy(&out.stdout).contains("--null-model")
+    })
+}
+
 /// A spawned `prfit-server`; stopped (SIGTERM, then SIGKILL) and reaped on drop. Its log goes to a file that is
 /// printed if the test panics.
 struct ServerGuard {
@@ -41,6 +50,9 @@ impl ServerGuard {
         let log = std::env::temp_dir().join(format!("{service}-{}.log", log_id()));
         let mut cmd = Command::new(SERVER);
         cmd.args(["--service", service, "--threads", "2"]);
+        if null_model_flag() {
+            cmd.arg("--null-model");
+        }
         let config = config.map(|text| {
             let path = std::env::temp_dir().join(format!("{service}-{}.toml", log_id()));
             std::fs::write(&path, text).unwrap();
@@ -597,4 +609,315 @@ fn core_model_records_match_in_process() {
     let detail = client.evaluate_detail(h.model_id, &x[..d]).unwrap();
     assert_eq!(detail["stage"].as_str(), r.record(0).unwrap().stage());
     assert!(detail["detail"].is_array());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Event loop: signals, scheduling, chunking, cancellation, per-client limits (README §6)
+// ---------------------------------------------------------------------------------------------
+
+/// `load_model` options `{"sleep_us": us}` (busy-wait per particle of `null:<d>`).
+fn sleep_opts(us: u64) -> Map<String, Value> {
+    let mut opts = Map::new();
+    opts.insert("sleep_us".into(), json!(us));
+    opts
+}
+
+/// A bare iceoryx2 eval client: sends one request and polls for its response, returning the
+/// header and payload as received (the Rust client turns `cancelled` into an error and drops the
+/// records).
+fn bare_eval(
+    svc: &str,
+    header: EvalRequestHeader,
+    payload: &[f64],
+    wait: Duration,
+) -> (EvalResponseHeader, Vec<f64>) {
+    use iceoryx2::prelude::*;
+    let node = NodeBuilder::new()
+        .config(&prfit_schema::ipc::ipc_config().unwrap())
+        .create::<ipc::Service>()
+        .unwrap();
+    let names = prfit_schema::ServiceNames::new(svc);
+    let eval = node
+        .service_builder(&ServiceName::new(&names.eval).unwrap())
+        .request_response::<[f64], [f64]>()
+        .request_user_header::<EvalRequestHeader>()
+        .response_user_header::<EvalResponseHeader>()
+        .open()
+        .unwrap();
+    let client = eval
+        .client_builder()
+        .initial_max_slice_len(payload.len().max(1))
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .unwrap();
+    let ready =
+        node.service_builder(&ServiceName::new(&names.request_ready).unwrap()).event().open().unwrap();
+    let notifier = ready.notifier_builder().create().unwrap();
+    let mut req = client.loan_slice_uninit(payload.len()).unwrap();
+    *req.user_header_mut() = header;
+    let pending = req.write_from_slice(payload).send().unwrap();
+    notifier.notify().unwrap();
+    let t = Instant::now();
+    loop {
+        if let Some(r) = pending.receive().unwrap() {
+            return (*r.user_header(), r.payload().to_vec());
+        }
+        assert!(t.elapsed() < wait, "no response within {wait:?}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// Count of `status` in the `stats` reply.
+fn status_count(client: &mut Client, status: BatchStatus) -> u64 {
+    let stats = client.stats(false).unwrap();
+    stats.batch_status.iter().filter(|s| s.code == status.code()).map(|s| s.count).sum()
+}
+
+#[test]
+fn sigcont_and_sigstop_do_not_stop_the_server_but_sigterm_does() {
+    let svc = service("sigcont");
+    let mut server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(10));
+    let h = client.load_model("null:4", "hrc", Map::new()).unwrap();
+    let model = NullModel::new(4, 0).unwrap();
+    let check = |client: &mut Client, seed: u64, what: &str| {
+        let x = params(16, 4, seed);
+        let r = client.evaluate(h.model_id, &x, 16).unwrap_or_else(|e| panic!("after {what}: {e:?}"));
+        assert_matches_in_process(&model, &x, &r.records);
+    };
+    server.signal("-CONT");
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(server.child.as_mut().unwrap().try_wait().unwrap().is_none(), "server exited on SIGCONT");
+    check(&mut client, 1, "SIGCONT");
+    for round in 0..3 {
+        server.signal("-STOP");
+        std::thread::sleep(Duration::from_millis(200));
+        server.signal("-CONT");
+        std::thread::sleep(Duration::from_millis(200));
+        check(&mut client, 2 + round, "SIGSTOP/SIGCONT");
+    }
+    // Other non-terminating signals iceoryx2 catches also only wake the loop.
+    server.signal("-USR1");
+    check(&mut client, 9, "SIGUSR1");
+    assert!(!server.log_text().contains("shutting down"), "{}", server.log_text());
+    // A service manager's stop: SIGTERM immediately followed by SIGCONT still stops the server.
+    let pid = server.pid().to_string();
+    Command::new("sh").args(["-c", &format!("kill -TERM {pid}; kill -CONT {pid}")]).status().unwrap();
+    let status = server.wait_exit(Duration::from_secs(10)).expect("server exits on SIGTERM + SIGCONT");
+    assert!(status.success(), "exit status {status:?}");
+    assert!(server.log_text().contains("prfit-server stopped"));
+}
+
+#[test]
+fn concurrent_clients_get_fair_shares() {
+    const CLIENTS: usize = 8;
+    let svc = Arc::new(service("fair"));
+    let _server = ServerGuard::spawn(&svc, None);
+    let run_for = Duration::from_secs(10);
+    let start = Arc::new(std::sync::Barrier::new(CLIENTS));
+    let threads: Vec<_> = (0..CLIENTS as u64)
+        .map(|t| {
+            let (svc, start) = (Arc::clone(&svc), Arc::clone(&start));
+            std::thread::spawn(move || {
+                let mut client = connect(&svc, Duration::from_secs(60));
+                // 200 µs of compute per particle: 64 particles ≈ 6.4 ms on 2 threads.
+                let h = client.load_model("null:17", "hrc", sleep_opts(200)).unwrap();
+                let x = params(64, 17, t);
+                let mut out = vec![0.0; 64 * 9];
+                start.wait();
+                let t0 = Instant::now();
+                let mut batches = 0u64;
+                while t0.elapsed() < run_for {
+                    client.evaluate_into(h.model_id, &x, 64, &mut out).unwrap();
+                    batches += 1;
+                }
+                batches
+            })
+        })
+        .collect();
+    let counts: Vec<u64> = threads.into_iter().map(|t| t.join().expect("client thread")).collect();
+    let (min, max) = (*counts.iter().min().unwrap(), *counts.iter().max().unwrap());
+    let ratio = min as f64 / max as f64;
+    eprintln!(
+        "fairness, {CLIENTS} clients × null:17 64-particle batches for {run_for:?}: {counts:?}, min/max {ratio:.3}"
+    );
+    assert!(ratio >= 0.5, "unfair service: batches per client {counts:?}");
+}
+
+#[test]
+fn small_batch_is_not_stuck_behind_a_large_one() {
+    let svc = Arc::new(service("interleave"));
+    let _server = ServerGuard::spawn(&svc, None);
+    let finished = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let mut big_client = connect(&svc, Duration::from_secs(60));
+    // 400 particles × 2 ms on 2 threads ≈ 0.4 s.
+    let slow = big_client.load_model("null:3", "hrc", sleep_opts(2_000)).unwrap();
+    let (done, s) = (Arc::clone(&finished), Arc::clone(&svc));
+    let small = std::thread::spawn(move || {
+        let mut client = connect(&s, Duration::from_secs(60));
+        let h = client.load_model("null:3", "hrc", Map::new()).unwrap();
+        std::thread::sleep(Duration::from_millis(100)); // the large batch is in progress
+        let x = params(4, 3, 2);
+        let r = client.evaluate(h.model_id, &x, 4).unwrap();
+        assert_matches_in_process(&NullModel::new(3, 0).unwrap(), &x, &r.records);
+        done.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+    });
+    let x = params(400, 3, 1);
+    let r = big_client.evaluate(slow.model_id, &x, 400).unwrap();
+    let big_rank = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let small_rank = small.join().expect("small client");
+    assert_matches_in_process(&NullModel::new(3, 2_000).unwrap(), &x, &r.records);
+    assert_eq!((small_rank, big_rank), (0, 1), "the small batch must finish first");
+}
+
+#[test]
+fn deadline_during_compute_cancels_with_the_finished_prefix() {
+    let svc = service("cancel");
+    let _server = ServerGuard::spawn(&svc, Some("chunk_particles = 4\n"));
+    let mut client = connect(&svc, Duration::from_secs(30));
+    // 200 particles × 20 ms in chunks of 4 on 2 threads: 40 ms per chunk, 4 s in all.
+    let h = client.load_model("null:3", "hrc", sleep_opts(20_000)).unwrap();
+    let x = params(200, 3, 7);
+    let deadline = prfit_server::batch::unix_now_ns() + 300_000_000;
+    let header = EvalRequestHeader::new(5, h.model_id, 200, 3, deadline);
+    let (rh, records) = bare_eval(&svc, header, &x, Duration::from_secs(30));
+    assert_eq!(BatchStatus::from_code(rh.batch_status), Ok(BatchStatus::Cancelled), "{rh:?}");
+    let n = rh.n_particles as usize;
+    eprintln!("cancelled after {n} of 200 particles");
+    assert!(n > 0 && n < 200 && n % 4 == 0, "finished prefix of {n} particles");
+    assert_eq!((rh.batch_id, rh.record_width, records.len()), (5, 9, n * 9));
+    assert_matches_in_process(&NullModel::new(3, 0).unwrap(), &x[..n * 3], &records);
+    assert_eq!(status_count(&mut client, BatchStatus::Cancelled), 1);
+    assert_eq!(client.stats(false).unwrap().particles, n as u64);
+}
+
+#[test]
+fn batch_of_a_disconnected_client_is_dropped() {
+    let svc = service("disconnect");
+    let _server = ServerGuard::spawn(&svc, Some("chunk_particles = 2\n"));
+    let mut client = connect(&svc, Duration::from_secs(30));
+    // 200 particles × 20 ms in chunks of 2: 20 ms per chunk, 2 s in all.
+    let h = client.load_model("null:3", "hrc", sleep_opts(20_000)).unwrap();
+    client.set_deadline(Duration::from_millis(300));
+    // No deadline in the header: only the disconnect (the client gives up) stops the batch.
+    let e = raw_eval(&mut client, EvalRequestHeader::new(9, h.model_id, 200, 3, 0), &params(200, 3, 8))
+        .unwrap_err();
+    assert!(matches!(e, ClientError::Timeout(_)), "{e:?}");
+    client.set_deadline(Duration::from_secs(30));
+    let t = Instant::now();
+    while status_count(&mut client, BatchStatus::Cancelled) == 0 {
+        assert!(t.elapsed() < Duration::from_secs(20), "batch of the disconnected client was not dropped");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let stats = client.stats(false).unwrap();
+    assert!(stats.particles < 200, "{} particles evaluated", stats.particles);
+    assert_eq!(status_count(&mut client, BatchStatus::Ok), 0);
+}
+
+#[test]
+fn per_client_limits_answer_client_limit() {
+    let svc = Arc::new(service("limits"));
+    let _server = ServerGuard::spawn(&svc, Some("max_client_particles = 100\nmax_clients_per_process = 1\n"));
+    let mut a = connect(&svc, Duration::from_secs(30));
+    let info = a.server_info().unwrap();
+    assert_eq!((info.max_client_particles, info.max_clients_per_process, info.chunk_particles), (100, 1, 0));
+    let fast = a.load_model("null:2", "hrc", Map::new()).unwrap();
+    assert_eq!(
+        a.evaluate(fast.model_id, &params(101, 2, 1), 101).unwrap_err(),
+        ClientError::Batch(BatchStatus::ClientLimit)
+    );
+    assert!(a.evaluate(fast.model_id, &params(100, 2, 1), 100).is_ok());
+
+    // A second client port of this process while the first one has a batch queued.
+    let slow = a.load_model("null:2", "hrc", sleep_opts(10_000)).unwrap();
+    let s = Arc::clone(&svc);
+    let busy = std::thread::spawn(move || {
+        a.evaluate(slow.model_id, &params(100, 2, 2), 100).unwrap(); // ≈ 0.5 s
+        a
+    });
+    std::thread::sleep(Duration::from_millis(150));
+    let mut b = connect(&s, Duration::from_secs(30));
+    let e = b.evaluate(fast.model_id, &params(1, 2, 3), 1).unwrap_err();
+    assert_eq!(e, ClientError::Batch(BatchStatus::ClientLimit));
+    let mut a = busy.join().expect("busy client");
+    assert!(
+        b.evaluate(fast.model_id, &params(1, 2, 3), 1).is_ok(),
+        "the limit is lifted once a's batch is done"
+    );
+    assert_eq!(status_count(&mut a, BatchStatus::ClientLimit), 2);
+}
+
+#[test]
+fn zero_particle_batch_is_ok_with_no_records() {
+    let svc = service("zero");
+    let _server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(20));
+    let h = client.load_model("null:5", "hrc", Map::new()).unwrap();
+    let (rh, records) =
+        bare_eval(&svc, EvalRequestHeader::new(3, h.model_id, 0, 5, 0), &[], Duration::from_secs(20));
+    assert_eq!(BatchStatus::from_code(rh.batch_status), Ok(BatchStatus::Ok));
+    assert_eq!((rh.batch_id, rh.n_particles, rh.record_width, records.len()), (3, 0, 9, 0));
+}
+
+#[test]
+fn records_do_not_depend_on_the_chunk_size() {
+    let model = NullModel::new(6, 0).unwrap();
+    let x = params(301, 6, 11);
+    for chunk in [1, 7, 0] {
+        let svc = service(&format!("chunk{chunk}"));
+        let _server = ServerGuard::spawn(&svc, Some(&format!("chunk_particles = {chunk}\n")));
+        let mut client = connect(&svc, Duration::from_secs(30));
+        let h = client.load_model("null:6", "hrc", Map::new()).unwrap();
+        assert_eq!(client.server_info().unwrap().chunk_particles, chunk);
+        for _ in 0..2 {
+            let r = client.evaluate(h.model_id, &x, 301).unwrap();
+            assert_matches_in_process(&model, &x, &r.records);
+        }
+    }
+}
+
+#[test]
+fn control_header_with_reserved0_names_it() {
+    use iceoryx2::prelude::*;
+    use prfit_schema::ControlHeader;
+    let svc = service("reserved0");
+    let _server = ServerGuard::spawn(&svc, None);
+    connect(&svc, Duration::from_secs(20)).ping().unwrap();
+    let node = NodeBuilder::new()
+        .config(&prfit_schema::ipc::ipc_config().unwrap())
+        .create::<ipc::Service>()
+        .unwrap();
+    let names = prfit_schema::ServiceNames::new(&svc);
+    let control = node
+        .service_builder(&ServiceName::new(&names.control).unwrap())
+        .request_response::<[u8], [u8]>()
+        .request_user_header::<ControlHeader>()
+        .response_user_header::<ControlHeader>()
+        .open()
+        .unwrap();
+    let client = control.client_builder().initial_max_slice_len(64).create().unwrap();
+    let body = br#"{"cmd":"ping"}"#;
+    let mut req = client.loan_slice_uninit(body.len()).unwrap();
+    *req.user_header_mut() = ControlHeader {
+        protocol_version: PROTOCOL_VERSION,
+        status: 0,
+        request_id: 4,
+        payload_len: body.len() as u32,
+        reserved0: 1,
+    };
+    let pending = req.write_from_slice(body).send().unwrap();
+    let ready =
+        node.service_builder(&ServiceName::new(&names.request_ready).unwrap()).event().open().unwrap();
+    ready.notifier_builder().create().unwrap().notify().unwrap();
+    let t = Instant::now();
+    let (h, reply) = loop {
+        if let Some(r) = pending.receive().unwrap() {
+            break (*r.user_header(), r.payload().to_vec());
+        }
+        assert!(t.elapsed() < Duration::from_secs(20), "no control response");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    assert_eq!(h.status, BatchStatus::Malformed.code());
+    let v: Value = serde_json::from_slice(&reply).unwrap();
+    assert_eq!(v["error"]["message"], "reserved0 is 1, must be 0", "{v}");
 }
