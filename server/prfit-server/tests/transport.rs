@@ -773,9 +773,9 @@ fn small_batch_is_not_stuck_behind_a_large_one() {
 #[test]
 fn deadline_during_compute_cancels_with_the_finished_prefix() {
     let svc = service("cancel");
-    let _server = ServerGuard::spawn(&svc, Some("chunk_particles = 4\n"));
+    let _server = ServerGuard::spawn(&svc, None);
     let mut client = connect(&svc, Duration::from_secs(30));
-    // 200 particles × 20 ms in chunks of 4 on 2 threads: 40 ms per chunk, 4 s in all.
+    // 200 particles × 20 ms on 2 threads: 2 s in all, automatic chunks of 8 (probe), then 2.
     let h = client.load_model("null:3", "hrc", sleep_opts(20_000)).unwrap();
     let x = params(200, 3, 7);
     let deadline = prfit_server::batch::unix_now_ns() + 300_000_000;
@@ -784,7 +784,7 @@ fn deadline_during_compute_cancels_with_the_finished_prefix() {
     assert_eq!(BatchStatus::from_code(rh.batch_status), Ok(BatchStatus::Cancelled), "{rh:?}");
     let n = rh.n_particles as usize;
     eprintln!("cancelled after {n} of 200 particles");
-    assert!(n > 0 && n < 200 && n % 4 == 0, "finished prefix of {n} particles");
+    assert!(n > 0 && n < 200, "finished prefix of {n} particles");
     assert_eq!((rh.batch_id, rh.record_width, records.len()), (5, 9, n * 9));
     assert_matches_in_process(&NullModel::new(3, 0).unwrap(), &x[..n * 3], &records);
     assert_eq!(status_count(&mut client, BatchStatus::Cancelled), 1);
@@ -794,9 +794,9 @@ fn deadline_during_compute_cancels_with_the_finished_prefix() {
 #[test]
 fn batch_of_a_disconnected_client_is_dropped() {
     let svc = service("disconnect");
-    let _server = ServerGuard::spawn(&svc, Some("chunk_particles = 2\n"));
+    let _server = ServerGuard::spawn(&svc, None);
     let mut client = connect(&svc, Duration::from_secs(30));
-    // 200 particles × 20 ms in chunks of 2: 20 ms per chunk, 2 s in all.
+    // 200 particles × 20 ms on 2 threads: 2 s in all, in automatic chunks of 2 after the probe.
     let h = client.load_model("null:3", "hrc", sleep_opts(20_000)).unwrap();
     client.set_deadline(Duration::from_millis(300));
     // No deadline in the header: only the disconnect (the client gives up) stops the batch.
