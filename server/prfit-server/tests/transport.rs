@@ -335,20 +335,46 @@ fn concurrent_clients_get_their_own_results() {
     }
 }
 
-/// Helper process for [`killed_client_does_not_stop_the_server`]: connects, loads a slow model,
-/// prints `sending`, then blocks in a batch until it is killed. A no-op in normal test runs.
+/// Particles of the helper's batch ([`HELPER_PARTICLES_ENV`], default 8).
+const HELPER_PARTICLES_ENV: &str = "PRFIT_TEST_HELPER_PARTICLES";
+
+/// Helper process for [`killed_client_does_not_stop_the_server`]: connects, loads a slow model
+/// (150 ms per particle), prints `sending`, then blocks in a batch until it is killed. A no-op in
+/// normal test runs.
 #[test]
 fn helper_client_process() {
     let Ok(svc) = std::env::var(HELPER_ENV) else {
         return;
     };
+    let n = std::env::var(HELPER_PARTICLES_ENV).ok().and_then(|v| v.parse().ok()).unwrap_or(8);
     let mut client = connect(&svc, Duration::from_secs(60));
     let mut opts = Map::new();
     opts.insert("sleep_us".into(), json!(150_000));
     let h = client.load_model("null:4", "hrc", opts).unwrap();
     println!("sending");
-    let _ = client.evaluate(h.model_id, &params(8, 4, 5), 8);
+    let _ = client.evaluate(h.model_id, &params(n, 4, 5), n);
     println!("unexpectedly finished");
+}
+
+/// Starts [`helper_client_process`] with a batch of `n` particles and kills it once the batch was
+/// sent.
+fn kill_helper_mid_request(svc: &str, n: usize) {
+    let mut helper = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "helper_client_process", "--nocapture", "--test-threads", "1"])
+        .env(HELPER_ENV, svc)
+        .env(HELPER_PARTICLES_ENV, n.to_string())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(helper.stdout.take().unwrap()).lines();
+    let seen = lines.by_ref().map_while(Result::ok).any(|l| l.contains("sending"));
+    assert!(seen, "helper did not reach the request");
+    std::thread::sleep(Duration::from_millis(100));
+    helper.kill().unwrap();
+    helper.wait().unwrap();
+    let rest: String = lines.map_while(Result::ok).collect();
+    assert!(!rest.contains("unexpectedly finished"), "helper was not killed mid-request");
 }
 
 #[test]
@@ -359,21 +385,7 @@ fn killed_client_does_not_stop_the_server() {
     let h = client.load_model("null:3", "hrc", Map::new()).unwrap();
     let model = NullModel::new(3, 0).unwrap();
     for round in 0..3 {
-        let mut helper = Command::new(std::env::current_exe().unwrap())
-            .args(["--exact", "helper_client_process", "--nocapture", "--test-threads", "1"])
-            .env(HELPER_ENV, &svc)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let mut lines = BufReader::new(helper.stdout.take().unwrap()).lines();
-        let seen = lines.by_ref().map_while(Result::ok).any(|l| l.contains("sending"));
-        assert!(seen, "helper did not reach the request");
-        std::thread::sleep(Duration::from_millis(100));
-        helper.kill().unwrap();
-        helper.wait().unwrap();
-        let rest: String = lines.map_while(Result::ok).collect();
-        assert!(!rest.contains("unexpectedly finished"), "helper was not killed mid-request");
+        kill_helper_mid_request(&svc, 8);
 
         let x = params(10, 3, round);
         let r = client.evaluate(h.model_id, &x, 10).expect("server serves after a client was killed");
@@ -673,6 +685,19 @@ fn status_count(client: &mut Client, status: BatchStatus) -> u64 {
     stats.batch_status.iter().filter(|s| s.code == status.code()).map(|s| s.count).sum()
 }
 
+/// Waits (up to `limit`) until the server counts one `cancelled` batch, the only batch of `n`
+/// particles it got, and asserts that it stopped before the end; returns the particles evaluated.
+fn assert_batch_dropped(client: &mut Client, n: u64, limit: Duration) -> u64 {
+    let t = Instant::now();
+    while status_count(client, BatchStatus::Cancelled) == 0 {
+        assert!(t.elapsed() < limit, "the batch of the vanished client was not dropped");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let particles = client.stats(false).unwrap().particles;
+    assert!(particles < n, "{particles} of {n} particles evaluated");
+    particles
+}
+
 #[test]
 fn sigcont_and_sigstop_do_not_stop_the_server_but_sigterm_does() {
     let svc = service("sigcont");
@@ -804,13 +829,7 @@ fn batch_of_a_disconnected_client_is_dropped() {
         .unwrap_err();
     assert!(matches!(e, ClientError::Timeout(_)), "{e:?}");
     client.set_deadline(Duration::from_secs(30));
-    let t = Instant::now();
-    while status_count(&mut client, BatchStatus::Cancelled) == 0 {
-        assert!(t.elapsed() < Duration::from_secs(20), "batch of the disconnected client was not dropped");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let stats = client.stats(false).unwrap();
-    assert!(stats.particles < 200, "{} particles evaluated", stats.particles);
+    assert_batch_dropped(&mut client, 200, Duration::from_secs(20));
     assert_eq!(status_count(&mut client, BatchStatus::Ok), 0);
 }
 
@@ -920,4 +939,15 @@ fn control_header_with_reserved0_names_it() {
     assert_eq!(h.status, BatchStatus::Malformed.code());
     let v: Value = serde_json::from_slice(&reply).unwrap();
     assert_eq!(v["error"]["message"], "reserved0 is 1, must be 0", "{v}");
+}
+
+#[test]
+fn batch_of_a_killed_client_is_dropped() {
+    let svc = service("killed-batch");
+    let _server = ServerGuard::spawn(&svc, None);
+    let mut client = connect(&svc, Duration::from_secs(30));
+    // 200 particles × 150 ms on 2 threads: 15 s if it were computed to the end.
+    kill_helper_mid_request(&svc, 200);
+    let done = assert_batch_dropped(&mut client, 200, Duration::from_secs(12));
+    eprintln!("killed client's batch dropped after {done} particles");
 }
