@@ -131,7 +131,7 @@ mod tests {
         s.record_failed_batch(BatchStatus::ClientLimit);
         let r = s.reply(1);
         assert_eq!((r.batches, r.particles, r.control_requests), (4, 3, 1));
-        assert_eq!(r.compute_s, 15e-9);
+        assert_eq!(r.compute_s, 15.0 * 1e-9);
         assert_eq!(r.stages.len(), 2);
         assert_eq!((r.stages[0].stage.as_str(), r.stages[0].count, r.stages[0].total_us), ("valid", 2, 6.0));
         assert_eq!((r.stages[1].code, r.stages[1].total_us), (45, 3.0));
