@@ -23,6 +23,10 @@ pub const MIN_CONTROL_BYTES: usize = 4096;
 /// force_recreate = false         # remove an incompatible stale service (never with live clients)
 /// max_control_bytes = 4194304    # longer control payloads get `payload_too_large`, unparsed (≥ 4096)
 /// null_model = false             # serve the `null:<d>` transport dummy (also `--null-model`)
+/// # scheduling and per-client limits (SPEC.md §9.1, schema/README.md §6)
+/// chunk_particles = 0            # particles per evaluation chunk, 0 = automatic (≈ 5 ms of compute)
+/// max_client_particles = 0       # particles queued or in flight per client port, 0 = 2 × max_batch_particles
+/// max_clients_per_process = 8    # client ports of one process with queued requests
 /// ```
 ///
 /// `null_model` is for transport tests and benchmarks only: `null:<d>` with `sleep_us` lets any
@@ -50,6 +54,17 @@ pub struct ServerConfig {
     /// Serve the `null:<d>` transport dummy and its `sleep_us` option (schema/README.md §5);
     /// off by default, on with `--null-model`.
     pub null_model: bool,
+    // --- scheduling and per-client limits (SPEC.md §9.1, schema/README.md §6) ---
+    /// Particles per evaluation chunk: between chunks the server serves other clients' work and
+    /// checks deadlines and disconnects. 0 = automatic (about [`crate::batch::AUTO_CHUNK_TARGET`]
+    /// of compute, measured per model; at least one particle per worker thread).
+    pub chunk_particles: usize,
+    /// Particles queued or in flight per client port; a request beyond it gets `client_limit`.
+    /// 0 = 2 × `max_batch_particles` (see [`ServerConfig::client_particle_limit`]).
+    pub max_client_particles: usize,
+    /// Client ports of one process (pid of the request's node) that may hold queued eval
+    /// requests at once; a request from a further port gets `client_limit`.
+    pub max_clients_per_process: usize,
 }
 
 impl Default for ServerConfig {
@@ -63,6 +78,9 @@ impl Default for ServerConfig {
             force_recreate: false,
             max_control_bytes: DEFAULT_MAX_CONTROL_BYTES,
             null_model: false,
+            chunk_particles: 0,
+            max_client_particles: 0,
+            max_clients_per_process: 8,
         }
     }
 }
@@ -121,9 +139,29 @@ impl ServerConfig {
         if self.max_control_bytes < MIN_CONTROL_BYTES || self.max_control_bytes > u32::MAX as usize {
             return Err(ConfigError::Value(format!(
                 "max_control_bytes must be in {MIN_CONTROL_BYTES}..=2^32-1"
+        if self.chunk_particles > u32::MAX as usize || self.max_client_particles > u32::MAX as usize {
+            return Err(ConfigError::Value(
+                "chunk_particles and max_client_particles must be ≤ 2^32-1".into(),
+            ));
+        }
+        if self.max_clients_per_process == 0 || self.max_clients_per_process > prfit_schema::qos::MAX_CLIENTS
+        {
+            return Err(ConfigError::Value(format!(
+                "max_clients_per_process must be in 1..={}",
+                prfit_schema::qos::MAX_CLIENTS
             )));
         }
         Ok(self)
+    }
+
+    /// Effective per-client-port particle limit (`max_client_particles`, 0 = 2 ×
+    /// `max_batch_particles`, at most 2^32-1).
+    pub fn client_particle_limit(&self) -> usize {
+        if self.max_client_particles > 0 {
+            self.max_client_particles
+        } else {
+            self.max_batch_particles.saturating_mul(2).min(u32::MAX as usize)
+        }
     }
 
     /// Effective number of worker threads.
@@ -159,5 +197,13 @@ mod tests {
         assert_eq!((c.max_control_bytes, c.null_model), (4096, true));
         assert!(ServerConfig::from_toml("max_control_bytes = 4095\n", "x").is_err());
         assert!(ServerConfig::from_toml("max_control_bytes = 4294967296\n", "x").is_err());
+    fn scheduling_keys_default_and_validate() {
+        let c = ServerConfig::from_toml("max_batch_particles = 10\n", "x").unwrap();
+        assert_eq!((c.chunk_particles, c.client_particle_limit(), c.max_clients_per_process), (0, 20, 8));
+        let c = ServerConfig::from_toml("chunk_particles = 7\nmax_client_particles = 3\n", "x").unwrap();
+        assert_eq!((c.chunk_particles, c.client_particle_limit()), (7, 3));
+        assert!(ServerConfig::from_toml("max_clients_per_process = 0\n", "x").is_err());
+        assert!(ServerConfig::from_toml("max_clients_per_process = 65\n", "x").is_err());
+        assert!(ServerConfig::from_toml("chunk_particles = 4294967296\n", "x").is_err());
     }
 }
