@@ -264,6 +264,7 @@ impl From<ClientError> for Failure {
             ClientError::ServerGone => PrfitStatus::ServerGone,
             ClientError::Timeout(_) => PrfitStatus::Timeout,
             ClientError::Batch(s) => PrfitStatus::from_batch(*s),
+            ClientError::Cancelled { .. } => PrfitStatus::Cancelled,
             ClientError::Command(body) => {
                 BatchStatus::from_code(body.code).map_or(PrfitStatus::ProtocolError, PrfitStatus::from_batch)
             }

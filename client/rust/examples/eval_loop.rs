@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! eval_loop [--service NAME] [--task hrc|FILE] [--rounds R] [--batch B] [--ready FILE --go FILE]
-//!           STRUCTURE=CSV...
+//!           [--deadline S] [--discarded] STRUCTURE=CSV...
 //! ```
 //!
 //! Each `STRUCTURE=CSV` loads a model (`null:<d>` or a real structure on `--task`) and reads its
@@ -12,7 +12,9 @@
 //! Each of `R` rounds sends the particles in batches of at most `B`, alternating between the
 //! models batch by batch. Output, once at the end: one line `<model> <round> <row> <record as
 //! 16-hex-digit f64 bit patterns...>` per record, then `# <first send> <last response>` in ns
-//! since 1970. Exit status 1 on any error.
+//! since 1970, and with `--discarded` a last line `discarded <count>` (responses the client
+//! discarded as answers to other requests, `Client::discarded_responses`). `--deadline` sets the
+//! per-call deadline in seconds (default 120). Exit status 1 on any error.
 
 use std::io::{BufWriter, Write};
 use std::path::Path;
@@ -31,6 +33,8 @@ struct Args {
     batch: usize,
     ready: Option<String>,
     go: Option<String>,
+    deadline: Duration,
+    discarded: bool,
     models: Vec<(String, String)>,
 }
 
@@ -42,6 +46,8 @@ fn parse_args() -> Result<Args, String> {
         batch: 64,
         ready: None,
         go: None,
+        deadline: Duration::from_secs(120),
+        discarded: false,
         models: vec![],
     };
     let mut it = std::env::args().skip(1);
@@ -56,6 +62,15 @@ fn parse_args() -> Result<Args, String> {
             "--batch" => args.batch = (number("--batch", value("--batch")?)? as usize).max(1),
             "--ready" => args.ready = Some(value("--ready")?),
             "--go" => args.go = Some(value("--go")?),
+            "--deadline" => {
+                let v = value("--deadline")?;
+                args.deadline = v
+                    .parse::<f64>()
+                    .ok()
+                    .and_then(|s| Duration::try_from_secs_f64(s).ok())
+                    .ok_or_else(|| format!("--deadline: `{v}` is not a number of seconds"))?;
+            }
+            "--discarded" => args.discarded = true,
             spec => {
                 let (structure, csv) =
                     spec.split_once('=').ok_or_else(|| format!("`{spec}` is not STRUCTURE=CSV"))?;
@@ -65,7 +80,7 @@ fn parse_args() -> Result<Args, String> {
     }
     if args.models.is_empty() {
         return Err("usage: eval_loop [--service NAME] [--task T] [--rounds R] [--batch B] \
-                    [--ready FILE --go FILE] STRUCTURE=CSV..."
+                    [--ready FILE --go FILE] [--deadline S] [--discarded] STRUCTURE=CSV..."
             .into());
     }
     Ok(args)
@@ -99,7 +114,7 @@ struct Set {
 
 fn run() -> Result<(), String> {
     let args = parse_args()?;
-    let mut builder = Client::builder().deadline(Duration::from_secs(120));
+    let mut builder = Client::builder().deadline(args.deadline);
     if let Some(s) = &args.service {
         builder = builder.service(s.as_str());
     }
@@ -172,6 +187,9 @@ fn run() -> Result<(), String> {
         }
     }
     writeln!(out, "# {t0} {t1}").map_err(io)?;
+    if args.discarded {
+        writeln!(out, "discarded {}", client.discarded_responses()).map_err(io)?;
+    }
     out.flush().map_err(io)
 }
 

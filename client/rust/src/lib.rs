@@ -20,8 +20,24 @@
 //! ([`ClientError::ServerGone`]) or at the deadline ([`ClientError::Timeout`]), after which the
 //! pending response is dropped. Models are remembered: a batch answered with `unknown_model`
 //! (server restarted, model evicted) reloads the model once and is retried.
+//!
+//! **Responses are matched to their request** (schema/README.md §6). iceoryx2 may hand a client
+//! the response to a request of an earlier client that held the same connection slot (a client
+//! killed or timed out while the server computed). Every client therefore starts its batch ids
+//! and its control request ids at random 64-bit values, and every response is checked against the
+//! request: the echoed `batch_id` / `request_id`, `model_id`, `n_particles` and the record width
+//! of the model. A response that fails a check is discarded (counted by
+//! [`Client::discarded_responses`], logged as a `tracing` warning) and the client keeps waiting
+//! for its own response until the deadline.
+//!
+//! A batch the server stopped early (status `cancelled`: the deadline passed during compute) is
+//! [`ClientError::Cancelled`]; [`Client::evaluate_into`] has then written the records of the
+//! finished leading particles. To give such a partial answer time to arrive, the deadline sent to
+//! the server is [`CANCEL_RESERVE`] of the call deadline (at most 1 s) earlier than the client's own.
 
 use std::collections::BTreeMap;
+use std::hash::{BuildHasher, Hash, Hasher, RandomState};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::port::client::Client as IoxClient;
@@ -59,6 +75,11 @@ const WAIT_SLICE: Duration = Duration::from_millis(100);
 const CLEANUP_INTERVAL: Duration = Duration::from_millis(500);
 /// Pause between attempts to open the services.
 const OPEN_RETRY: Duration = Duration::from_millis(20);
+/// Fraction of the call deadline by which the deadline sent to the server precedes the client's
+/// own (capped at [`MAX_CANCEL_RESERVE`]): time for the records of a `cancelled` batch to arrive.
+pub const CANCEL_RESERVE: f64 = 0.1;
+/// Upper bound of the reserve of [`CANCEL_RESERVE`].
+pub const MAX_CANCEL_RESERVE: Duration = Duration::from_secs(1);
 
 /// Sets the iceoryx2 log level from `IOX2_LOG_LEVEL`, else to errors only: for command-line
 /// tools, whose users need no notice that iceoryx2 runs with its default configuration.
@@ -103,6 +124,17 @@ pub enum ClientError {
     /// The server rejected the batch.
     #[error("batch rejected by the server: {0}")]
     Batch(BatchStatus),
+    /// The server stopped the batch between chunks (status `cancelled`, schema/README.md §3: its
+    /// deadline passed during compute). Only the first `finished` particles were evaluated:
+    /// [`Client::evaluate_into`] has written their records to the front of its buffer
+    /// (`finished × record_width` values); [`Client::evaluate`] drops them.
+    #[error("batch cancelled by the server after {finished} of {requested} particles")]
+    Cancelled {
+        /// Leading particles evaluated (records delivered).
+        finished: usize,
+        /// Particles of the request.
+        requested: usize,
+    },
     /// The server returned a status code this client does not know.
     #[error("unknown batch status code {0}")]
     UnknownStatus(i32),
@@ -284,7 +316,9 @@ impl ClientBuilder {
         Ok(Client {
             prefix,
             deadline: self.deadline,
-            next_id: 1,
+            batch_ids: IdSequence::random(&node),
+            request_ids: IdSequence::random(&node),
+            discarded: 0,
             models: BTreeMap::new(),
             eval,
             control,
@@ -395,7 +429,12 @@ impl Retry<'_> {
 pub struct Client {
     prefix: String,
     deadline: Duration,
-    next_id: u64,
+    /// Ids of eval requests (`batch_id`).
+    batch_ids: IdSequence,
+    /// Ids of control requests (`request_id`).
+    request_ids: IdSequence,
+    /// Responses discarded because they did not answer the request waited for.
+    discarded: u64,
     models: BTreeMap<u64, (LoadModel, usize)>,
     eval: EvalPort,
     control: ControlPort,
@@ -414,6 +453,74 @@ impl core::fmt::Debug for Client {
 
 fn unix_ns(at: SystemTime) -> u64 {
     at.duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+}
+
+/// Outcome of one receive attempt on a pending response.
+enum Received<R> {
+    /// No response (yet).
+    Nothing,
+    /// A response to another request (the reason why): discarded.
+    Foreign(String),
+    /// The response to the request.
+    Mine(R),
+}
+
+/// Request ids of one client: a random nonzero start, then consecutive values (0 skipped), so
+/// that two clients — in particular a client and an earlier one that held the same iceoryx2
+/// connection slot — practically never use the same id (schema/README.md §6).
+#[derive(Debug, Clone, Copy)]
+struct IdSequence(u64);
+
+impl IdSequence {
+    /// A sequence starting at a random nonzero value: std's randomly keyed hasher over the process
+    /// id, the time, a per-process counter and the iceoryx2 node id.
+    fn random(node: &Node<Svc>) -> Self {
+        static CREATED: AtomicU64 = AtomicU64::new(0);
+        let mut h = RandomState::new().build_hasher();
+        std::process::id().hash(&mut h);
+        unix_ns(SystemTime::now()).hash(&mut h);
+        CREATED.fetch_add(1, Ordering::Relaxed).hash(&mut h);
+        node.id().value().hash(&mut h);
+        Self(h.finish().max(1))
+    }
+
+    fn next(&mut self) -> u64 {
+        let id = self.0;
+        self.0 = self.0.wrapping_add(1).max(1);
+        id
+    }
+}
+
+/// Why eval response `h` (with `len` payload values) does not answer request `req`, if it does
+/// not (schema/README.md §6): `batch_id` and `model_id` must be echoed, `n_particles` must equal
+/// the request's (status `ok`) or not exceed it (`cancelled`), and the record width must be the
+/// model's (`width`, when known) and fit the payload. Error statuses carry no records.
+fn eval_mismatch(
+    req: &EvalRequestHeader,
+    h: &EvalResponseHeader,
+    len: usize,
+    width: Option<usize>,
+) -> Option<String> {
+    if h.batch_id != req.batch_id || h.model_id != req.model_id {
+        return Some(format!("batch {} of model {:016x}", h.batch_id, h.model_id));
+    }
+    let count_ok = match BatchStatus::from_code(h.batch_status) {
+        Ok(BatchStatus::Ok) => h.n_particles == req.n_particles,
+        Ok(BatchStatus::Cancelled) => h.n_particles <= req.n_particles,
+        _ => return None,
+    };
+    let w = h.record_width as usize;
+    if !count_ok
+        || h.record_layout().width() != w
+        || width.is_some_and(|m| m != w)
+        || len != h.n_particles as usize * w
+    {
+        return Some(format!(
+            "status {}, {} records of width {} in {len} values (requested {})",
+            h.batch_status, h.n_particles, h.record_width, req.n_particles
+        ));
+    }
+    None
 }
 
 impl Client {
@@ -437,23 +544,39 @@ impl Client {
         self.deadline = deadline.max(Duration::from_millis(1));
     }
 
-    fn next_id(&mut self) -> u64 {
-        let id = self.next_id;
-        self.next_id = self.next_id.wrapping_add(1).max(1);
-        id
+    /// Responses this client discarded because they did not answer the request it waited for
+    /// (typically the response to a request of an earlier client on the same connection slot,
+    /// schema/README.md §6).
+    pub fn discarded_responses(&self) -> u64 {
+        self.discarded
     }
 
-    /// Polls `poll` (which receives and consumes the response) until it yields, waiting on the
-    /// `response_ready` listener in between; fails at `deadline_at` or when `connected` turns
-    /// false without a response.
+    /// Counts and logs a discarded response.
+    fn discard(&mut self, what: &str, why: &str) {
+        self.discarded += 1;
+        tracing::warn!(service = %self.prefix, why, "discarded a {what} response that does not answer the request");
+    }
+
+    /// Receives with `receive` until a response answers the request, waiting on the
+    /// `response_ready` listener in between; responses that `receive` reports as
+    /// [`Received::Foreign`] are discarded and the wait continues. Fails at `deadline_at` or when
+    /// `connected` turns false without a response.
     fn wait_for<R>(
         &mut self,
+        what: &'static str,
         deadline_at: Instant,
-        mut poll: impl FnMut() -> Result<Option<R>, ClientError>,
+        mut receive: impl FnMut() -> Result<Received<R>, ClientError>,
         connected: impl Fn() -> bool,
     ) -> Result<R, ClientError> {
+        let mut drain = |client: &mut Self| loop {
+            match receive()? {
+                Received::Nothing => return Ok(None),
+                Received::Mine(r) => return Ok(Some(r)),
+                Received::Foreign(why) => client.discard(what, &why),
+            }
+        };
         loop {
-            if let Some(r) = poll()? {
+            if let Some(r) = drain(self)? {
                 return Ok(r);
             }
             let now = Instant::now();
@@ -466,7 +589,7 @@ impl Client {
             }
             if !connected() {
                 // The server dropped the request: either it answered in between or it is gone.
-                return poll()?.ok_or(ClientError::ServerGone);
+                return drain(self)?.ok_or(ClientError::ServerGone);
             }
             let slice = (deadline_at - now).min(WAIT_SLICE);
             ipc!("waiting on response_ready", self.listener.timed_wait(|_| {}, slice))?;
@@ -481,9 +604,10 @@ impl Client {
     }
 
     /// Sends raw control payload bytes (normally one JSON object) and returns the reply body.
+    /// Replies with another `request_id` are discarded (schema/README.md §6).
     pub fn control_raw(&mut self, body: &[u8]) -> Result<Value, ClientError> {
         let deadline_at = Instant::now() + self.deadline;
-        let request_id = self.next_id();
+        let request_id = self.request_ids.next();
         let mut req = ipc!("loaning a control request", self.control.loan_slice_uninit(body.len()))?;
         *req.user_header_mut() = ControlHeader {
             protocol_version: PROTOCOL_VERSION,
@@ -497,20 +621,21 @@ impl Client {
             return Err(ClientError::NoServer);
         }
         ipc!("notifying request_ready", self.notifier.notify())?;
-        let (header, bytes) = self.wait_for(
+        let bytes = self.wait_for(
+            "control",
             deadline_at,
             || {
-                let r = ipc!("receiving a control response", pending.receive())?;
-                Ok(r.map(|r| (*r.user_header(), r.payload().to_vec())))
+                let Some(r) = ipc!("receiving a control response", pending.receive())? else {
+                    return Ok(Received::Nothing);
+                };
+                let got = r.user_header().request_id;
+                if got != request_id {
+                    return Ok(Received::Foreign(format!("request {got} (expected {request_id})")));
+                }
+                Ok(Received::Mine(r.payload().to_vec()))
             },
             || pending.is_connected(),
         )?;
-        if header.request_id != request_id {
-            return Err(ClientError::Protocol(format!(
-                "control reply for request {} (expected {request_id})",
-                header.request_id
-            )));
-        }
         parse_reply(&bytes).map_err(ClientError::Command)
     }
 
@@ -578,7 +703,9 @@ impl Client {
         Ok(v.get("result").cloned().unwrap_or(Value::Null))
     }
 
-    /// Evaluates `n` particles `x` (`n × d` row-major) and returns the records.
+    /// Evaluates `n` particles `x` (`n × d` row-major) and returns the records. A batch the server
+    /// cancelled is [`ClientError::Cancelled`] without records (use [`Client::evaluate_into`] to
+    /// keep those of the finished particles).
     pub fn evaluate(&mut self, model_id: u64, x: &[f64], n: usize) -> Result<BatchResult, ClientError> {
         let mut records = Vec::new();
         let info = self.evaluate_with(model_id, x, n, |payload, _| {
@@ -590,7 +717,8 @@ impl Client {
     }
 
     /// Evaluates `n` particles into the caller's buffer `out` (at least `n × record_width`;
-    /// only that prefix is written).
+    /// only that prefix is written). On [`ClientError::Cancelled`] `{ finished, .. }` the first
+    /// `finished × record_width` entries hold the records of the first `finished` particles.
     pub fn evaluate_into(
         &mut self,
         model_id: u64,
@@ -652,18 +780,17 @@ impl Client {
             (Ok(a), Ok(b)) => (a, b),
             _ => return Err(ClientError::InvalidArgument("batch too large".into())),
         };
-        let header = EvalRequestHeader::new(
-            self.next_id(),
-            model_id,
-            n32,
-            d32,
-            unix_ns(SystemTime::now() + self.deadline),
-        );
+        let reserve = self.deadline.mul_f64(CANCEL_RESERVE).min(MAX_CANCEL_RESERVE);
+        let server_deadline = SystemTime::now() + (self.deadline - reserve);
+        let header =
+            EvalRequestHeader::new(self.batch_ids.next(), model_id, n32, d32, unix_ns(server_deadline));
         self.send_eval(header, x, sink)
     }
 
     /// Sends a raw eval request with an arbitrary header (for protocol tests and foreign
-    /// tooling); the payload is sent as is.
+    /// tooling); the payload is sent as is. Responses that do not answer this header are
+    /// discarded (schema/README.md §6). `sink` receives the records of status `ok` and of the
+    /// finished particles of status `cancelled` (then the result is [`ClientError::Cancelled`]).
     pub fn send_eval(
         &mut self,
         header: EvalRequestHeader,
@@ -671,6 +798,7 @@ impl Client {
         sink: &mut ResponseSink<'_>,
     ) -> Result<BatchInfo, ClientError> {
         let deadline_at = Instant::now() + self.deadline;
+        let width = self.models.get(&header.model_id).map(|(_, w)| *w);
         let mut req = ipc!("loaning an eval request", self.eval.loan_slice_uninit(payload.len()))?;
         *req.user_header_mut() = header;
         let pending = ipc!("sending an eval request", req.write_from_slice(payload).send())?;
@@ -678,50 +806,36 @@ impl Client {
             return Err(ClientError::NoServer);
         }
         ipc!("notifying request_ready", self.notifier.notify())?;
-        let mut sink = Some(sink);
         self.wait_for(
+            "eval",
             deadline_at,
             || {
                 let Some(r) = ipc!("receiving an eval response", pending.receive())? else {
-                    return Ok(None);
+                    return Ok(Received::Nothing);
                 };
                 let h = *r.user_header();
-                if h.batch_id != header.batch_id {
-                    return Err(ClientError::Protocol(format!(
-                        "response for batch {} (expected {})",
-                        h.batch_id, header.batch_id
-                    )));
+                if let Some(why) = eval_mismatch(&header, &h, r.payload().len(), width) {
+                    return Ok(Received::Foreign(why));
                 }
-                match BatchStatus::from_code(h.batch_status) {
-                    Ok(BatchStatus::Ok) => {}
-                    Ok(s) => return Err(ClientError::Batch(s)),
-                    Err(c) => return Err(ClientError::UnknownStatus(c)),
-                }
-                let layout = h.record_layout();
-                let payload = r.payload();
-                if layout.width() != h.record_width as usize
-                    || payload.len() != h.n_particles as usize * layout.width()
-                    || h.n_particles != header.n_particles
-                {
-                    return Err(ClientError::Protocol(format!(
-                        "response of {} values for {} records of width {}",
-                        payload.len(),
-                        h.n_particles,
-                        h.record_width
-                    )));
-                }
-                if let Some(sink) = sink.take() {
-                    sink(payload, &h)?;
-                }
-                Ok(Some(BatchInfo {
-                    batch_id: h.batch_id,
-                    n_particles: h.n_particles as usize,
-                    layout,
-                    compute_ns: h.compute_ns,
-                }))
+                let finished = h.n_particles as usize;
+                let outcome = match BatchStatus::from_code(h.batch_status) {
+                    Ok(BatchStatus::Ok) => Ok(BatchInfo {
+                        batch_id: h.batch_id,
+                        n_particles: finished,
+                        layout: h.record_layout(),
+                        compute_ns: h.compute_ns,
+                    }),
+                    Ok(BatchStatus::Cancelled) => {
+                        Err(ClientError::Cancelled { finished, requested: header.n_particles as usize })
+                    }
+                    Ok(s) => return Ok(Received::Mine(Err(ClientError::Batch(s)))),
+                    Err(c) => return Ok(Received::Mine(Err(ClientError::UnknownStatus(c)))),
+                };
+                sink(r.payload(), &h)?;
+                Ok(Received::Mine(outcome))
             },
             || pending.is_connected(),
-        )
+        )?
     }
 }
 
