@@ -44,7 +44,8 @@ type ErrArgs = (String, Option<i32>, Option<&'static str>);
 ///
 /// | client error | exception (bases) |
 /// |---|---|
-/// | `Timeout`, batch `deadline_expired` or `cancelled` | `DeadlineExceeded` (`PrfitError`, `TimeoutError`) |
+/// | `Timeout`, batch `deadline_expired` | `DeadlineExceeded` (`PrfitError`, `TimeoutError`) |
+/// | `Cancelled { finished, .. }` | `DeadlineExceeded` with `finished` = leading particles evaluated |
 /// | `ServiceNotFound`, `NoServer`, `ServerGone`, batch `shutting_down` | `ServerUnavailable` (`PrfitError`, `ConnectionError`) |
 /// | `InvalidArgument`, `InvalidServiceName`, `dimension_mismatch`, `oversized_batch` | `InvalidInput` (`PrfitError`, `ValueError`) |
 /// | command `payload_too_large` | `InvalidInput` |
@@ -57,6 +58,10 @@ pub fn to_py_err(e: ClientError) -> PyErr {
     let status = |s: BatchStatus| -> ErrArgs { (msg.clone(), Some(s.code()), Some(s.name())) };
     match &e {
         ClientError::Timeout(_) => DeadlineExceeded::new_err((msg, None::<i32>, None::<&str>)),
+        ClientError::Cancelled { finished, .. } => {
+            let s = BatchStatus::Cancelled;
+            DeadlineExceeded::new_err((msg, Some(s.code()), Some(s.name()), Some(*finished)))
+        }
         ClientError::ServiceNotFound { .. } | ClientError::NoServer | ClientError::ServerGone => {
             ServerUnavailable::new_err((msg, None::<i32>, None::<&str>))
         }
@@ -201,6 +206,14 @@ impl NativeClient {
         .map_err(to_py_err)
     }
 
+    /// Responses the client discarded because they answered another request (e.g. one of an
+    /// earlier client on the same connection slot; schema/README.md §6); waits for a call in
+    /// progress. 0 after `close`.
+    #[getter]
+    fn discarded_responses(&self, py: Python<'_>) -> u64 {
+        py.detach(|| self.with(|c| Ok(c.discarded_responses()))).unwrap_or(0)
+    }
+
     /// Whether [`NativeClient::close`] was called.
     #[getter]
     fn closed(&self) -> bool {
@@ -263,7 +276,8 @@ impl NativeClient {
 
     /// Evaluates the particles `x` (`n × d`, C-contiguous aligned `float64`, read in place) into
     /// `out` (`n × record_width`, C-contiguous writable `float64`). Returns `(batch_id,
-    /// compute_ns)`. `x` must not be modified by other threads during the call (the GIL is
+    /// compute_ns)`. A batch the server cancelled raises `DeadlineExceeded` with `finished` set;
+    /// the first `finished` rows of `out` then hold their records. `x` must not be modified by other threads during the call (the GIL is
     /// released while it is copied into shared memory).
     fn evaluate_into<'py>(
         &self,

@@ -13,7 +13,7 @@ from typing import Any, NamedTuple, Union
 import numpy as np
 
 from . import _native
-from ._errors import InvalidInput
+from ._errors import DeadlineExceeded, InvalidInput
 
 __all__ = ["STAGE_NAMES", "BatchInfo", "Client", "Model", "Result", "as_rows", "stage_name"]
 
@@ -277,6 +277,12 @@ class Client:
         """Whether :meth:`close` was called."""
         return self._native.closed
 
+    @property
+    def discarded_responses(self) -> int:
+        """Responses discarded because they answered another request, typically one of an earlier
+        client that held the same connection slot (schema/README.md §6); 0 after :meth:`close`."""
+        return self._native.discarded_responses
+
     def close(self) -> None:
         """Releases the connection; further calls raise :class:`prfit.InvalidInput`."""
         self._native.close()
@@ -371,17 +377,28 @@ class Client:
 
         Non-finite rows give stage ``invalid_input`` (45); a wrong number of columns raises
         :class:`prfit.InvalidInput`. ``X`` must not be modified by other threads during the call.
+        A batch the server cancelled raises :class:`prfit.DeadlineExceeded` whose ``partial`` holds
+        the records of the ``finished`` leading particles.
         """
         m = self.model(model, task)
         x = as_rows(X, m.dim)
         out = np.empty((x.shape[0], m.record_width), dtype=np.float64)
         if x.shape[0] == 0:
             return Result(m, out)
-        batch_id, compute_ns = self._native.evaluate_into(m.model_id, x, out)
+        try:
+            batch_id, compute_ns = self._native.evaluate_into(m.model_id, x, out)
+        except DeadlineExceeded as e:
+            if e.finished is not None:
+                e.partial = Result(m, out[: e.finished])
+            raise
         return Result(m, out, batch_id, compute_ns)
 
     def evaluate_into(self, model: ModelLike, X: Any, out: np.ndarray, task: str = "hrc") -> BatchInfo:
-        """Evaluates ``X`` into the caller's ``out`` (``n × record_width`` C-contiguous float64)."""
+        """Evaluates ``X`` into the caller's ``out`` (``n × record_width`` C-contiguous float64).
+
+        A batch the server cancelled raises :class:`prfit.DeadlineExceeded`; the first ``finished``
+        rows of ``out`` then hold the records of the particles that were evaluated.
+        """
         m = self.model(model, task)
         x = as_rows(X, m.dim)
         n = x.shape[0]

@@ -31,8 +31,22 @@ class PrfitError(Exception):
 
 
 class DeadlineExceeded(PrfitError, TimeoutError):
-    """No response within the deadline (the request was abandoned), or the server received the
-    batch only after its deadline (``deadline_expired``)."""
+    """No response within the deadline (the request was abandoned), the server received the batch
+    only after its deadline (``deadline_expired``), or it stopped the batch when the deadline passed
+    during compute (``cancelled``, schema/README.md §3).
+
+    ``finished`` is ``None`` unless the batch was cancelled; then it is the number of leading
+    particles that were evaluated: ``Client.evaluate_into`` wrote their records to the first
+    ``finished`` rows of ``out``, and ``partial`` is a :class:`prfit.Result` of those records when
+    the exception comes from ``Client.evaluate`` (else ``None``).
+    """
+
+    def __init__(
+        self, message: str = "", code: int | None = None, status: str | None = None, finished: int | None = None
+    ):
+        super().__init__(message, code, status)
+        self.finished = finished
+        self.partial = None
 
 
 class ServerUnavailable(PrfitError, ConnectionError):

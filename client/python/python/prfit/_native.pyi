@@ -34,6 +34,9 @@ class NativeClient:
     def deadline(self, deadline: float) -> None: ...
     @property
     def closed(self) -> bool: ...
+    @property
+    def discarded_responses(self) -> int:
+        """Responses discarded because they answered another request (schema/README.md §6)."""
     def close(self) -> None: ...
     def forget_after_fork(self) -> None:
         """Disowns the connection in a forked child (leaks, never drops, the parent's ports)."""
