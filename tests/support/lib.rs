@@ -3,4 +3,5 @@
 pub mod alloc_counter;
 pub mod robots;
 pub mod sample;
+pub mod server;
 pub mod valid;

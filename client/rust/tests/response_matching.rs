@@ -18,6 +18,7 @@ use prfit_client::{Client, ClientError};
 use prfit_core::evaluation::{Model, Workspace, evaluate_record};
 use prfit_core::task::Task;
 use prfit_schema::{EvalRequestHeader, RecordLayout};
+use prfit_testkit::server::{ServerProcess, profile_dir};
 use prfit_testkit::valid::VALID;
 
 const STRUCTURE: &str = "6-RUS:G6P4";
@@ -27,23 +28,6 @@ const ORPHAN_PARTICLES: usize = 256;
 const OWN_PARTICLES: usize = 64;
 /// Pause between "the client is about to send" and killing it: the request is on its way.
 const SEND_GRACE: Duration = Duration::from_millis(400);
-
-/// `target/<profile>`, the parent of the `deps` directory of this test binary.
-fn profile_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    exe.parent().and_then(Path::parent).expect("target/<profile> directory").to_path_buf()
-}
-
-fn server_binary() -> PathBuf {
-    let path = profile_dir().join(format!("prfit-server{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        path.is_file(),
-        "prfit-server binary not found at {} — build it first with `cargo build --release -p \
-         prfit-server` (same profile and target directory as this test)",
-        path.display()
-    );
-    path
-}
 
 /// The example `eval_loop`, (re)built once per test run so it is never stale.
 fn eval_loop_binary() -> &'static Path {
@@ -63,24 +47,16 @@ fn eval_loop_binary() -> &'static Path {
     })
 }
 
-/// A spawned server on a unique service, stopped (SIGTERM, then SIGKILL) and reaped on drop.
-struct Server {
-    child: Child,
-    service: String,
-}
+/// A server on a unique service, with the model compiled.
+struct Server(ServerProcess);
 
 impl Server {
     fn start(tag: &str) -> Self {
-        let service = format!("prfit-match-{tag}-{}", std::process::id());
-        let child = Command::new(server_binary())
-            .args(["--service", &service, "--threads", "2"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("spawn prfit-server");
-        let server = Self { child, service };
-        // Wait until it serves and compile the model once, outside the measured scenarios.
+        let server = Self(ServerProcess::spawn(
+            format!("prfit-match-{tag}-{}", std::process::id()),
+            &["--threads", "2"],
+        ));
+        // Wait until it serves and compile the model once, outside the scenarios.
         server
             .client(Duration::from_secs(60))
             .load_model(STRUCTURE, "hrc", Default::default())
@@ -88,27 +64,17 @@ impl Server {
         server
     }
 
+    fn service(&self) -> &str {
+        &self.0.service
+    }
+
     fn client(&self, deadline: Duration) -> Client {
         Client::builder()
-            .service(self.service.as_str())
+            .service(self.service())
             .deadline(deadline)
             .connect_timeout(Duration::from_secs(30))
             .connect()
             .expect("connect")
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = Command::new("kill").args(["-TERM", &self.child.id().to_string()]).status();
-        for _ in 0..100 {
-            if matches!(self.child.try_wait(), Ok(Some(_))) {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -219,7 +185,7 @@ fn next_client_gets_its_own_records(server: &Server, dir: &Path) {
     let csv = dir.join("own.csv");
     write_csv(&csv, &own_rows(0, OWN_PARTICLES));
     let out =
-        eval_loop(&server.service, &csv, OWN_PARTICLES, &["--discarded"]).output().expect("run eval_loop");
+        eval_loop(server.service(), &csv, OWN_PARTICLES, &["--discarded"]).output().expect("run eval_loop");
     let (records, discarded) = parse_output(&out);
     assert_same_records(&records, own_reference(), "next client");
     assert!(discarded >= 1, "the orphaned response must have reached the next client and been discarded");
@@ -234,7 +200,7 @@ fn start_long_batch(server: &Server, dir: &Path, extra: &[&str]) -> Child {
     let ready_arg = ready.display().to_string();
     let mut args = vec!["--ready", ready_arg.as_str()];
     args.extend_from_slice(extra);
-    let mut child = eval_loop(&server.service, &csv, ORPHAN_PARTICLES, &args)
+    let mut child = eval_loop(server.service(), &csv, ORPHAN_PARTICLES, &args)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
