@@ -849,6 +849,55 @@ mod tests {
         assert_send::<Client>();
     }
 
+    /// The response the server sends for `req` with `status`, `n` records of width 9.
+    fn response(req: &EvalRequestHeader, status: BatchStatus, n: u32) -> EvalResponseHeader {
+        EvalResponseHeader {
+            protocol_version: PROTOCOL_VERSION,
+            batch_status: status.code(),
+            batch_id: req.batch_id,
+            model_id: req.model_id,
+            n_particles: n,
+            record_width: 9,
+            n_objectives: 2,
+            n_constraints: 1,
+            compute_ns: 0,
+        }
+    }
+
+    #[test]
+    fn responses_must_echo_the_request() {
+        let req = EvalRequestHeader::new(0x1234_5678_9abc_def0, 42, 8, 3, 0);
+        let ok = response(&req, BatchStatus::Ok, 8);
+        assert_eq!(eval_mismatch(&req, &ok, 72, Some(9)), None);
+        assert_eq!(eval_mismatch(&req, &ok, 72, None), None);
+        let other = [
+            (EvalResponseHeader { batch_id: 1, ..ok }, 72, Some(9)),
+            (EvalResponseHeader { model_id: 43, ..ok }, 72, Some(9)),
+            (EvalResponseHeader { n_particles: 7, ..ok }, 63, Some(9)),
+            (EvalResponseHeader { n_particles: 9, ..ok }, 81, Some(9)),
+            (ok, 72, Some(31)),
+            (ok, 71, Some(9)),
+            (EvalResponseHeader { record_width: 8, ..ok }, 64, None),
+        ];
+        for (h, len, width) in other {
+            assert!(eval_mismatch(&req, &h, len, width).is_some(), "{h:?}, {len} values, width {width:?}");
+        }
+        // `cancelled`: fewer records than requested, never more.
+        let cut = response(&req, BatchStatus::Cancelled, 3);
+        assert_eq!(eval_mismatch(&req, &cut, 27, Some(9)), None);
+        assert!(eval_mismatch(&req, &EvalResponseHeader { n_particles: 9, ..cut }, 81, Some(9)).is_some());
+        // Errors carry no records; only the ids are checked.
+        let err = EvalResponseHeader { record_width: 0, ..response(&req, BatchStatus::UnknownModel, 0) };
+        assert_eq!(eval_mismatch(&req, &err, 0, Some(9)), None);
+        assert!(eval_mismatch(&req, &EvalResponseHeader { batch_id: 7, ..err }, 0, Some(9)).is_some());
+    }
+
+    #[test]
+    fn id_sequences_skip_zero() {
+        let mut ids = IdSequence(u64::MAX);
+        assert_eq!([ids.next(), ids.next(), ids.next()], [u64::MAX, 1, 2]);
+    }
+
     #[test]
     fn connect_times_out_without_server() {
         let t = Instant::now();
