@@ -27,6 +27,8 @@ pub const FLAG: &str = "--worker";
 pub const EXIT_TIMED_OUT: u8 = 3;
 /// Most requests of one session after the model loads.
 const MAX_SESSION: u64 = 6;
+/// Pause before connecting again after a failed connect.
+const RECONNECT_PAUSE: Duration = Duration::from_millis(100);
 
 /// Milliseconds since 1970 (the clock of `--until-ms`).
 pub fn unix_ms() -> u64 {
@@ -92,6 +94,7 @@ fn run(argv: &[String]) -> Result<ExitCode, String> {
     let timed_out = |outcome: &Outcome| short && *outcome == Outcome::Timeout;
     while unix_ms() < until && !rec.broken {
         let Ok(mut client) = workload.connect(&service, deadline, &mut rec) else {
+            std::thread::sleep(RECONNECT_PAUSE);
             continue;
         };
         let models = match workload.load(&mut client, &mut rec) {
