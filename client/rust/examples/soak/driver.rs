@@ -98,11 +98,41 @@ fn send_signal(pid: u32, name: &str) -> bool {
         .is_ok_and(|s| s.success())
 }
 
-/// `VmRSS` of process `pid` (KiB).
-fn rss_kib(pid: u32) -> Option<u64> {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let line = status.lines().find_map(|l| l.strip_prefix("VmRSS:"))?;
-    line.trim().trim_end_matches("kB").trim().parse().ok()
+/// Resident memory of a process (`/proc/<pid>/status`, KiB): the total `VmRSS` and its anonymous
+/// and shared-memory parts (the latter: mapped iceoryx2 segments).
+#[derive(Clone, Copy)]
+struct Rss {
+    total: u64,
+    anon: u64,
+    shmem: u64,
+}
+
+impl Rss {
+    fn of(pid: u32) -> Option<Self> {
+        let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+        let field = |name: &str| -> Option<u64> {
+            let line = status.lines().find_map(|l| l.strip_prefix(name)?.strip_prefix(':'))?;
+            line.trim().trim_end_matches("kB").trim().parse().ok()
+        };
+        Some(Self { total: field("VmRSS")?, anon: field("RssAnon")?, shmem: field("RssShmem")? })
+    }
+}
+
+/// KiB as MiB.
+fn mib(kib: u64) -> f64 {
+    kib as f64 / 1024.0
+}
+
+impl std::fmt::Display for Rss {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:.1} MiB (anonymous {:.1}, shared memory {:.1})",
+            mib(self.total),
+            mib(self.anon),
+            mib(self.shmem)
+        )
+    }
 }
 
 /// Pids of the processes that created the iceoryx2 resource `name` (a `/dev/shm` entry): the
@@ -561,7 +591,7 @@ fn soak(s: &Settings) -> Result<Vec<String>, String> {
             warm.calls
         ));
     }
-    let rss_start = rss_kib(server.pid()).ok_or("cannot read the server's VmRSS")?;
+    let rss_start = Rss::of(server.pid()).ok_or("cannot read the server's VmRSS")?;
 
     let (tx, rx) = channel();
     let mut fleet = Fleet {
@@ -583,7 +613,7 @@ fn soak(s: &Settings) -> Result<Vec<String>, String> {
     std::thread::sleep(SETTLE);
     let early_exit = server.exited();
     let ping = final_ping(&service);
-    let rss_end = rss_kib(server.pid());
+    let rss_end = Rss::of(server.pid());
     let exit = match early_exit {
         Some(status) => Err(format!("the server exited during the soak with {status}")),
         None => server.terminate(),
@@ -617,14 +647,10 @@ fn soak(s: &Settings) -> Result<Vec<String>, String> {
         if f.statuses.is_empty() { "none".into() } else { list(&f.statuses) }
     );
     println!("warm-up: {} requests, {} failed", warm.calls, warm.failed.len());
-    let limit = (rss_start as f64 * RSS_FACTOR) as u64 + RSS_SLACK_KIB;
-    let mib = |k: u64| k as f64 / 1024.0;
-    let rss_text = rss_end.map_or("unreadable".into(), |e| format!("{:.1} MiB", mib(e)));
-    println!(
-        "server RSS: {:.1} MiB after warm-up, {rss_text} at the end (limit {:.1} MiB)",
-        mib(rss_start),
-        mib(limit)
-    );
+    let limit = (rss_start.total as f64 * RSS_FACTOR) as u64 + RSS_SLACK_KIB;
+    let rss_text = rss_end.map_or("unreadable".into(), |e| e.to_string());
+    println!("server RSS after warm-up: {rss_start}");
+    println!("server RSS at the end:    {rss_text}; limit {:.1} MiB", mib(limit));
     println!(
         "/dev/shm {prefix}*: {} entries before the start; after shutdown {} leaked by the soak's \
          processes, {} new ones of other processes",
@@ -654,10 +680,13 @@ fn soak(s: &Settings) -> Result<Vec<String>, String> {
         failures.push("no successful request".into());
     }
     match rss_end {
-        Some(end) if end <= limit => {}
-        Some(end) => {
-            failures.push(format!("server RSS grew from {:.1} to {:.1} MiB", mib(rss_start), mib(end)))
-        }
+        Some(end) if end.total <= limit => {}
+        Some(end) => failures.push(format!(
+            "server RSS grew from {:.1} to {:.1} MiB (limit {:.1} MiB)",
+            mib(rss_start.total),
+            mib(end.total),
+            mib(limit)
+        )),
         None => failures.push("server RSS unreadable at the end".into()),
     }
     if !leaked.is_empty() {

@@ -61,13 +61,13 @@ pub enum Kind {
 }
 
 impl Kind {
+    const ALL: [Kind; 7] =
+        [Kind::Connect, Kind::Load, Kind::Null, Kind::Slow, Kind::Real, Kind::Detail, Kind::Ping];
+
     /// Whether this is an eval batch.
     pub fn is_batch(self) -> bool {
         matches!(self, Kind::Null | Kind::Slow | Kind::Real)
     }
-
-    const ALL: [Kind; 7] =
-        [Kind::Connect, Kind::Load, Kind::Null, Kind::Slow, Kind::Real, Kind::Detail, Kind::Ping];
 
     /// Name in the worker's event lines.
     pub fn name(self) -> &'static str {
@@ -129,7 +129,7 @@ fn classify(e: ClientError) -> Outcome {
     let documented = |code: i32| BatchStatus::from_code(code).is_ok_and(|s| DOCUMENTED.contains(&s));
     match e {
         ClientError::Timeout(_) => Outcome::Timeout,
-        ClientError::Batch(s) if documented(s.code()) => Outcome::Status(s.name().to_owned()),
+        ClientError::Batch(s) if DOCUMENTED.contains(&s) => Outcome::Status(s.name().to_owned()),
         ClientError::Command(ref b) if documented(b.code) => Outcome::Status(b.status.clone()),
         // A wrong status, a wrong id or a malformed response: the answer to another request.
         ClientError::Batch(_)
