@@ -29,7 +29,8 @@
 //! documented error status before its deadline), no crashed or stuck client, server RSS
 //! (`VmRSS`) after the run ≤ 1.5 × after warm-up + 32 MiB, the server answers `ping` at the end
 //! and exits 0 on SIGTERM, no `/dev/shm` entry of prefix `prfit<uid>_` left after it stopped
-//! that was not there before it started. Printed per client: requests by outcome, kills,
+//! that was not there before it started and was created by one of the soak's processes (other
+//! servers of the same user share the prefix). Printed per client: requests by outcome, kills,
 //! incarnations, p50/p99 latency of successful requests and throughput.
 
 mod args;
