@@ -194,7 +194,7 @@ pub enum CatalogError {
     },
     /// The chain has no actuated-joint-1 row with these couplings.
     #[error(
-        "coupling {base}{platform} is not defined for 6-{chain}{}; available: {available}",
+        "coupling {base}{platform} is not admitted: it is not defined for 6-{chain}{}; available: {available}",
         other_rows_note(other_actuated)
     )]
     CouplingNotDefined {
@@ -445,16 +445,26 @@ impl Catalog {
             ))
         })?;
         let couplings = couplings.trim().to_ascii_uppercase();
-        let parsed = couplings.find('P').and_then(|i| {
-            let (g, p) = couplings.split_at(i);
-            Some((g.parse::<BaseCoupling>().ok()?, p.parse::<PlatformCoupling>().ok()?))
-        });
-        let Some((base, platform)) = parsed else {
+        let available = || self.available(chain);
+        let split = couplings.find('P').filter(|_| couplings.starts_with('G'));
+        let Some((g, p)) = split.map(|i| couplings.split_at(i)) else {
             return Err(unknown(format!(
-                "couplings `{couplings}` are not `G<u>P<v>`; 6-{chain} has {}",
-                self.available(chain)
+                "couplings `{couplings}` are not of the form `G<u>P<v>`; 6-{chain} has {}",
+                available()
             )));
         };
+        let base = g.parse::<BaseCoupling>().map_err(|_| {
+            unknown(format!(
+                "unknown base coupling `{g}` (base couplings are G1..G9); 6-{chain} has {}",
+                available()
+            ))
+        })?;
+        let platform = p.parse::<PlatformCoupling>().map_err(|_| {
+            unknown(format!(
+                "unknown platform coupling `{p}` (platform couplings are P1..P6 and P8); 6-{chain} has {}",
+                available()
+            ))
+        })?;
         self.lookup(&Structure { chain, base, platform, mirror: false })
     }
 
@@ -681,7 +691,16 @@ mod tests {
         let msg = cat.resolve("P6RRRRRR10V6G6P4A9").unwrap_err().to_string();
         assert!(msg.contains("P6RRRRRR10V6G6P4A1"), "{msg}");
         let msg = cat.resolve("6-RUS:G10P1").unwrap_err().to_string();
-        assert!(msg.contains("G9P4"), "{msg}");
+        assert!(msg.contains("unknown base coupling `G10`") && msg.contains("G9P4"), "{msg}");
+        let msg = cat.resolve("6-RUS:G6P9").unwrap_err().to_string();
+        assert!(msg.contains("unknown platform coupling `P9`") && msg.contains("G9P4"), "{msg}");
+        let msg = cat.resolve("6-RUS:P4").unwrap_err().to_string();
+        assert!(msg.contains("not of the form `G<u>P<v>`"), "{msg}");
+        let msg = cat.resolve("6-RUS:G1P2").unwrap_err().to_string();
+        assert!(
+            msg.starts_with("coupling G1P2 is not admitted: it is not defined for 6-RUS; available: G1P1"),
+            "{msg}"
+        );
     }
 
     #[test]
