@@ -12,7 +12,7 @@ use std::time::Instant;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use prfit_synth::checkpoint::Checkpoint;
 use prfit_synth::data::{StructureRun, SynthResult, SynthSettings, select_designs};
-use prfit_synth::evaluator::{Evaluator, InProcess, ServerEvaluator};
+use prfit_synth::evaluator::{Evaluator, EvaluatorError, InProcess, ServerEvaluator};
 use prfit_synth::run::{self, Observer, Outcome};
 use prfit_synth::{artifacts, figures};
 
@@ -83,18 +83,26 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     let flag = Arc::clone(&stop);
     ctrlc::set_handler(move || {
         if flag.swap(true, Ordering::Relaxed) {
-            eprintln!("\nprfit synth: aborted; the checkpoint of the last iteration is kept");
+            let _ = writeln!(
+                std::io::stderr(),
+                "\nprfit synth: aborted; the checkpoint of the last iteration is kept"
+            );
             std::process::exit(130);
         }
-        eprintln!("\nprfit synth: stopping after the current iteration (Ctrl-C again to abort)");
+        let _ = writeln!(
+            std::io::stderr(),
+            "\nprfit synth: stopping after the current iteration (Ctrl-C again to abort)"
+        );
     })
     .map_err(|e| CliError::System(format!("cannot install the SIGINT handler: {e}")))?;
 
     let mut evaluator = evaluator(args)?;
+    // Progress and summary go to stderr best-effort: the results are the folder, so a reader
+    // that went away (`prfit synth 2>&1 | head`) does not end the run.
     let mut err = std::io::stderr();
     if !args.quiet {
         let evals = settings.particles * (settings.iterations as usize + 1);
-        writeln!(
+        let _ = writeln!(
             err,
             "prfit synth: {} structures × {} particles × {} iterations ({} evaluations each), seed {}, \
              objectives {}, {}{}",
@@ -106,7 +114,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
             settings.objectives.join(","),
             evaluator.1,
             if resuming { "; resuming the checkpoint" } else { "" }
-        )?;
+        );
     }
     let mut observer = Progress::new(args.quiet, settings.iterations);
     let (result, outcome) = run::run(&settings, evaluator.0.as_mut(), &checkpoint, &stop, &mut observer)
@@ -128,7 +136,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         checkpoint.remove().map_err(|e| CliError::System(e.to_string()))?;
     }
     if !args.quiet {
-        write_summary(&mut err, &result, outcome, args, started.elapsed().as_secs_f64())?;
+        let _ = write_summary(&mut err, &result, outcome, args, started.elapsed().as_secs_f64());
     }
     Ok(())
 }
@@ -165,25 +173,29 @@ fn evaluator(args: &SynthArgs) -> Result<(Box<dyn Evaluator>, String), CliError>
     if args.in_process {
         return Ok((Box::new(InProcess), format!("in-process on {} threads", rayon::current_num_threads())));
     }
-    let system = |e: prfit_synth::evaluator::EvaluatorError| CliError::System(e.to_string());
+    let system = |e: EvaluatorError| CliError::System(e.to_string());
     if args.server {
         let e = ServerEvaluator::attach(args.service.as_deref(), std::time::Duration::from_secs(5))
             .map_err(system)?;
         let text = format!("prfit-server on service {:?}", e.service());
         return Ok((Box::new(e), text));
     }
-    let exe = std::env::current_exe()
-        .map_err(|e| CliError::System(format!("cannot locate prfit: {e}")))?
-        .with_file_name("prfit-server");
-    if !exe.is_file() {
-        return Err(CliError::System(format!(
-            "{} not found: build it (cargo build --release -p prfit-server) or use --in-process",
-            exe.display()
-        )));
-    }
+    let locate_server = || {
+        let spawn_error = |path: PathBuf, detail: String| EvaluatorError::Spawn { path, detail };
+        let exe = std::env::current_exe()
+            .map_err(|e| spawn_error("prfit-server".into(), format!("cannot locate prfit: {e}")))?
+            .with_file_name(format!("prfit-server{}", std::env::consts::EXE_SUFFIX));
+        if exe.is_file() {
+            Ok(exe)
+        } else {
+            let detail = "no server runs on the service and the binary next to prfit is missing: start \
+                          one, build it (cargo build --release -p prfit-server) or use --in-process";
+            Err(spawn_error(exe, detail.to_owned()))
+        }
+    };
     let log = args.out.join("server.log");
-    let (e, started) =
-        ServerEvaluator::attach_or_spawn(args.service.as_deref(), &exe, Some(&log)).map_err(system)?;
+    let (e, started) = ServerEvaluator::attach_or_spawn(args.service.as_deref(), locate_server, Some(&log))
+        .map_err(system)?;
     let text = if started {
         format!("started prfit-server on service {:?} (log {})", e.service(), log.display())
     } else {
@@ -277,7 +289,8 @@ impl Observer for Progress {
                 self.reported_round = Some(run.iterations);
                 let (evaluated, valid) = self.counts.iter().fold((0, 0), |(e, v), c| (e + c.0, v + c.1));
                 let structures_valid = self.counts.iter().filter(|c| c.1 > 0).count();
-                eprintln!(
+                let _ = writeln!(
+                    std::io::stderr(),
                     "iteration {:>3}/{}: {evaluated} evaluated, {valid} valid, {structures_valid}/{} structures \
                      with valid designs ({:.1} s)",
                     run.iterations,

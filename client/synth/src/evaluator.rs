@@ -85,12 +85,14 @@ impl ServerEvaluator {
         Ok(ServerEvaluator { client: builder.connect()?, loaded: Vec::new(), server: None })
     }
 
-    /// Attaches to a running server on `service`, or, if there is none, starts `server_exe` on
-    /// a private service (`<service>-synth-<pid>`) that ends with this evaluator. Its log goes
-    /// to `log` if given. Returns the evaluator and whether it started the server.
+    /// Attaches to a running server on `service`, or, if there is none, starts the executable
+    /// `locate_server` returns on a private service (`<service>-synth-<pid>`) that ends with this
+    /// evaluator. `locate_server` is called only when no server runs on `service`, so attaching
+    /// needs no server binary. Its log goes to `log` if given. Returns the evaluator and whether
+    /// it started the server.
     pub fn attach_or_spawn(
         service: Option<&str>,
-        server_exe: &Path,
+        locate_server: impl FnOnce() -> Result<PathBuf, EvaluatorError>,
         log: Option<&Path>,
     ) -> Result<(Self, bool), EvaluatorError> {
         match Self::attach(service, ATTACH_TIMEOUT) {
@@ -98,9 +100,10 @@ impl ServerEvaluator {
             Err(EvaluatorError::Server(ClientError::ServiceNotFound { .. })) => {}
             Err(e) => return Err(e),
         }
+        let server_exe = locate_server()?;
         let base = service.map(str::to_owned).or_else(|| std::env::var("PRFIT_SERVICE").ok());
         let private = format!("{}-synth-{}", base.as_deref().unwrap_or("prfit"), std::process::id());
-        let server = SpawnedServer::start(server_exe, &private, log)?;
+        let server = SpawnedServer::start(&server_exe, &private, log)?;
         let mut evaluator = Self::attach(Some(&private), SPAWN_TIMEOUT)?;
         evaluator.server = Some(server);
         Ok((evaluator, true))
