@@ -22,6 +22,7 @@ use prfit_core::math::SplitMix64;
 use serde::Serialize;
 
 use crate::error::CliError;
+use crate::lists::{available_cores, parse_positive, worker_threads};
 use crate::model::{BUILTIN_TASK, ModelArgs};
 
 /// Keys of the `--json` output (shown in `--help`).
@@ -89,7 +90,7 @@ pub struct BenchArgs {
     task: String,
 
     /// Batch sizes (particles per round trip), comma-separated.
-    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "64")]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "64", value_parser = parse_positive)]
     batch: Vec<NonZeroUsize>,
 
     /// Seed of the particle generator.
@@ -97,7 +98,7 @@ pub struct BenchArgs {
     seed: u64,
 
     /// Measured round trips per case [default: 1000 for null:<d>, 20 for real structures].
-    #[arg(long, value_name = "N", conflicts_with = "duration")]
+    #[arg(long, value_name = "N", conflicts_with = "duration", value_parser = parse_positive)]
     repeat: Option<NonZeroUsize>,
 
     /// Measure each case for this many seconds (at least one round trip) instead of `--repeat`.
@@ -109,8 +110,9 @@ pub struct BenchArgs {
     #[arg(long, value_name = "N")]
     warmup: Option<usize>,
 
-    /// Worker threads of the in-process evaluation (default: all cores).
-    #[arg(long, value_name = "N")]
+    /// Worker threads of the in-process evaluation (default: all cores; more than the available
+    /// cores are not started).
+    #[arg(long, value_name = "N", value_parser = parse_positive)]
     threads: Option<NonZeroUsize>,
 
     /// Print one JSON object (keys below) instead of the table.
@@ -295,7 +297,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     let report = if args.server { run_server(args)? } else { run_in_process(args)? };
     let mut out = io::stdout().lock();
     if args.json {
-        serde_json::to_writer(&mut out, &report).map_err(io::Error::other)?;
+        serde_json::to_writer(&mut out, &report).map_err(io::Error::from)?;
         writeln!(out)?;
     } else {
         write_report(&mut out, &report)?;
@@ -324,7 +326,7 @@ fn run_in_process(args: &BenchArgs) -> Result<Report, CliError> {
         .map(|s| ModelArgs { structure: s.clone(), task: args.task.clone() }.compile())
         .collect::<Result<Vec<Model>, CliError>>()?;
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads.map_or(0, NonZeroUsize::get))
+        .num_threads(worker_threads(args.threads, available_cores()))
         .build()
         .map_err(|e| CliError::System(format!("cannot start the worker threads: {e}")))?;
     let mut results = Vec::new();

@@ -1,13 +1,16 @@
 //! `prfit eval`: fitness of normalized parameter vectors for one structure and task
 //! (INTERFACES.md §3, SPEC.md §5.6, §5.7).
 //!
-//! Particles come from a CSV file (one particle per row, no header, columns in `prfit layout`
-//! order) or from `--params` (repeatable, one particle each). Rows are parsed strictly: a value
-//! that is not a number is an input error naming the line (exit status 2). `nan`, `inf`, `-inf`
-//! parse as such and, like rows with the wrong number of values and bound excursions, give the
-//! particle an `invalid_input` result — a fitness, not an error. All particles of the right
-//! length form one batch on a rayon pool of `--threads` threads; results are printed in input
-//! order. With `--detail` every particle is evaluated with its per-sample detail instead (same
+//! Particles come from a CSV file (one particle per row, columns in `prfit layout` order) or from
+//! `--params` (repeatable, one particle each). In the CSV a leading UTF-8 byte-order mark, blank
+//! lines and lines starting with `#` are skipped, and the first row may be a header of exactly the
+//! model's parameter names ([`parse_csv`]). Rows are parsed strictly: a value that is not a number
+//! is an input error naming the line (exit status 2). `nan`, `inf`, `-inf` parse as such and,
+//! like rows with the wrong number of values and bound excursions, give the particle an
+//! `invalid_input` result — a fitness, not an error; a stderr warning names each such particle
+//! and why ([`warn_invalid`]). All particles of the right length form one batch on a rayon pool
+//! of `--threads` threads (at most the available cores); results are printed in input order.
+//! With `--detail` every particle is evaluated with its per-sample detail instead (same
 //! evaluation; `eval_us` then includes recomputing the chosen mode's samples).
 
 use std::fs;
@@ -21,10 +24,12 @@ use prfit_core::evaluation::{
     Detail, Evaluation, Model, Workspace, evaluate_batch_in, evaluate_detail, evaluate_record,
 };
 use prfit_core::report::{Names, ParticleJson, physical_values};
+use prfit_core::robot::params::ParamError;
 use prfit_core::task::Constraint;
 use rayon::prelude::*;
 
 use crate::error::CliError;
+use crate::lists::{available_cores, parse_positive, worker_threads};
 use crate::model::ModelArgs;
 use crate::table::{num, write_table};
 
@@ -35,8 +40,10 @@ pub struct EvalArgs {
     #[command(flatten)]
     model: ModelArgs,
 
-    /// CSV file of particles: one per row, no header, normalized parameters in `prfit layout`
-    /// order; blank lines are skipped; `-` reads standard input.
+    /// CSV file of particles: one per row, normalized parameters in `prfit layout` order; `-`
+    /// reads standard input. A leading UTF-8 byte-order mark, blank lines and lines starting
+    /// with `#` are skipped. The first row may be a header: exactly the parameter names of
+    /// `prfit layout` in that order; a first row of other non-numeric fields is refused.
     #[arg(long = "params-file", value_name = "CSV")]
     params_file: Option<PathBuf>,
 
@@ -54,8 +61,9 @@ pub struct EvalArgs {
     #[arg(long)]
     detail: bool,
 
-    /// Worker threads (default: all cores; in-process evaluation only).
-    #[arg(long, value_name = "N")]
+    /// Worker threads (default: all cores; more than the available cores are not started;
+    /// in-process evaluation only).
+    #[arg(long, value_name = "N", value_parser = parse_positive)]
     threads: Option<NonZeroUsize>,
 
     /// Evaluate through a running `prfit-server` over shared memory instead of in-process
@@ -73,13 +81,15 @@ pub struct EvalArgs {
 pub struct Particle(Vec<f64>);
 
 /// Parses one particle: comma-separated numbers, whitespace around each ignored; `nan`, `inf`
-/// and `-inf` are accepted (they make the particle `invalid_input`).
+/// and `-inf` are accepted (they make the particle `invalid_input`). Invisible characters in a
+/// bad value are shown escaped (`\u{feff}`).
 fn parse_values(s: &str) -> Result<Vec<f64>, String> {
     s.split(',')
         .enumerate()
         .map(|(k, part)| {
             let part = part.trim();
-            part.parse::<f64>().map_err(|_| format!("value {} (`{part}`) is not a number", k + 1))
+            part.parse::<f64>()
+                .map_err(|_| format!("value {} (`{}`) is not a number", k + 1, part.escape_debug()))
         })
         .collect()
 }
@@ -89,22 +99,106 @@ fn parse_particle(s: &str) -> Result<Particle, String> {
     parse_values(s).map(Particle)
 }
 
-/// Parses the CSV text of `--params-file` (`source` names it in messages).
-fn parse_csv(text: &str, source: &str) -> Result<Vec<Vec<f64>>, CliError> {
-    text.lines()
-        .enumerate()
-        .filter(|(_, line)| !line.trim().is_empty())
-        .map(|(i, line)| {
-            parse_values(line).map_err(|e| CliError::Input(format!("{source}: line {}: {e}", i + 1)))
-        })
-        .collect()
+/// The particles of a run in input order.
+#[derive(Debug, Default, PartialEq)]
+struct Particles {
+    /// Normalized parameter vectors.
+    values: Vec<Vec<f64>>,
+    /// The 1-based CSV line of each vector (`--params-file`); empty for `--params`.
+    lines: Vec<usize>,
+}
+
+/// Parses the CSV text of `--params-file` (`source` names it in messages) for a model with the
+/// parameter names `names` (layout order). Skipped: a leading UTF-8 byte-order mark, blank
+/// lines and lines whose first non-blank character is `#`. The first remaining row is a header
+/// if none of its fields is a number: accepted (and skipped) if its fields are `names` in order
+/// (ASCII case and surrounding `"` ignored), else an input error with a hint.
+fn parse_csv(text: &str, source: &str, names: &[&str]) -> Result<Particles, CliError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let rows = text.lines().enumerate().map(|(i, line)| (i + 1, line.trim()));
+    let data = rows.filter(|(_, line)| !line.is_empty() && !line.starts_with('#'));
+    let mut particles = Particles::default();
+    for (k, (line, row)) in data.enumerate() {
+        let at = |e: String| CliError::Input(format!("{source}: line {line}: {e}"));
+        if k == 0 && row.split(',').all(|f| f.trim().parse::<f64>().is_err()) {
+            check_header(row, names).map_err(at)?;
+            continue;
+        }
+        particles.values.push(parse_values(row).map_err(at)?);
+        particles.lines.push(line);
+    }
+    Ok(particles)
+}
+
+/// Checks a header row (all fields non-numeric) against the layout's parameter `names`.
+fn check_header(row: &str, names: &[&str]) -> Result<(), String> {
+    let fields: Vec<&str> = row.split(',').map(|f| f.trim().trim_matches('"').trim()).collect();
+    let hint = "remove the row, or write the parameter names `prfit layout` lists, in its order";
+    if fields.len() != names.len() {
+        return Err(format!(
+            "header row with {} fields, the model has {} parameters; {hint}",
+            fields.len(),
+            names.len()
+        ));
+    }
+    match fields.iter().zip(names).position(|(f, n)| !f.eq_ignore_ascii_case(n)) {
+        None => Ok(()),
+        Some(k) => Err(format!(
+            "header field {} is `{}`, the model's parameter {} is `{}`; {hint}",
+            k + 1,
+            fields[k].escape_debug(),
+            k + 1,
+            names[k]
+        )),
+    }
+}
+
+/// Warns on stderr about every particle that the evaluation rejects as `invalid_input` by its
+/// values — wrong length, a non-finite value, a value outside its bounds (SPEC.md §1.7): one line
+/// each with its index (and CSV line), then the count.
+fn warn_invalid(model: &Model, particles: &Particles) {
+    let mut n_invalid = 0;
+    for (k, p) in particles.values.iter().enumerate() {
+        let Err(e) = model.layout().validate(p) else { continue };
+        n_invalid += 1;
+        let at = match particles.lines.get(k) {
+            Some(line) => format!("particle {k} (line {line})"),
+            None => format!("particle {k}"),
+        };
+        crate::warn(&format!("{at}: {}; evaluated as invalid_input", invalid_reason(&e)));
+    }
+    if n_invalid > 0 {
+        crate::warn(&format!(
+            "{n_invalid} of {} particles are invalid_input by their values",
+            particles.values.len()
+        ));
+    }
+}
+
+/// Why a vector is `invalid_input`, with 1-based columns.
+fn invalid_reason(e: &ParamError) -> String {
+    match *e {
+        ParamError::WrongLength { expected, got } => format!("{got} values, the model has {expected}"),
+        ParamError::NonFinite { index, name, value } => {
+            format!("non-finite value {value} at column {} (`{name}`)", index + 1)
+        }
+        ParamError::OutOfBounds { index, name, value, lower, upper } => {
+            format!(
+                "value {value} at column {} (`{name}`) is outside its bounds [{lower}, {upper}]",
+                index + 1
+            )
+        }
+    }
 }
 
 impl EvalArgs {
-    /// The particles in input order.
-    fn particles(&self) -> Result<Vec<Vec<f64>>, CliError> {
+    /// The particles in input order; `names` are the model's parameter names (CSV header).
+    fn particles(&self, names: &[&str]) -> Result<Particles, CliError> {
         let Some(path) = &self.params_file else {
-            return Ok(self.params.iter().map(|p| p.0.clone()).collect());
+            return Ok(Particles {
+                values: self.params.iter().map(|p| p.0.clone()).collect(),
+                lines: Vec::new(),
+            });
         };
         let source = path.display().to_string();
         let read_error =
@@ -116,28 +210,31 @@ impl EvalArgs {
         } else {
             fs::read_to_string(path).map_err(read_error)?
         };
-        parse_csv(&text, &source)
+        parse_csv(&text, &source, names)
     }
 }
 
 /// Runs `prfit eval`.
 pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     let (model, task_source) = args.model.compile_with_source()?;
-    let particles = args.particles()?;
+    let names: Vec<&str> = model.layout().parameters().iter().map(|p| p.name).collect();
+    let input = args.particles(&names)?;
+    warn_invalid(&model, &input);
+    let particles = &input.values;
     let (results, wall, threads) = if args.server {
         let start = Instant::now();
-        let (results, threads) = evaluate_on_server(args, &model, &task_source, &particles)?;
+        let (results, threads) = evaluate_on_server(args, &model, &task_source, particles)?;
         (results, start.elapsed().as_secs_f64(), threads)
     } else {
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(args.threads.map_or(0, NonZeroUsize::get))
+            .num_threads(worker_threads(args.threads, available_cores()))
             .build()
             .map_err(|e| CliError::System(format!("cannot start the worker threads: {e}")))?;
         let start = Instant::now();
         let results = if args.detail {
-            evaluate_with_detail(&pool, &model, &particles)
+            evaluate_with_detail(&pool, &model, particles)
         } else {
-            evaluate_particles(&pool, &model, &particles)?
+            evaluate_particles(&pool, &model, particles)?
         };
         (results, start.elapsed().as_secs_f64(), pool.current_num_threads())
     };
@@ -280,7 +377,8 @@ fn write_json(out: &mut impl Write, names: &Names, results: &[Outcome]) -> io::R
             eval_us: outcome.eval_us,
             detail: outcome.detail.as_ref(),
         };
-        serde_json::to_writer(&mut *out, &particle).map_err(io::Error::other)?;
+        // `io::Error::from` keeps the kind of a write error (a broken pipe ends quietly).
+        serde_json::to_writer(&mut *out, &particle).map_err(io::Error::from)?;
     }
     writeln!(out, "{}]", if results.is_empty() { "" } else { "\n" })
 }
@@ -391,10 +489,28 @@ mod tests {
 
     #[test]
     fn csv_errors_name_the_line_and_blank_lines_are_skipped() {
-        let rows = parse_csv("1,2\r\n\n  \n3,4,5\n", "x.csv").unwrap();
-        assert_eq!(rows, vec![vec![1.0, 2.0], vec![3.0, 4.0, 5.0]]);
-        let e = parse_csv("1,2\n\nscale,leg_a2\n", "x.csv").unwrap_err().to_string();
+        let names = ["scale", "leg_a2"];
+        let rows = parse_csv("1,2\r\n\n  \n3,4,5\n", "x.csv", &names).unwrap();
+        assert_eq!(rows.values, vec![vec![1.0, 2.0], vec![3.0, 4.0, 5.0]]);
+        assert_eq!(rows.lines, [1, 4]);
+        let e = parse_csv("1,2\n\nscale,leg_a2\n", "x.csv", &names).unwrap_err().to_string();
         assert_eq!(e, "x.csv: line 3: value 1 (`scale`) is not a number");
+        let e = parse_csv("1,x\u{200b}\n", "x.csv", &names).unwrap_err().to_string();
+        assert_eq!(e, "x.csv: line 1: value 2 (`x\\u{200b}`) is not a number");
+    }
+
+    #[test]
+    fn csv_bom_comments_and_header() {
+        let names = ["scale", "leg_a2"];
+        let text = "\u{feff}# comment\n\n \"Scale\", leg_a2\n  # more\n1,2\n";
+        let rows = parse_csv(text, "x.csv", &names).unwrap();
+        assert_eq!((rows.values, rows.lines), (vec![vec![1.0, 2.0]], vec![5]));
+        let e = parse_csv("a,b,c\n1,2\n", "x.csv", &names).unwrap_err().to_string();
+        assert!(e.starts_with("x.csv: line 1: header row with 3 fields, the model has 2 parameters"), "{e}");
+        let e = parse_csv("scale,leg_b\n", "x.csv", &names).unwrap_err().to_string();
+        assert!(e.contains("header field 2 is `leg_b`, the model's parameter 2 is `leg_a2`"), "{e}");
+        // Only the first row may be a header.
+        assert!(parse_csv("1,2\nscale,leg_a2\n", "x.csv", &names).is_err());
     }
 
     #[test]

@@ -26,7 +26,7 @@ pub fn run(args: &LayoutArgs) -> Result<(), CliError> {
     let layout = LayoutJson::new(&model);
     let mut out = io::stdout().lock();
     if args.json {
-        serde_json::to_writer(&mut out, &layout).map_err(io::Error::other)?;
+        serde_json::to_writer(&mut out, &layout).map_err(io::Error::from)?;
         writeln!(out)?;
     } else {
         write_report(&mut out, &layout, args.model.task_label())?;

@@ -1,4 +1,7 @@
-//! Comma-separated numeric flag values (`--pose -0.1,0,1,0,0,0`).
+//! Flag values beyond what clap parses itself: comma-separated numbers (`--pose -0.1,0,1,0,0,0`),
+//! positive counts (`--threads`, `--batch`, `--repeat`) and the worker-thread count.
+
+use std::num::NonZeroUsize;
 
 /// Parses exactly `N` comma-separated finite numbers; whitespace around each is ignored.
 /// Used as a clap `value_parser`, so the message ends up in clap's usage error.
@@ -18,6 +21,36 @@ pub fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {
     Ok(out)
 }
 
+/// Parses a positive integer (1, 2, ...); whitespace around it is ignored. A clap
+/// `value_parser`: clap prefixes the message with the flag and the value given.
+pub fn parse_positive(s: &str) -> Result<NonZeroUsize, String> {
+    s.trim()
+        .parse::<usize>()
+        .ok()
+        .and_then(NonZeroUsize::new)
+        .ok_or_else(|| format!("must be a positive integer, got `{}`", s.escape_debug()))
+}
+
+/// The worker-thread count of a rayon pool for `--threads` (`requested`): at most the
+/// `available` cores (`std::thread::available_parallelism`). More are not started, as they only
+/// cost memory and switches; a stderr warning says so. `0` (rayon's default, all cores) when
+/// the flag is not given.
+pub fn worker_threads(requested: Option<NonZeroUsize>, available: NonZeroUsize) -> usize {
+    match requested {
+        None => 0,
+        Some(n) if n > available => {
+            crate::warn(&format!("--threads {n} exceeds the {available} available cores; using {available}"));
+            available.get()
+        }
+        Some(n) => n.get(),
+    }
+}
+
+/// The cores this process may run on (1 when the system cannot tell).
+pub fn available_cores() -> NonZeroUsize {
+    std::thread::available_parallelism().unwrap_or(NonZeroUsize::MIN)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -29,5 +62,22 @@ mod tests {
         assert!(parse_list::<2>("1,x").unwrap_err().contains("`x`"));
         assert!(parse_list::<2>("1,NaN").unwrap_err().contains("not finite"));
         assert!(parse_list::<2>("1,,2").is_err());
+    }
+
+    #[test]
+    fn positive_integers() {
+        assert_eq!(parse_positive(" 3 ").map(NonZeroUsize::get), Ok(3));
+        for bad in ["0", "-1", "1.5", "", "x"] {
+            assert!(parse_positive(bad).unwrap_err().starts_with("must be a positive integer"), "{bad}");
+        }
+    }
+
+    #[test]
+    fn threads_are_capped_at_the_cores() {
+        let two = NonZeroUsize::new(2).unwrap();
+        assert_eq!(worker_threads(None, two), 0);
+        assert_eq!(worker_threads(NonZeroUsize::new(1), two), 1);
+        assert_eq!(worker_threads(NonZeroUsize::new(2), two), 2);
+        assert_eq!(worker_threads(NonZeroUsize::new(100_000), two), 2);
     }
 }

@@ -17,6 +17,7 @@ mod robot;
 mod synth;
 mod table;
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -65,6 +66,12 @@ enum Command {
     /// Evaluation latency and throughput against a running server or in-process (round-trip
     /// percentiles, particles/s, server compute share).
     Bench(bench::BenchArgs),
+}
+
+/// Writes `prfit: warning: <message>` as one line on stderr. A warning that cannot be written
+/// is dropped: it must not end the run.
+pub(crate) fn warn(message: &str) {
+    let _ = writeln!(std::io::stderr(), "prfit: warning: {message}");
 }
 
 fn main() -> ExitCode {

@@ -94,7 +94,7 @@ pub fn run(args: &RobotArgs) -> Result<(), CliError> {
     })?;
     let mut out = io::stdout().lock();
     if args.json {
-        serde_json::to_writer(&mut out, &RobotJson::new(&analysis)).map_err(io::Error::other)?;
+        serde_json::to_writer(&mut out, &RobotJson::new(&analysis)).map_err(io::Error::from)?;
         writeln!(out)?;
     } else {
         write_report(&mut out, &spec.description.structure.to_string(), &query, &analysis)?;

@@ -5,59 +5,12 @@
 //! The server binary is taken from the target directory of this test (`target/<profile>/
 //! prfit-server`); build it first (`cargo build -p prfit-server`).
 
-use std::path::PathBuf;
-use std::process::{Child, Command, Output, Stdio};
-use std::time::Duration;
+mod support;
+
+use std::process::{Command, Output};
 
 use serde_json::Value;
-
-/// `target/<profile>/prfit-server`, next to the `deps` directory of this test binary.
-fn server_binary() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe.parent().and_then(|deps| deps.parent()).expect("target/<profile> directory");
-    let path = dir.join(format!("prfit-server{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        path.is_file(),
-        "prfit-server binary not found at {} — build it first with `cargo build -p prfit-server` \
-         (same profile and target directory as this test)",
-        path.display()
-    );
-    path
-}
-
-/// A spawned server on a unique service name, stopped (SIGTERM, then SIGKILL) and reaped on drop.
-struct Server {
-    child: Child,
-    service: String,
-}
-
-impl Server {
-    fn start(tag: &str) -> Self {
-        let service = format!("prfit-bench-test-{tag}-{}", std::process::id());
-        let child = Command::new(server_binary())
-            .args(["--service", &service, "--threads", "1"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("spawn prfit-server");
-        Self { child, service }
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = Command::new("kill").args(["-TERM", &self.child.id().to_string()]).status();
-        for _ in 0..100 {
-            if matches!(self.child.try_wait(), Ok(Some(_))) {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
+use support::Server;
 
 fn prfit(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_prfit")).args(args).output().expect("run prfit")
