@@ -34,7 +34,9 @@ Exit status:
 /// Exit statuses of `prfit eval` and `prfit layout` (shown in `--help`).
 const MODEL_EXIT_STATUS_HELP: &str = "\
 Exit status:
-  0  success (invalid particles are results: stage `invalid_input` and the like)
+  0  success (invalid particles are results: stage `invalid_input` and the like; `prfit eval`
+     names each particle with the wrong length or a non-finite or out-of-bounds value in a
+     warning on stderr); also when the reader of the output went away (broken pipe)
   1  output could not be written, or worker threads could not be started
   2  usage or input error (bad flag, unknown or inadmissible structure, unreadable or invalid
      task file, unreadable parameter file or a value that is not a number)";

@@ -202,22 +202,22 @@ fn invalid_particles_get_one_warning_each_and_a_count() {
     let mut high = lower.clone();
     high[0] = 1e3;
     let rows = [csv_row(&lower), csv_row(&lower[..12]), csv_row(&nan), csv_row(&high)];
-    let csv = dir.file("p.csv", &format!("# four particles\n{}\n", rows.join("\n")));
+    let csv = dir.file("p.csv", &format!("{}\n", rows.join("\n")));
     let (v, err) = json(&["eval", "--structure", STRUCTURE, "--params-file", &csv, "--json"]);
     let stages: Vec<&str> =
         v.as_array().expect("array").iter().map(|p| p["stage"].as_str().unwrap()).collect();
     assert_eq!(stages[1..], ["invalid_input"; 3]);
     assert_ne!(stages[0], "invalid_input");
     let expect = [
-        "prfit: warning: particle 1 (line 3): 12 values, the model has 13; evaluated as invalid_input"
+        "prfit: warning: particle 1 (line 2): 12 values, the model has 13; evaluated as invalid_input"
             .to_owned(),
         format!(
-            "prfit: warning: particle 2 (line 4): non-finite value NaN at column 2 (`{}`); evaluated as \
+            "prfit: warning: particle 2 (line 3): non-finite value NaN at column 2 (`{}`); evaluated as \
              invalid_input",
             names[1]
         ),
         format!(
-            "prfit: warning: particle 3 (line 5): value 1000 at column 1 (`{}`) is outside its bounds",
+            "prfit: warning: particle 3 (line 4): value 1000 at column 1 (`{}`) is outside its bounds",
             names[0]
         ),
         "prfit: warning: 3 of 4 particles are invalid_input by their values".to_owned(),
