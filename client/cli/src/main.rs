@@ -17,6 +17,7 @@ mod robot;
 mod synth;
 mod table;
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -33,7 +34,9 @@ Exit status:
 /// Exit statuses of `prfit eval` and `prfit layout` (shown in `--help`).
 const MODEL_EXIT_STATUS_HELP: &str = "\
 Exit status:
-  0  success (invalid particles are results: stage `invalid_input` and the like)
+  0  success (invalid particles are results: stage `invalid_input` and the like; `prfit eval`
+     names each particle with the wrong length or a non-finite or out-of-bounds value in a
+     warning on stderr); also when the reader of the output went away (broken pipe)
   1  output could not be written, or worker threads could not be started
   2  usage or input error (bad flag, unknown or inadmissible structure, unreadable or invalid
      task file, unreadable parameter file or a value that is not a number)";
@@ -65,6 +68,12 @@ enum Command {
     /// Evaluation latency and throughput against a running server or in-process (round-trip
     /// percentiles, particles/s, server compute share).
     Bench(bench::BenchArgs),
+}
+
+/// Writes `prfit: warning: <message>` as one line on stderr. A warning that cannot be written
+/// is dropped: it must not end the run.
+pub(crate) fn warn(message: &str) {
+    let _ = writeln!(std::io::stderr(), "prfit: warning: {message}");
 }
 
 fn main() -> ExitCode {
