@@ -139,6 +139,8 @@ impl ServerConfig {
         if self.max_control_bytes < MIN_CONTROL_BYTES || self.max_control_bytes > u32::MAX as usize {
             return Err(ConfigError::Value(format!(
                 "max_control_bytes must be in {MIN_CONTROL_BYTES}..=2^32-1"
+            )));
+        }
         if self.chunk_particles > u32::MAX as usize || self.max_client_particles > u32::MAX as usize {
             return Err(ConfigError::Value(
                 "chunk_particles and max_client_particles must be ≤ 2^32-1".into(),
@@ -197,6 +199,9 @@ mod tests {
         assert_eq!((c.max_control_bytes, c.null_model), (4096, true));
         assert!(ServerConfig::from_toml("max_control_bytes = 4095\n", "x").is_err());
         assert!(ServerConfig::from_toml("max_control_bytes = 4294967296\n", "x").is_err());
+    }
+
+    #[test]
     fn scheduling_keys_default_and_validate() {
         let c = ServerConfig::from_toml("max_batch_particles = 10\n", "x").unwrap();
         assert_eq!((c.chunk_particles, c.client_particle_limit(), c.max_clients_per_process), (0, 20, 8));
