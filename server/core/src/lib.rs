@@ -15,6 +15,7 @@
 //! * [`dynamics`] — inertial model, inverse dynamics, projection, stress.
 //! * [`collision`] — capsule bodies, pair list, self-collision measure, f3 distances.
 //! * [`evaluation`] — stages and penalty bands, objective normalization, constraint values, f1/f2 kernels.
+//! * [`memory`] — fallible allocation of task-sized buffers, the per-model memory budget.
 //! * [`pareto`] — Pareto dominance, non-dominated filtering, 2-D hypervolume.
 
 pub mod analysis;
@@ -23,6 +24,7 @@ pub mod dynamics;
 pub mod evaluation;
 pub mod kinematics;
 pub mod math;
+pub mod memory;
 pub mod pareto;
 pub mod report;
 pub mod robot;

@@ -84,6 +84,10 @@ impl Default for CollisionModel {
 }
 
 impl CollisionModel {
+    /// Heap bytes of [`Self::new`]: the capacities of the body, node and pair lists.
+    pub const HEAP_BYTES: u64 =
+        (MAX_BODIES * (size_of::<Body>() + size_of::<[u16; 2]>()) + MAX_PAIRS * size_of::<Pair>()) as u64;
+
     /// An empty model with capacity for every robot (allocates once; fill with
     /// [`Self::rebuild`]).
     pub fn new() -> Self {

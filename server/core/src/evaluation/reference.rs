@@ -22,6 +22,7 @@ use crate::kinematics::track_id;
 use crate::kinematics::{ee_coupling_point, phi_q, phi_x, position_error};
 use crate::math::euler_xyz_matrix;
 use crate::math::linalg::cond6;
+use crate::memory::{AllocError, bytes_of, try_vec, try_with_capacity};
 use crate::robot::Robot;
 use crate::robot::chain::MIN_SEGMENT_LENGTH;
 use crate::task::spaces::segment_interior_points;
@@ -485,17 +486,30 @@ pub(super) struct RefGeometry {
 }
 
 impl RefGeometry {
-    /// Tables for `n_points` IK points.
-    pub(super) fn new(n_points: usize) -> Self {
-        Self {
+    /// Tables for `n_points` IK points, or the [`AllocError`].
+    pub(super) fn try_new(n_points: usize) -> Result<Self, AllocError> {
+        let (per_pair, per_track) = Self::table_lens(n_points);
+        Ok(Self {
             ready: false,
-            pair_legs: Vec::with_capacity(MAX_PAIRS),
-            pair_distance: vec![f64::NAN; n_points * MAX_PAIRS * 4],
-            base_excess: vec![0.0; n_points],
-            leg_excess: vec![0.0; n_points * MAX_TRACKS],
-            other_depth: vec![0.0; n_points],
-            leg_depth: vec![0.0; n_points * MAX_TRACKS],
-        }
+            pair_legs: try_with_capacity("pair legs", MAX_PAIRS)?,
+            pair_distance: try_vec("reference pair distances", per_pair, f64::NAN)?,
+            base_excess: try_vec("reference installation excess", n_points, 0.0)?,
+            leg_excess: try_vec("reference installation excess", per_track, 0.0)?,
+            other_depth: try_vec("reference obstacle depth", n_points, 0.0)?,
+            leg_depth: try_vec("reference obstacle depth", per_track, 0.0)?,
+        })
+    }
+
+    /// Heap bytes of the tables for `n_points` IK points.
+    pub(super) fn heap_bytes(n_points: usize) -> u64 {
+        let (per_pair, per_track) = Self::table_lens(n_points);
+        bytes_of::<[u8; 2]>(MAX_PAIRS) + bytes_of::<f64>(per_pair + 2 * n_points + 2 * per_track)
+    }
+
+    /// Lengths of the per-pair table (`n_points · MAX_PAIRS · 4` branch combinations) and of the
+    /// per-track tables (`n_points · MAX_TRACKS`).
+    fn table_lens(n_points: usize) -> (usize, usize) {
+        (n_points.saturating_mul(MAX_PAIRS * 4), n_points.saturating_mul(MAX_TRACKS))
     }
 }
 

@@ -18,7 +18,8 @@ use crate::dynamics::Wrench;
 use crate::kinematics::assembly::{MAX_MODES, MAX_TRACKS};
 use crate::kinematics::{AssemblyWorkspace, FrameMotion, TrajIkState};
 use crate::math::Pose;
-use crate::task::{Spaces, WorldToBase};
+use crate::memory::{AllocError, bytes_of, try_vec, try_with_capacity};
+use crate::task::{Spaces, Task, WorldToBase};
 
 /// Joint angles (or rates) of all legs at one sample, `[leg][joint]`.
 pub(super) type Joints = [[f64; 6]; 6];
@@ -38,13 +39,18 @@ pub(super) struct TrackData {
 }
 
 impl TrackData {
-    fn new(n_points: usize) -> Self {
-        Self {
+    fn try_new(n_points: usize) -> Result<Self, AllocError> {
+        Ok(Self {
             ready: false,
-            leg_singular: vec![false; n_points],
-            actuation_row: vec![[0.0; 6]; n_points],
+            leg_singular: try_vec("track singularity flags", n_points, false)?,
+            actuation_row: try_vec("track actuation rows", n_points, [0.0; 6])?,
             span_ratio: f64::NAN,
-        }
+        })
+    }
+
+    /// Heap bytes of one track's data for `n_points` IK points.
+    fn heap_bytes(n_points: usize) -> u64 {
+        bytes_of::<bool>(n_points) + bytes_of::<[f64; 6]>(n_points)
     }
 }
 
@@ -63,8 +69,14 @@ pub(super) struct SampleStore {
 }
 
 impl SampleStore {
-    fn new(n: usize) -> Self {
-        Self { len: 0, q: vec![[[0.0; 6]; 6]; n], qd: vec![[[0.0; 6]; 6]; n], qdd: vec![[[0.0; 6]; 6]; n] }
+    fn try_new(n: usize) -> Result<Self, AllocError> {
+        let joints = || try_vec("sample joint states", n, [[0.0; 6]; 6]);
+        Ok(Self { len: 0, q: joints()?, qd: joints()?, qdd: joints()? })
+    }
+
+    /// Heap bytes for `n` samples: `q`, `q̇`, `q̈`.
+    fn heap_bytes(n: usize) -> u64 {
+        3 * bytes_of::<Joints>(n)
     }
 }
 
@@ -81,7 +93,7 @@ pub(super) struct DesignStore {
 }
 
 impl DesignStore {
-    fn new(n: usize) -> Self {
+    fn try_new(n: usize) -> Result<Self, AllocError> {
         let wrench = SectionAffine { fixed: Wrench::ZERO, per_mass: Wrench::ZERO, per_radial: Wrench::ZERO };
         let vector = SectionAffine {
             fixed: Vector6::zeros(),
@@ -93,7 +105,39 @@ impl DesignStore {
             per_mass: Matrix3::zeros(),
             per_radial: Matrix3::zeros(),
         };
-        Self { cuts: vec![[[wrench; 6]; 6]; n], tau: vec![vector; n], mass: vec![matrix; n] }
+        Ok(Self {
+            cuts: try_vec("design cut wrenches", n, [[wrench; 6]; 6])?,
+            tau: try_vec("design actuator torques", n, vector)?,
+            mass: try_vec("design mass blocks", n, matrix)?,
+        })
+    }
+
+    /// Heap bytes for `n` samples: per sample 36 cut wrenches, `τ_a` and `M_x`, each affine.
+    fn heap_bytes(n: usize) -> u64 {
+        bytes_of::<[[SectionAffine<Wrench>; 6]; 6]>(n)
+            + bytes_of::<SectionAffine<Vector6<f64>>>(n)
+            + bytes_of::<SectionAffine<Matrix3<f64>>>(n)
+    }
+}
+
+/// Upper bound of a canonical structure name in bytes (`6-RRRRRR:G6P4:mirror` and the like).
+const MAX_STRUCTURE_NAME_BYTES: u64 = 64;
+
+/// The counts that size a workspace.
+struct Sizes {
+    /// IK points `N`.
+    n_points: usize,
+    /// Trajectory samples `M` (0 for a points-only task).
+    n_trajectory: usize,
+    /// Evaluated samples `max(M, N)`.
+    n_samples: usize,
+}
+
+impl Sizes {
+    fn of(task: &Task) -> Self {
+        let n_points = task.ik_points().len();
+        let n_trajectory = task.trajectory().map_or(0, |t| t.len());
+        Self { n_points, n_trajectory, n_samples: n_trajectory.max(n_points) }
     }
 }
 
@@ -175,42 +219,91 @@ impl Workspace {
 
     /// Scratch for particles of `model`, sized by its IK points, trajectory samples, pair and mode
     /// counts.
+    ///
+    /// # Panics
+    /// If the buffers cannot be allocated (a panic, which the server's batch path turns into a
+    /// `numeric_error` record, instead of the process abort of `vec!`); callers check
+    /// [`crate::memory::MemoryBudget`] at load, and [`Workspace::try_new`] returns the error.
     pub fn new(model: &Model) -> Self {
+        Self::try_new(model).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Like [`Workspace::new`], or the [`AllocError`] when a buffer sized by the task cannot be
+    /// allocated.
+    pub fn try_new(model: &Model) -> Result<Self, AllocError> {
         let task = model.task();
-        let n_points = task.ik_points().len();
-        let n_samples = task.trajectory().map_or(0, |t| t.len()).max(n_points);
+        let Sizes { n_points, n_trajectory, n_samples } = Sizes::of(task);
         // Reserve the frame-0 spaces once (the transform keeps the shape counts).
         let mut spaces = Spaces::default();
         task.spaces().to_base_into(&WorldToBase::identity(), &mut spaces);
         let settings = task.objectives();
-        Workspace {
+        let mut tracks = try_with_capacity("track data", MAX_TRACKS)?;
+        for _ in 0..MAX_TRACKS {
+            tracks.push(TrackData::try_new(n_points)?);
+        }
+        Ok(Workspace {
             dimension: model.dimension(),
             model_id: model.id(),
             structure_name: model.structure().short_name(),
             spaces,
-            ik_x: vec![[0.0; 6]; n_points],
-            ik_poses: vec![Pose::IDENTITY; n_points],
-            assembly: AssemblyWorkspace::new(n_points),
-            tracks: (0..MAX_TRACKS).map(|_| TrackData::new(n_points)).collect(),
-            ref_geometry: RefGeometry::new(n_points),
-            ref_cond: vec![(0.0, 0.0); n_points],
+            ik_x: try_vec("IK point poses", n_points, [0.0; 6])?,
+            ik_poses: try_vec("IK point poses", n_points, Pose::IDENTITY)?,
+            assembly: AssemblyWorkspace::try_new(n_points)?,
+            tracks,
+            ref_geometry: RefGeometry::try_new(n_points)?,
+            ref_cond: try_vec("reference conditions", n_points, (0.0, 0.0))?,
             collision: CollisionModel::new(),
             design_collision: CollisionModel::new(),
             modes: Vec::with_capacity(MAX_MODES),
             summaries: Vec::with_capacity(MAX_MODES),
-            trajectory: vec![FrameMotion::default(); task.trajectory().map_or(0, |t| t.len())],
+            trajectory: try_vec("trajectory in frame 0", n_trajectory, FrameMotion::default())?,
             trajectory_frame: TrajectoryFrame::Pending,
-            samples: SampleStore::new(n_samples),
+            samples: SampleStore::try_new(n_samples)?,
             ik_state: TrajIkState::new(),
             f3_distances: vec![F3Distance::default(); MAX_INTER_LEG_PAIRS],
             f3_ranges: vec![DistanceRange::EMPTY; MAX_INTER_LEG_PAIRS],
             f3_values: vec![f64::INFINITY; MAX_INTER_LEG_PAIRS],
             pair_distances: vec![0.0; MAX_PAIRS],
             pair_ranges: vec![DistanceRange::EMPTY; MAX_PAIRS],
-            design: DesignStore::new(n_samples),
-            angles: vec![0.0; n_points],
+            design: DesignStore::try_new(n_samples)?,
+            angles: try_vec("span angles", n_points, 0.0)?,
             kernel: DetectionKernel::new(task.hrc_force(), settings.f1_mode),
-        }
+        })
+    }
+
+    /// Bytes of one workspace for `task` (SPEC.md §10.2 rule 1), the sum over its buffers:
+    ///
+    /// * fixed: the struct itself, two collision models, `MAX_MODES` mode records and
+    ///   summaries, the f3 and pair tables, the structure name and the task's shapes;
+    /// * per IK point `N`: the point poses, `MAX_TRACKS` assembly tracks (joint angles and leg
+    ///   frames) and track data, the reference geometry (`4·MAX_PAIRS` pair distances and
+    ///   `2·MAX_TRACKS + 2` excess/depth values), conditions and span angles;
+    /// * per trajectory sample `M`: the end-effector motion in frame 0;
+    /// * per evaluated sample `max(M, N)`: `q`, `q̇`, `q̈` and the affine design data (36 cut
+    ///   wrenches, `τ_a`, `M_x`).
+    ///
+    /// Modes do not multiply it: the per-mode data is kept for the mode being evaluated only.
+    pub fn bytes_for(task: &Task) -> u64 {
+        let Sizes { n_points, n_trajectory, n_samples } = Sizes::of(task);
+        let fixed = size_of::<Workspace>() as u64
+            + 2 * CollisionModel::HEAP_BYTES
+            + bytes_of::<ModeRecord>(MAX_MODES)
+            + bytes_of::<ModeSummary>(MAX_MODES)
+            + bytes_of::<F3Distance>(MAX_INTER_LEG_PAIRS)
+            + bytes_of::<DistanceRange>(MAX_INTER_LEG_PAIRS + MAX_PAIRS)
+            + bytes_of::<f64>(MAX_INTER_LEG_PAIRS + MAX_PAIRS)
+            + bytes_of::<TrackData>(MAX_TRACKS)
+            + task.spaces().heap_bytes()
+            + MAX_STRUCTURE_NAME_BYTES;
+        let per_points = bytes_of::<[f64; 6]>(n_points)
+            + bytes_of::<Pose>(n_points)
+            + AssemblyWorkspace::heap_bytes(n_points)
+            + MAX_TRACKS as u64 * TrackData::heap_bytes(n_points)
+            + RefGeometry::heap_bytes(n_points)
+            + bytes_of::<(f64, f64)>(n_points)
+            + bytes_of::<f64>(n_points);
+        let per_samples = SampleStore::heap_bytes(n_samples) + DesignStore::heap_bytes(n_samples);
+        fixed + per_points + bytes_of::<FrameMotion>(n_trajectory) + per_samples
     }
 
     /// Whether the buffers were sized for `model` (same id — which covers the structure name —,

@@ -16,6 +16,7 @@ use super::leg_ik::{
     PURPOSE_TRACK_RESTART, RestartSeed, leg_ik_restarts, random_start,
 };
 use crate::math::Pose;
+use crate::memory::{AllocError, bytes_of, try_vec};
 use crate::robot::{JointLimits, Robot};
 use crate::task::options::AssemblyFilter;
 
@@ -104,14 +105,15 @@ pub struct Track {
 }
 
 impl Track {
-    fn with_capacity(n: usize) -> Self {
-        Self {
-            q: vec![[0.0; 6]; n],
-            frames: vec![LegFrames::default(); n],
-            solved: 0,
-            failure: None,
-            elbow_sign: 0,
-        }
+    /// A track without storage.
+    const EMPTY: Self = Self { q: Vec::new(), frames: Vec::new(), solved: 0, failure: None, elbow_sign: 0 };
+
+    fn try_with_capacity(n: usize) -> Result<Self, AllocError> {
+        Ok(Self {
+            q: try_vec("assembly-track joint angles", n, [0.0; 6])?,
+            frames: try_vec("assembly-track leg frames", n, LegFrames::default())?,
+            ..Self::EMPTY
+        })
     }
 
     fn ensure(&mut self, n: usize) {
@@ -291,14 +293,33 @@ const EMPTY_MODE: AssemblyMode = AssemblyMode {
 
 impl AssemblyWorkspace {
     /// Storage for up to `n_points` IK points (more are accepted, at the cost of one allocation).
+    ///
+    /// # Panics
+    /// If the storage cannot be allocated; [`AssemblyWorkspace::try_new`] returns the error.
     pub fn new(n_points: usize) -> Self {
-        Self {
+        Self::try_new(n_points).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Like [`AssemblyWorkspace::new`], or the [`AllocError`] when the
+    /// [`AssemblyWorkspace::heap_bytes`] cannot be allocated.
+    pub fn try_new(n_points: usize) -> Result<Self, AllocError> {
+        let mut tracks = [Track::EMPTY; MAX_TRACKS];
+        for track in &mut tracks {
+            *track = Track::try_with_capacity(n_points)?;
+        }
+        Ok(Self {
             n_points: 0,
-            tracks: std::array::from_fn(|_| Track::with_capacity(n_points)),
+            tracks,
             legs: [LegDiscovery::default(); 6],
             modes: [EMPTY_MODE; MAX_MODES],
             n_modes: 0,
-        }
+        })
+    }
+
+    /// Heap bytes of the storage for `n_points` IK points: per track and point the joint angles
+    /// and leg frames.
+    pub fn heap_bytes(n_points: usize) -> u64 {
+        MAX_TRACKS as u64 * (bytes_of::<[f64; 6]>(n_points) + bytes_of::<LegFrames>(n_points))
     }
 
     /// Number of IK points of the last solve.

@@ -14,8 +14,18 @@ use super::spaces::{InstallationShape, Shape, SpaceError, Spaces};
 use super::trajectory::{Trajectory, TrajectoryError, TrajectoryLimits};
 use crate::dynamics::{InertialModel, Payload};
 use crate::kinematics::motion::MIN_COS_PHI2;
+use crate::memory::bytes_of;
 use crate::robot::Mounting;
 use crate::robot::params::{BaseCoordinate, EeSetting, ParameterSettings, RadiusLimits};
+
+/// Largest number of IK points of a task: reference points plus distinct trajectory key poses
+/// (SPEC.md §2.3, §4.5). Every particle solves the IK and the per-point reference checks at every
+/// point, and each evaluation thread keeps about 56 kB of workspace per point
+/// ([`crate::evaluation::Workspace::bytes_for`]), so this bounds one particle's reference stage
+/// (about 1.4 GB per thread at the limit); it admits the largest task-file cylinder
+/// (2 × 10 001 points) together with the key poses of a trajectory. The memory budget of the
+/// caller ([`crate::memory::MemoryBudget`]) may refuse a task below this limit.
+pub const MAX_IK_POINTS: usize = 25_000;
 
 /// Key poses and their visiting order (SPEC.md §4.1), world frame, m and rad.
 #[derive(Clone, Debug, PartialEq)]
@@ -177,6 +187,7 @@ impl Task {
         if !(hrc_force.is_finite() && hrc_force > 0.0) {
             return Err(TaskError::new("task.hrc_force", format!("must be finite and > 0, got {hrc_force}")));
         }
+        check_point_count("reference_points", "reference points", reference_points.len())?;
         for (i, x) in reference_points.iter().enumerate() {
             check_pose(|| format!("reference_points[{i}]"), x)?;
         }
@@ -193,6 +204,11 @@ impl Task {
         if let Some(t) = &trajectory {
             ik_points.extend_from_slice(t.key_poses());
         }
+        check_point_count(
+            "reference_points",
+            "IK points (reference points and distinct key poses)",
+            ik_points.len(),
+        )?;
         if ik_points.is_empty() {
             return Err(TaskError::new(
                 "reference_points",
@@ -262,6 +278,17 @@ impl Task {
     /// `|f|` of the f1 contact force (N).
     pub fn hrc_force(&self) -> f64 {
         self.hrc_force
+    }
+
+    /// Heap bytes the task holds (trajectory, points, shapes, names): the model part of
+    /// [`crate::memory::MemoryNeed`].
+    pub fn heap_bytes(&self) -> u64 {
+        let names: usize = self.key_pose_names.iter().map(String::capacity).sum();
+        self.trajectory.as_ref().map_or(0, Trajectory::heap_bytes)
+            + bytes_of::<[f64; 6]>(self.reference_points.capacity() + self.ik_points.capacity())
+            + self.spaces.heap_bytes()
+            + bytes_of::<String>(self.key_pose_names.capacity())
+            + names as u64
     }
 
     /// Reference points (world, m; rad).
@@ -354,6 +381,8 @@ impl Task {
 
 /// Resolves the sequence, checks the poses and samples the trajectory.
 fn build_trajectory(t: &TrajectoryDefinition) -> Result<(Trajectory, Vec<String>), TaskError> {
+    // Before the pair-wise name checks below, which are quadratic in the pose count.
+    check_point_count("trajectory.poses", "key poses", t.poses.len())?;
     for (i, (name, x)) in t.poses.iter().enumerate() {
         if name.is_empty() {
             return Err(TaskError::new("trajectory.poses", "pose names must not be empty"));
@@ -400,6 +429,17 @@ fn build_trajectory(t: &TrajectoryDefinition) -> Result<(Trajectory, Vec<String>
         .map(|k| t.sequence[xs.iter().position(|x| x == k).unwrap_or(0)].clone())
         .collect();
     Ok((traj, names))
+}
+
+/// `n` of `what` within [`MAX_IK_POINTS`].
+fn check_point_count(key: &str, what: &str, n: usize) -> Result<(), TaskError> {
+    if n > MAX_IK_POINTS {
+        return Err(TaskError::new(
+            key,
+            format!("{n} {what}, limit {MAX_IK_POINTS} (every particle solves the IK at every point)"),
+        ));
+    }
+    Ok(())
 }
 
 /// Interval and finiteness checks of the parameter choices (SPEC.md §1.7).

@@ -16,6 +16,7 @@
 //! queries work on base-frame points directly.
 
 use crate::collision::{distance_point_segment, distance_segment_segment};
+use crate::memory::bytes_of;
 use nalgebra::{Matrix3, Vector3};
 
 use super::frames::WorldToBase;
@@ -515,6 +516,12 @@ impl Spaces {
             return Err(SpaceError::BodyNotCovered { body });
         }
         Ok(Self { installation, interaction, obstacles })
+    }
+
+    /// Heap bytes of the shape lists.
+    pub fn heap_bytes(&self) -> u64 {
+        bytes_of::<InstallationShape>(self.installation.capacity())
+            + bytes_of::<Shape>(self.obstacles.capacity())
     }
 
     /// The installation shapes (empty = no installation space).

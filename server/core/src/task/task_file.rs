@@ -725,6 +725,29 @@ mod tests {
     }
 
     #[test]
+    fn point_counts_are_bounded() {
+        use crate::task::definition::MAX_IK_POINTS;
+        let points = |n: usize| {
+            let list = vec!["[0, 0, 1, 0, 0, 0]"; n].join(", ");
+            format!("[task]\nmounting = \"floor\"\n[reference_points]\npoints = [{list}]\n")
+        };
+        assert_eq!(parse_task_file(&points(MAX_IK_POINTS)).unwrap().ik_points().len(), MAX_IK_POINTS);
+        let e = err(&points(MAX_IK_POINTS + 1));
+        assert_eq!(e.key(), Some("reference_points"));
+        assert!(
+            e.to_string().contains(&format!("{} reference points, limit {MAX_IK_POINTS}", MAX_IK_POINTS + 1)),
+            "{e}"
+        );
+        // The largest cylinder fits with the HRC key poses.
+        let big = edit(&[("n_circle = 8", "n_circle = 10000")]);
+        assert_eq!(parse_task_file(&big).unwrap().ik_points().len(), 2 * 10_001 + 6);
+        let trajectory = "[trajectory]\nposes = { a = [0, 0, 1, 0, 0, 0], b = [0.1, 0, 1, 0, 0, 0] }\n\
+                          sequence = [\"a\", \"b\"]\n";
+        let e = err(&format!("{}{trajectory}", points(MAX_IK_POINTS)));
+        assert!(e.to_string().contains("IK points"), "{e}");
+    }
+
+    #[test]
     fn names_and_values_are_checked() {
         let e = err(&edit(&[("mounting = \"ceiling\"", "mounting = \"wall\"")]));
         assert_eq!(e.key(), Some("task.mounting"));

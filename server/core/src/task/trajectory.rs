@@ -18,6 +18,8 @@
 
 use std::fmt;
 
+use crate::memory::{AllocError, bytes_of, try_with_capacity};
+
 /// Motion limits and sampling of the trajectory (SPEC.md §4.1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrajectoryLimits {
@@ -86,6 +88,9 @@ pub enum TrajectoryError {
     /// The sampling would exceed [`MAX_SAMPLES`].
     #[error("the trajectory would have about {0:.3e} samples (limit {MAX_SAMPLES}); increase `ts`")]
     TooManySamples(f64),
+    /// The samples cannot be allocated.
+    #[error(transparent)]
+    OutOfMemory(#[from] AllocError),
 }
 
 /// Value and time derivatives of the normalized profile `s(t)` (1/sⁿ).
@@ -262,7 +267,7 @@ impl Trajectory {
         }
 
         let ts = limits.ts;
-        let mut samples = Vec::with_capacity(total as usize + 1);
+        let mut samples = try_with_capacity("trajectory samples", total as usize + 1)?;
         samples.push(TrajectorySample {
             t: 0.0,
             x: sequence[0],
@@ -304,6 +309,14 @@ impl Trajectory {
             });
         }
         Ok(Self { samples, key_poses, sequence: order, segments, limits: *limits })
+    }
+
+    /// Heap bytes of the samples, key poses, sequence and segments.
+    pub fn heap_bytes(&self) -> u64 {
+        bytes_of::<TrajectorySample>(self.samples.capacity())
+            + bytes_of::<[f64; 6]>(self.key_poses.capacity())
+            + bytes_of::<usize>(self.sequence.capacity())
+            + bytes_of::<TrajectorySegment>(self.segments.capacity())
     }
 
     /// All samples in time order; sample n is at `t = n·Ts`.
