@@ -109,6 +109,9 @@ pub struct ServerInfoReply {
     pub models_loaded: u32,
     /// Process id of the server.
     pub pid: u32,
+    /// Memory budget of one loaded model (bytes): workspaces of all threads plus the model; a
+    /// larger `load_model` gets `model_error`.
+    pub max_model_bytes: u64,
 }
 
 /// Reply of `list_structures`.

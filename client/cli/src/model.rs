@@ -5,6 +5,7 @@ use std::fs;
 use std::path::PathBuf;
 
 use prfit_core::evaluation::Model;
+use prfit_core::memory::{MEMINFO_PATH, MemoryBudget};
 use prfit_core::task::{Task, parse_task_file};
 
 use crate::error::CliError;
@@ -27,13 +28,18 @@ pub struct ModelArgs {
 
 impl ModelArgs {
     /// Reads the task and compiles the model. Unknown or inadmissible structures, unreadable or
-    /// invalid task files are input errors (exit status 2).
+    /// invalid task files, and models over the memory budget ([`ModelArgs::compile_with_source`])
+    /// are input errors (exit status 2).
     pub fn compile(&self) -> Result<Model, CliError> {
         self.compile_with_source().map(|(model, _)| model)
     }
 
     /// Like [`ModelArgs::compile`], also returning the task source: `hrc` or the task file's text
     /// (what `load_model` of `prfit-server` takes, SPEC.md §9.3).
+    ///
+    /// The model must fit the memory budget of the server's default (half the physical memory,
+    /// [`MemoryBudget::from_meminfo`]) with one workspace per core, so that a task with a tiny
+    /// `ts` or too many reference points is refused here instead of aborting a worker.
     pub fn compile_with_source(&self) -> Result<(Model, String), CliError> {
         let (task, source) = if self.task == BUILTIN_TASK {
             (Task::hrc(), BUILTIN_TASK.to_owned())
@@ -46,6 +52,10 @@ impl ModelArgs {
         };
         let model =
             Model::compile(&self.structure, task, &source).map_err(|e| CliError::Input(e.to_string()))?;
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        MemoryBudget::from_meminfo(fs::read_to_string(MEMINFO_PATH).ok().as_deref())
+            .check(model.memory_need(threads))
+            .map_err(|e| CliError::Input(format!("{}: {e}", self.task)))?;
         Ok((model, source))
     }
 

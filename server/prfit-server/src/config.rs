@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use prfit_core::memory::{MEMINFO_PATH, MemoryBudget};
 use serde::{Deserialize, Serialize};
 
 use crate::registry::DEFAULT_MODEL_CACHE_CAPACITY;
@@ -15,7 +16,15 @@ use crate::registry::DEFAULT_MODEL_CACHE_CAPACITY;
 /// initial_max_slice_len = 8192   # f64 per response chunk before power-of-two growth
 /// model_cache_capacity = 64      # LRU capacity
 /// force_recreate = false         # remove an incompatible stale service (never with live clients)
+/// max_model_bytes = 0            # memory budget of one loaded model, 0 = half the physical memory
 /// ```
+///
+/// **Memory budget** (`max_model_bytes`, bytes): `load_model` computes what the model needs —
+/// one evaluation workspace per worker thread, which grows with the task's trajectory samples
+/// and IK points (about 6.5 kB per sample and 56 kB per point, `Workspace::bytes_for`), plus
+/// the model with its task — and answers `model_error` with the numbers when that exceeds the
+/// budget, before anything is allocated per thread. `0` takes half of `MemTotal` from
+/// `/proc/meminfo` (4 GiB when unreadable); `server_info` reports the effective value.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServerConfig {
@@ -32,6 +41,9 @@ pub struct ServerConfig {
     /// Remove a stale service that cannot be opened with this server's QoS (SPEC.md §9.4); only
     /// safe when no client uses it.
     pub force_recreate: bool,
+    /// Memory budget of one loaded model in bytes (workspaces of all threads plus the model);
+    /// 0 = half the physical memory ([`ServerConfig::memory_budget`]).
+    pub max_model_bytes: u64,
 }
 
 impl Default for ServerConfig {
@@ -43,6 +55,7 @@ impl Default for ServerConfig {
             initial_max_slice_len: 8_192,
             model_cache_capacity: DEFAULT_MODEL_CACHE_CAPACITY,
             force_recreate: false,
+            max_model_bytes: 0,
         }
     }
 }
@@ -101,6 +114,15 @@ impl ServerConfig {
         Ok(self)
     }
 
+    /// Effective memory budget of one model: `max_model_bytes`, or for 0 half of the physical
+    /// memory ([`MemoryBudget::from_meminfo`]).
+    pub fn memory_budget(&self) -> MemoryBudget {
+        match self.max_model_bytes {
+            0 => MemoryBudget::from_meminfo(std::fs::read_to_string(MEMINFO_PATH).ok().as_deref()),
+            bytes => MemoryBudget::new(bytes),
+        }
+    }
+
     /// Effective number of worker threads.
     pub fn effective_threads(&self) -> usize {
         if self.threads > 0 {
@@ -124,5 +146,8 @@ mod tests {
         assert!(ServerConfig::from_toml("thread = 3\n", "x").is_err());
         assert!(ServerConfig::from_toml("max_batch_particles = 0\n", "x").is_err());
         assert!(ServerConfig { threads: 0, ..Default::default() }.effective_threads() >= 1);
+        let c = ServerConfig::from_toml("max_model_bytes = 1000000\n", "x").unwrap();
+        assert_eq!(c.memory_budget().max_bytes(), 1_000_000);
+        assert!(ServerConfig::default().memory_budget().max_bytes() > 0);
     }
 }

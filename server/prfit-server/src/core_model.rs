@@ -6,12 +6,18 @@
 //! [`Workspace`] per pool worker, so a server record equals the in-process record of `prfit eval`
 //! bit for bit except `eval_us`. The layout and detail objects come from
 //! [`prfit_core::report`], the same builders `prfit layout --json` and `prfit eval --json` use.
+//!
+//! Loading checks the memory budget (`max_model_bytes`, [`FactoryContext::max_model_bytes`]):
+//! a model whose workspaces for all pool threads plus the model itself exceed it is refused with
+//! `model_error` naming the numbers, so a task with a tiny `ts` or many reference points cannot
+//! make a worker's workspace allocation abort the server.
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use prfit_core::evaluation::model::RECORD_EXTRAS;
 use prfit_core::evaluation::{Model, Workspace, evaluate_detail, evaluate_record};
+use prfit_core::memory::MemoryBudget;
 use prfit_core::report::{Names, ParticleJson, layout_value};
 use prfit_core::robot::catalog::Catalog;
 use prfit_core::task::{Task, parse_task_file};
@@ -150,6 +156,9 @@ impl ModelFactory for CoreFactory {
         let source = description.split_once('\n').map_or(BUILTIN_TASK, |(_, s)| s);
         let model = Model::compile(&request.structure, task, source)
             .map_err(|e| ModelError::Compile(e.to_string()))?;
+        MemoryBudget::new(ctx.max_model_bytes)
+            .check(model.memory_need(ctx.threads))
+            .map_err(|e| ModelError::Compile(format!("{e} (server setting `max_model_bytes`)")))?;
         Ok(Arc::new(CoreModel::new(model, description.to_owned(), ctx.threads)))
     }
 }
@@ -163,7 +172,20 @@ mod tests {
     fn load(structure: &str, task: &str) -> Result<Arc<dyn Evaluator>, ModelError> {
         let req = LoadModel { structure: structure.into(), task: task.into(), options: Default::default() };
         let d = CoreFactory.describe(&req)?;
-        CoreFactory.load(&req, &d, &FactoryContext { threads: 1 })
+        CoreFactory.load(&req, &d, &FactoryContext { threads: 1, max_model_bytes: u64::MAX })
+    }
+
+    #[test]
+    fn load_checks_the_memory_budget_for_all_threads() {
+        let req = LoadModel::new("6-RUS:G6P4");
+        let d = CoreFactory.describe(&req).unwrap();
+        let need = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap().memory_need(4);
+        let ctx = |max_model_bytes| FactoryContext { threads: 4, max_model_bytes };
+        assert!(CoreFactory.load(&req, &d, &ctx(need.total())).is_ok());
+        let Err(ModelError::Compile(m)) = CoreFactory.load(&req, &d, &ctx(need.total() - 1)) else {
+            panic!("a model one byte over its budget must be refused");
+        };
+        assert!(m.contains("4 threads") && m.contains("max_model_bytes"), "{m}");
     }
 
     #[test]

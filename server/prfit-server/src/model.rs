@@ -102,6 +102,9 @@ pub trait Evaluator: Send + Sync {
 pub struct FactoryContext {
     /// Worker threads of the evaluation pool (size of per-thread workspace tables).
     pub threads: usize,
+    /// Memory budget of the model (bytes, `max_model_bytes`): its per-thread workspaces and
+    /// itself.
+    pub max_model_bytes: u64,
 }
 
 /// Compiles models for `load_model` (the hook for the real fitness model, see the module docs).
@@ -327,7 +330,13 @@ mod tests {
         assert!(f.describe(&LoadModel::new("null:x")).is_err());
         req.options.insert("bogus".into(), json!(1));
         assert!(matches!(f.describe(&req), Err(ModelError::InvalidOptions(_))));
-        let m = f.load(&LoadModel::new("null:4"), "null:4", &FactoryContext { threads: 1 }).unwrap();
+        let m = f
+            .load(
+                &LoadModel::new("null:4"),
+                "null:4",
+                &FactoryContext { threads: 1, max_model_bytes: u64::MAX },
+            )
+            .unwrap();
         assert_eq!(m.dimension(), 4);
     }
 

@@ -99,6 +99,7 @@ impl ServerState {
                 model_cache_capacity: self.registry.capacity() as u32,
                 models_loaded: self.registry.len() as u32,
                 pid: std::process::id(),
+                max_model_bytes: self.config.memory_budget().max_bytes(),
             }),
             ControlRequest::ListStructures => {
                 ok_reply(&ListStructuresReply { structures: self.factory.structures() })
@@ -146,7 +147,10 @@ impl ServerState {
             Some(m) => m,
             None => {
                 let t = std::time::Instant::now();
-                let ctx = FactoryContext { threads: self.threads };
+                let ctx = FactoryContext {
+                    threads: self.threads,
+                    max_model_bytes: self.config.memory_budget().max_bytes(),
+                };
                 let m = self.factory.load(load, &description, &ctx).map_err(model_error)?;
                 if let Some(evicted) = self.registry.insert(id, Arc::clone(&m)) {
                     info!(model_id = %format_model_id(evicted), "model evicted from cache");

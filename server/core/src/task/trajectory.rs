@@ -57,7 +57,11 @@ impl Default for TrajectoryLimits {
     }
 }
 
-/// Upper bound on the number of samples of one trajectory (guards against absurd inputs).
+/// Upper bound on the number of samples of one trajectory (guards against absurd inputs before
+/// any memory budget is known): the task's own samples stay below 1.7 GB, within
+/// [`crate::memory::MemoryBudget::FALLBACK_BYTES`]. The evaluation workspaces need about 6.5 kB
+/// per sample and thread, so the caller's [`crate::memory::MemoryBudget`] usually refuses a
+/// trajectory long before this limit (SPEC.md §10.2).
 pub const MAX_SAMPLES: usize = 10_000_000;
 
 /// Why a trajectory cannot be built (SPEC.md §4.1).
@@ -377,6 +381,12 @@ impl fmt::Display for Trajectory {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn sample_limit_keeps_the_task_below_1_7_gb() {
+        let bytes = bytes_of::<TrajectorySample>(MAX_SAMPLES);
+        assert!(bytes < 1_700_000_000, "{bytes}");
+    }
 
     fn deg(v: [f64; 6]) -> [f64; 6] {
         [v[0], v[1], v[2], v[3].to_radians(), v[4].to_radians(), v[5].to_radians()]
