@@ -38,6 +38,15 @@
 //!   (`sampled`|`exact`), `f1_segments` (`all`|`last`).
 //! * `[options]` `assembly`, `design_optimization`, `collision_diameter`,
 //!   `installspace_segment_points`, `self_collision`, `ik_random_starts`, `mode_selection`.
+//!
+//! Size limits: `n_circle` ≤ 10 000; at most [`super::definition::MAX_IK_POINTS`] reference
+//! points, key poses, and IK points in all (reference points plus distinct key poses); fewer than
+//! [`super::trajectory::MAX_SAMPLES`] trajectory samples (`≈ duration / ts`). Loading a model
+//! also checks its memory budget ([`crate::memory::MemoryBudget`]: `max_model_bytes` of the
+//! server, half the physical memory by default, the same default for `prfit eval`): every
+//! evaluation thread needs about 6.5 kB per trajectory sample and 56 kB per IK point
+//! ([`crate::evaluation::Workspace::bytes_for`]), so e.g. the HRC task with `ts = 6e-7`
+//! (9.2 million samples, 60 GB per thread) is refused at load.
 
 use nalgebra::Vector3;
 use toml::Value;
