@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use prfit_core::memory::{MEMINFO_PATH, MemoryBudget};
 use serde::{Deserialize, Serialize};
 
 use crate::registry::DEFAULT_MODEL_CACHE_CAPACITY;
@@ -27,11 +28,19 @@ pub const MIN_CONTROL_BYTES: usize = 4096;
 /// chunk_particles = 0            # particles per evaluation chunk, 0 = automatic (≈ 5 ms of compute)
 /// max_client_particles = 0       # particles queued or in flight per client port, 0 = 2 × max_batch_particles
 /// max_clients_per_process = 8    # client ports of one process with queued requests
+/// max_model_bytes = 0            # memory budget of one loaded model, 0 = half the physical memory
 /// ```
 ///
 /// `null_model` is for transport tests and benchmarks only: `null:<d>` with `sleep_us` lets any
 /// client keep the evaluation threads busy, so production servers leave it off
 /// (schema/README.md §5).
+///
+/// **Memory budget** (`max_model_bytes`, bytes): `load_model` computes what the model needs —
+/// one evaluation workspace per worker thread, which grows with the task's trajectory samples
+/// and IK points (about 6.5 kB per sample and 56 kB per point, `Workspace::bytes_for`), plus
+/// the model with its task — and answers `model_error` with the numbers when that exceeds the
+/// budget, before anything is allocated per thread. `0` takes half of `MemTotal` from
+/// `/proc/meminfo` (4 GiB when unreadable); `server_info` reports the effective value.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServerConfig {
@@ -65,6 +74,9 @@ pub struct ServerConfig {
     /// Client ports of one process (pid of the request's node) that may hold queued eval
     /// requests at once; a request from a further port gets `client_limit`.
     pub max_clients_per_process: usize,
+    /// Memory budget of one loaded model in bytes (workspaces of all threads plus the model);
+    /// 0 = half the physical memory ([`ServerConfig::memory_budget`]).
+    pub max_model_bytes: u64,
 }
 
 impl Default for ServerConfig {
@@ -81,6 +93,7 @@ impl Default for ServerConfig {
             chunk_particles: 0,
             max_client_particles: 0,
             max_clients_per_process: 8,
+            max_model_bytes: 0,
         }
     }
 }
@@ -166,6 +179,15 @@ impl ServerConfig {
         }
     }
 
+    /// Effective memory budget of one model: `max_model_bytes`, or for 0 half of the physical
+    /// memory ([`MemoryBudget::from_meminfo`]).
+    pub fn memory_budget(&self) -> MemoryBudget {
+        match self.max_model_bytes {
+            0 => MemoryBudget::from_meminfo(std::fs::read_to_string(MEMINFO_PATH).ok().as_deref()),
+            bytes => MemoryBudget::new(bytes),
+        }
+    }
+
     /// Effective number of worker threads.
     pub fn effective_threads(&self) -> usize {
         if self.threads > 0 {
@@ -189,6 +211,9 @@ mod tests {
         assert!(ServerConfig::from_toml("thread = 3\n", "x").is_err());
         assert!(ServerConfig::from_toml("max_batch_particles = 0\n", "x").is_err());
         assert!(ServerConfig { threads: 0, ..Default::default() }.effective_threads() >= 1);
+        let c = ServerConfig::from_toml("max_model_bytes = 1000000\n", "x").unwrap();
+        assert_eq!(c.memory_budget().max_bytes(), 1_000_000);
+        assert!(ServerConfig::default().memory_budget().max_bytes() > 0);
     }
 
     #[test]

@@ -137,6 +137,7 @@ impl ServerState {
                 max_control_bytes: self.config.max_control_bytes as u32,
                 null_model: self.config.null_model,
                 pid: std::process::id(),
+                max_model_bytes: self.config.memory_budget().max_bytes(),
             }),
             ControlRequest::ListStructures => {
                 let mut structures = self.factory.structures();
@@ -191,7 +192,10 @@ impl ServerState {
             Some(m) => m,
             None => {
                 let t = std::time::Instant::now();
-                let ctx = FactoryContext { threads: self.threads };
+                let ctx = FactoryContext {
+                    threads: self.threads,
+                    max_model_bytes: self.config.memory_budget().max_bytes(),
+                };
                 let m = self.factory.load(load, &description, &ctx).map_err(model_error)?;
                 if let Some(evicted) = self.registry.insert(id, Arc::clone(&m)) {
                     info!(model_id = %format_model_id(evicted), "model evicted from cache");

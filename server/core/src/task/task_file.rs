@@ -38,6 +38,15 @@
 //!   (`sampled`|`exact`), `f1_segments` (`all`|`last`).
 //! * `[options]` `assembly`, `design_optimization`, `collision_diameter`,
 //!   `installspace_segment_points`, `self_collision`, `ik_random_starts`, `mode_selection`.
+//!
+//! Size limits: `n_circle` ≤ 10 000; at most [`super::definition::MAX_IK_POINTS`] reference
+//! points, key poses, and IK points in all (reference points plus distinct key poses); fewer than
+//! [`super::trajectory::MAX_SAMPLES`] trajectory samples (`≈ duration / ts`). Loading a model
+//! also checks its memory budget ([`crate::memory::MemoryBudget`]: `max_model_bytes` of the
+//! server, half the physical memory by default, the same default for `prfit eval`): every
+//! evaluation thread needs about 6.5 kB per trajectory sample and 56 kB per IK point
+//! ([`crate::evaluation::Workspace::bytes_for`]), so e.g. the HRC task with `ts = 6e-7`
+//! (9.2 million samples, 60 GB per thread) is refused at load.
 
 use nalgebra::Vector3;
 use toml::Value;
@@ -722,6 +731,29 @@ mod tests {
         assert_eq!(e.key(), Some("trajectory.sequence[1]"));
         let e = err(&edit(&[("A1 = [0.1, 0, 1, 0, 15, 20]", "A1 = [0.1, 0, 1, 0, 90, 20]")]));
         assert_eq!(e.key(), Some("trajectory.poses.A1"));
+    }
+
+    #[test]
+    fn point_counts_are_bounded() {
+        use crate::task::definition::MAX_IK_POINTS;
+        let points = |n: usize| {
+            let list = vec!["[0, 0, 1, 0, 0, 0]"; n].join(", ");
+            format!("[task]\nmounting = \"floor\"\n[reference_points]\npoints = [{list}]\n")
+        };
+        assert_eq!(parse_task_file(&points(MAX_IK_POINTS)).unwrap().ik_points().len(), MAX_IK_POINTS);
+        let e = err(&points(MAX_IK_POINTS + 1));
+        assert_eq!(e.key(), Some("reference_points"));
+        assert!(
+            e.to_string().contains(&format!("{} reference points, limit {MAX_IK_POINTS}", MAX_IK_POINTS + 1)),
+            "{e}"
+        );
+        // The largest cylinder fits with the HRC key poses.
+        let big = edit(&[("n_circle = 8", "n_circle = 10000")]);
+        assert_eq!(parse_task_file(&big).unwrap().ik_points().len(), 2 * 10_001 + 6);
+        let trajectory = "[trajectory]\nposes = { a = [0, 0, 1, 0, 0, 0], b = [0.1, 0, 1, 0, 0, 0] }\n\
+                          sequence = [\"a\", \"b\"]\n";
+        let e = err(&format!("{}{trajectory}", points(MAX_IK_POINTS)));
+        assert!(e.to_string().contains("IK points"), "{e}");
     }
 
     #[test]

@@ -18,6 +18,8 @@
 
 use std::fmt;
 
+use crate::memory::{AllocError, bytes_of, try_with_capacity};
+
 /// Motion limits and sampling of the trajectory (SPEC.md §4.1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrajectoryLimits {
@@ -55,7 +57,11 @@ impl Default for TrajectoryLimits {
     }
 }
 
-/// Upper bound on the number of samples of one trajectory (guards against absurd inputs).
+/// Upper bound on the number of samples of one trajectory (guards against absurd inputs before
+/// any memory budget is known): the task's own samples stay below 1.7 GB, within
+/// [`crate::memory::MemoryBudget::FALLBACK_BYTES`]. The evaluation workspaces need about 6.5 kB
+/// per sample and thread, so the caller's [`crate::memory::MemoryBudget`] usually refuses a
+/// trajectory long before this limit (SPEC.md §10.2).
 pub const MAX_SAMPLES: usize = 10_000_000;
 
 /// Why a trajectory cannot be built (SPEC.md §4.1).
@@ -86,6 +92,9 @@ pub enum TrajectoryError {
     /// The sampling would exceed [`MAX_SAMPLES`].
     #[error("the trajectory would have about {0:.3e} samples (limit {MAX_SAMPLES}); increase `ts`")]
     TooManySamples(f64),
+    /// The samples cannot be allocated.
+    #[error(transparent)]
+    OutOfMemory(#[from] AllocError),
 }
 
 /// Value and time derivatives of the normalized profile `s(t)` (1/sⁿ).
@@ -262,7 +271,7 @@ impl Trajectory {
         }
 
         let ts = limits.ts;
-        let mut samples = Vec::with_capacity(total as usize + 1);
+        let mut samples = try_with_capacity("trajectory samples", total as usize + 1)?;
         samples.push(TrajectorySample {
             t: 0.0,
             x: sequence[0],
@@ -304,6 +313,14 @@ impl Trajectory {
             });
         }
         Ok(Self { samples, key_poses, sequence: order, segments, limits: *limits })
+    }
+
+    /// Heap bytes of the samples, key poses, sequence and segments.
+    pub fn heap_bytes(&self) -> u64 {
+        bytes_of::<TrajectorySample>(self.samples.capacity())
+            + bytes_of::<[f64; 6]>(self.key_poses.capacity())
+            + bytes_of::<usize>(self.sequence.capacity())
+            + bytes_of::<TrajectorySegment>(self.segments.capacity())
     }
 
     /// All samples in time order; sample n is at `t = n·Ts`.
@@ -364,6 +381,12 @@ impl fmt::Display for Trajectory {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn sample_limit_keeps_the_task_below_1_7_gb() {
+        let bytes = bytes_of::<TrajectorySample>(MAX_SAMPLES);
+        assert!(bytes < 1_700_000_000, "{bytes}");
+    }
 
     fn deg(v: [f64; 6]) -> [f64; 6] {
         [v[0], v[1], v[2], v[3].to_radians(), v[4].to_radians(), v[5].to_radians()]
