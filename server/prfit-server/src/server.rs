@@ -839,4 +839,3 @@ pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutd
     info!(batches = s.batches, particles = s.particles, compute_s = s.compute_s, "prfit-server stopped");
     Ok(reason)
 }
-

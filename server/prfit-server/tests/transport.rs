@@ -28,6 +28,14 @@ fn log_id() -> u64 {
     NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
+/// A spawned `prfit-server`; stopped (SIGTERM, then SIGKILL) and reaped on drop. Its log goes to a file that is
+/// printed if the test panics.
+struct ServerGuard {
+    child: Option<Child>,
+    log: PathBuf,
+    config: Option<PathBuf>,
+}
+
 impl ServerGuard {
     fn spawn(service: &str, config: Option<&str>) -> Self {
         let log = std::env::temp_dir().join(format!("{service}-{}.log", log_id()));
