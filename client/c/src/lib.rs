@@ -686,7 +686,7 @@ mod tests {
                 assert!(p.code() <= -100, "client-side {p:?} collides with the wire range");
             }
         }
-        assert_eq!(static_str(prfit_status_name(-11)), "unknown");
+        assert_eq!(static_str(prfit_status_name(-14)), "unknown");
         assert_eq!(static_str(prfit_status_name(1)), "unknown");
     }
 
