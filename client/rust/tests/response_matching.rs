@@ -6,7 +6,7 @@
 //!
 //! Binaries: the server from the target directory of this test (`target/<profile>/prfit-server`,
 //! build it first with `cargo build --release -p prfit-server`) and the example `eval_loop` of this
-//! crate, which the test builds (`cargo build -p prfit-client --example eval_loop`, same profile).
+//! crate, which `cargo test` builds before it runs the tests.
 //! The real structure `6-RUS:G6P4` is used throughout (no `null:` model, so no `--null-model`).
 
 use std::path::{Path, PathBuf};
@@ -29,20 +29,18 @@ const OWN_PARTICLES: usize = 64;
 /// Pause between "the client is about to send" and killing it: the request is on its way.
 const SEND_GRACE: Duration = Duration::from_millis(400);
 
-/// The example `eval_loop`, (re)built once per test run so it is never stale.
+/// The example `eval_loop` of this package. `cargo test` builds a package's examples before it
+/// runs its tests, with the same features as the test itself, so the binary is never stale here;
+/// building it from inside the test would resolve other features and rebuild the dependencies.
 fn eval_loop_binary() -> &'static Path {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
     PATH.get_or_init(|| {
-        let dir = profile_dir();
-        let mut cmd = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
-        cmd.args(["build", "-p", "prfit-client", "--example", "eval_loop"]);
-        if dir.file_name().is_some_and(|n| n == "release") {
-            cmd.arg("--release");
-        }
-        let status = cmd.status().expect("run cargo build --example eval_loop");
-        assert!(status.success(), "building the example eval_loop failed");
-        let path = dir.join("examples").join(format!("eval_loop{}", std::env::consts::EXE_SUFFIX));
-        assert!(path.is_file(), "{} missing after the build", path.display());
+        let path = profile_dir().join("examples").join(format!("eval_loop{}", std::env::consts::EXE_SUFFIX));
+        assert!(
+            path.is_file(),
+            "{} missing: run this test through `cargo test -p prfit-client`, which builds the examples",
+            path.display()
+        );
         path
     })
 }
