@@ -45,21 +45,45 @@ fn eval_loop_binary() -> &'static Path {
     })
 }
 
+/// How the server evaluates the abandoned batch.
+#[derive(Clone, Copy)]
+enum Chunking {
+    /// The whole batch as one chunk: the server notices no disconnect before the batch is done
+    /// and sends the orphaned response, as a server without chunking does. This is the case the
+    /// client's checks must catch.
+    Whole,
+    /// The server's automatic chunks: it checks between chunks whether the client is still
+    /// connected and drops an abandoned batch; an orphan reaches a client only by a race.
+    Automatic,
+}
+
 /// A server on a unique service, with the model compiled.
 struct Server(ServerProcess);
 
 impl Server {
-    fn start(tag: &str) -> Self {
-        let server = Self(ServerProcess::spawn(
-            format!("prfit-match-{tag}-{}", std::process::id()),
-            &["--threads", "2"],
-        ));
+    fn start(tag: &str, chunking: Chunking) -> Self {
+        let service = format!("prfit-match-{tag}-{}", std::process::id());
+        let config = std::env::temp_dir().join(format!("{service}.toml"));
+        let chunk = match chunking {
+            Chunking::Whole => 1 << 20,
+            Chunking::Automatic => 0,
+        };
+        std::fs::write(&config, format!("chunk_particles = {chunk}\n")).expect("server config");
+        let config = config.display().to_string();
+        let server = Self(ServerProcess::spawn(service, &["--threads", "2", "--config", &config]));
         // Wait until it serves and compile the model once, outside the scenarios.
         server
             .client(Duration::from_secs(60))
             .load_model(STRUCTURE, "hrc", Default::default())
             .expect("load");
         server
+    }
+
+    /// Batches the server stopped because their client disconnected or their deadline passed
+    /// (`stats` status `cancelled`).
+    fn cancelled_batches(&self) -> u64 {
+        let stats = self.client(Duration::from_secs(30)).stats(false).expect("stats");
+        stats.batch_status.iter().filter(|s| s.status == "cancelled").map(|s| s.count).sum()
     }
 
     fn service(&self) -> &str {
@@ -215,7 +239,7 @@ fn start_long_batch(server: &Server, dir: &Path, extra: &[&str]) -> Child {
 
 fn killed_client_leaves_no_records_behind(signal: &str) {
     let tag = signal.trim_start_matches('-').to_lowercase();
-    let server = Server::start(&tag);
+    let server = Server::start(&tag, Chunking::Whole);
     let dir = scratch(&tag);
     let mut first = start_long_batch(&server, &dir, &[]);
     let status = Command::new("kill").args([signal, &first.id().to_string()]).status().expect("kill");
@@ -237,7 +261,7 @@ fn orphan_of_a_sigtermed_client_is_discarded() {
 
 #[test]
 fn orphan_of_a_timed_out_client_is_discarded() {
-    let server = Server::start("timeout");
+    let server = Server::start("timeout", Chunking::Whole);
     let dir = scratch("timeout");
     let first = start_long_batch(&server, &dir, &["--deadline", "0.2"]);
     let out = first.wait_with_output().expect("reap the first client");
@@ -247,16 +271,17 @@ fn orphan_of_a_timed_out_client_is_discarded() {
     next_client_gets_its_own_records(&server, &dir);
 }
 
-/// Clients connect and disconnect in sequence on one server, each taking the connection slot of
-/// the one before; every second one abandons a batch of [`SLOT_ORPHAN`] valid particles after
-/// 100 ms (a request without server-side deadline, so that the server computes all of it). The
-/// others get exactly their own records and between them discard the abandoned batches.
+/// Clients connect and disconnect in sequence on one server with its automatic chunking, each
+/// taking the connection slot of the one before; every second one abandons a batch of
+/// [`SLOT_ORPHAN`] valid particles after 100 ms (a request without server-side deadline). The
+/// others get exactly their own records, and the abandoned batches were seen: dropped by the
+/// server (client gone between chunks) or their responses discarded by a later client.
 #[test]
 fn clients_reusing_a_connection_slot_get_their_own_records() {
     const CLIENTS: usize = 8;
     const SLOT_ORPHAN: usize = 32;
     const N: usize = 16;
-    let server = Server::start("reuse");
+    let server = Server::start("reuse", Chunking::Automatic);
     let (mut discarded, mut abandoned) = (0, 0);
     for k in 0..CLIENTS {
         let mut client = server.client(Duration::from_secs(120));
@@ -277,8 +302,9 @@ fn clients_reusing_a_connection_slot_get_their_own_records() {
         }
         discarded += client.discarded_responses();
     }
+    let dropped = server.cancelled_batches();
     assert!(
-        abandoned > 0 && discarded >= 1,
-        "{discarded} responses discarded after {abandoned} abandoned batches"
+        abandoned > 0 && discarded + dropped >= 1,
+        "{abandoned} abandoned batches: {dropped} dropped by the server, {discarded} responses discarded"
     );
 }
