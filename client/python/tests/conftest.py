@@ -25,7 +25,7 @@ class Server:
     """A spawned `prfit-server --service <unique> --null-model` (the tests use the `null:<d>`
     transport dummy); stopped with SIGTERM (then SIGKILL) and reaped."""
 
-    def __init__(self, log_dir: Path, threads: int = 2):
+    def __init__(self, log_dir: Path, threads: int = 2, config: str | None = None):
         binary = server_binary()
         if not binary.is_file():
             pytest.fail(
@@ -35,9 +35,14 @@ class Server:
             )
         self.service = f"prfit-pytest-{os.getpid()}-{uuid.uuid4().hex[:10]}"
         self.log_path = log_dir / f"{self.service}.log"
+        args = [str(binary), "--service", self.service, "--threads", str(threads), "--null-model"]
+        if config is not None:
+            config_path = log_dir / f"{self.service}.toml"
+            config_path.write_text(config)
+            args += ["--config", str(config_path)]
         with open(self.log_path, "wb") as log:
             self.proc: subprocess.Popen | None = subprocess.Popen(
-                [str(binary), "--service", self.service, "--threads", str(threads), "--null-model"],
+                args,
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
                 stderr=log,
@@ -82,8 +87,8 @@ def spawn(tmp_path_factory) -> Iterator:
     started: list[Server] = []
     log_dir = tmp_path_factory.mktemp("prfit-server-logs")
 
-    def start(threads: int = 2) -> Server:
-        s = Server(log_dir, threads)
+    def start(threads: int = 2, config: str | None = None) -> Server:
+        s = Server(log_dir, threads, config)
         started.append(s)
         return s
 
@@ -102,6 +107,16 @@ def server(spawn) -> Server:
 def fresh_server(spawn) -> Iterator[Server]:
     """A server of its own for tests that kill it or keep it busy."""
     s = spawn()
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def whole_batch_server(spawn) -> Iterator[Server]:
+    """A server of its own that evaluates every batch as one chunk (config `chunk_particles`):
+    it notices a vanished client only after the batch, like a server without chunking, so the
+    response of an abandoned batch is sent and reaches whichever client holds the slot next."""
+    s = spawn(config="chunk_particles = 1048576\n")
     yield s
     s.stop()
 

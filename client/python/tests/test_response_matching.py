@@ -124,17 +124,17 @@ def next_client_gets_its_own_records(server, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["sigkill", "sigterm"])
-def test_orphan_of_a_killed_client_is_discarded(fresh_server, tmp_path, sig):
-    first = start_long_batch(fresh_server, tmp_path, deadline=120.0)
+def test_orphan_of_a_killed_client_is_discarded(whole_batch_server, tmp_path, sig):
+    first = start_long_batch(whole_batch_server, tmp_path, deadline=120.0)
     first.send_signal(sig)
     assert first.wait(timeout=30) == -sig
     first.stderr.close()
-    next_client_gets_its_own_records(fresh_server, tmp_path)
+    next_client_gets_its_own_records(whole_batch_server, tmp_path)
 
 
-def test_orphan_of_a_timed_out_client_is_discarded(fresh_server, tmp_path):
-    first = start_long_batch(fresh_server, tmp_path, deadline=0.2)
+def test_orphan_of_a_timed_out_client_is_discarded(whole_batch_server, tmp_path):
+    first = start_long_batch(whole_batch_server, tmp_path, deadline=0.2)
     _, stderr = first.communicate(timeout=60)
     assert first.returncode == 3, stderr.decode()
-    next_client_gets_its_own_records(fresh_server, tmp_path)
+    next_client_gets_its_own_records(whole_batch_server, tmp_path)
 
