@@ -2,8 +2,10 @@
 //! `prfit_server::state::ServerState::handle_control` on the production model factory
 //! ([`CoreFactory`]: `prfit-core` fitness models and the `null:<d>` dummy).
 //!
-//! The input is up to [`MAX_COMMANDS`] payloads, one per line, handled in order by one fresh state
-//! (empty model cache and statistics), so one input can load a model and then use it. In a
+//! The input is up to [`MAX_COMMANDS`] payloads, one per line, handled in order, so one input can
+//! load a model and then use it. The state lives for the whole run like the server's: its model
+//! cache spares recompiling a fitness model for every input (a crash found with a warm cache
+//! replays on a fresh one, since a cached model equals a recompiled one). In a
 //! payload, `@model` stands for the `model_id` of the last successful `load_model` of the input
 //! (the id is a hash the fuzzer cannot guess). `load_model` requests with the dummy's busy-wait
 //! option `sleep_us` are skipped: a long wait is that option's purpose.
@@ -17,9 +19,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use libfuzzer_sys::fuzz_target;
 use prfit_schema::BatchStatus;
 use prfit_schema::control::ControlRequest;
-use prfit_server::registry::ModelRegistry;
 use prfit_server::state::ServerState;
-use prfit_server::stats::ServerStats;
 use prfit_server::{CoreFactory, ServerConfig};
 use serde_json::Value;
 
@@ -60,8 +60,6 @@ fn sleeps(payload: &[u8]) -> bool {
 fuzz_target!(|data: &[u8]| {
     let mut guard = state().lock().unwrap_or_else(|e| e.into_inner());
     let state = &mut *guard;
-    state.registry = ModelRegistry::new(state.config.model_cache_capacity);
-    state.stats = ServerStats::new();
     let mut model_id = String::from("0000000000000000");
     for line in data.split(|&b| b == b'\n').take(MAX_COMMANDS) {
         let payload = substitute(line, &model_id);

@@ -26,7 +26,7 @@ use prfit_server::{CoreFactory, Evaluator, FactoryContext, ModelFactory};
 const STRUCTURES: [&str; 5] = ["null:1", "null:3", "null:17", "6-RUS:G6P4", "6-RRRS:G6P4"];
 /// Largest batch evaluated on a dummy / on a fitness model (keeps one input well below 1 s).
 const MAX_NULL_PARTICLES: usize = 64;
-const MAX_CORE_PARTICLES: usize = 4;
+const MAX_CORE_PARTICLES: usize = 2;
 /// Worker threads of the evaluation pool (more than one, so batches really split).
 const THREADS: usize = 2;
 
@@ -158,7 +158,8 @@ fuzz_target!(|input: Input| {
             assert_eq!(stage, "invalid_input", "particle {i}: {row:?}");
             assert_eq!(record.fval(), FVAL_INVALID_INPUT);
         }
-        evaluate_particle(model.as_ref(), row, &mut serial);
+        // On a pool worker, like the batch: the model's per-worker scratch is reused.
+        fx.pool.install(|| evaluate_particle(model.as_ref(), row, &mut serial));
         let serial = Record::new(layout, &serial).expect("serial record width");
         for k in (0..w).filter(|&k| k != RecordLayout::EVAL_US) {
             assert_eq!(
