@@ -430,7 +430,7 @@ impl BodyMask {
 
     /// From body numbers; `None` if a number exceeds 6.
     pub fn from_bodies(bodies: &[usize]) -> Option<Self> {
-        bodies.iter().try_fold(BodyMask(0), |m, &b| (b < NUM_BODIES).then_some(BodyMask(m.0 | 1 << b)))
+        bodies.iter().try_fold(BodyMask(0), |m, &b| (b < NUM_BODIES).then(|| BodyMask(m.0 | 1 << b)))
     }
 
     /// Whether `body` (0..6) is permitted.
