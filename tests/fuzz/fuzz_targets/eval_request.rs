@@ -24,8 +24,9 @@ use prfit_server::{CoreFactory, Evaluator, FactoryContext, ModelFactory};
 
 /// Models in the registry: transport dummies, then fitness models (HRC task).
 const STRUCTURES: [&str; 5] = ["null:1", "null:3", "null:17", "6-RUS:G6P4", "6-RRRS:G6P4"];
-/// Largest batch evaluated on a dummy / on a fitness model (keeps one input well below 1 s).
+/// Largest batch limit for a dummy model.
 const MAX_NULL_PARTICLES: usize = 64;
+/// Largest batch limit for a fitness model (one in-bounds particle costs ~0.1 s instrumented).
 const MAX_CORE_PARTICLES: usize = 2;
 /// Worker threads of the evaluation pool (more than one, so batches really split).
 const THREADS: usize = 2;
@@ -117,7 +118,7 @@ fuzz_target!(|input: Input| {
         PayloadLen::Exact => n.saturating_mul(d),
         PayloadLen::Raw(len) => len as usize,
     };
-    let core = fx.ids.get(usize::from(input.model)).is_some_and(|_| usize::from(input.model) >= 3);
+    let core = STRUCTURES.get(usize::from(input.model)).is_some_and(|s| !s.starts_with("null:"));
     let cap = if core { MAX_CORE_PARTICLES } else { MAX_NULL_PARTICLES };
     let max_batch = usize::from(input.max_batch_particles) % (cap + 1);
 
