@@ -18,7 +18,7 @@ use prfit_schema::control::LoadModel;
 use prfit_schema::{
     EvalRequestHeader, FVAL_INVALID_INPUT, PROTOCOL_VERSION, Record, RecordLayout, model_id_of,
 };
-use prfit_server::batch::{evaluate_batch, evaluate_particle, validate_request};
+use prfit_server::batch::{ValidRequest, evaluate_batch, evaluate_particle, validate_request};
 use prfit_server::registry::ModelRegistry;
 use prfit_server::{CoreFactory, Evaluator, FactoryContext, ModelFactory};
 
@@ -42,7 +42,7 @@ fn fixture() -> &'static Mutex<Fixture> {
     FIXTURE.get_or_init(|| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(THREADS).build().expect("pool");
         let mut registry = ModelRegistry::new(STRUCTURES.len());
-        let ctx = FactoryContext { threads: THREADS };
+        let ctx = FactoryContext { threads: THREADS, max_model_bytes: u64::MAX };
         let ids = STRUCTURES
             .iter()
             .map(|s| {
@@ -122,7 +122,7 @@ fuzz_target!(|input: Input| {
     let cap = if core { MAX_CORE_PARTICLES } else { MAX_NULL_PARTICLES };
     let max_batch = usize::from(input.max_batch_particles) % (cap + 1);
 
-    let Ok(model) = validate_request(&header, payload_len, max_batch, &mut fx.registry, input.now_unix_ns)
+    let Ok(ValidRequest { model, .. }) = validate_request(&header, payload_len, max_batch, &mut fx.registry, input.now_unix_ns)
     else {
         return;
     };
