@@ -418,4 +418,27 @@ mod tests {
         assert_eq!(info.fields[8], "g:g1");
         assert_eq!(info.layout().width(), 9);
     }
+
+    /// JSON numbers in control commands (`evaluate_detail` parameters, layout bounds, task
+    /// values) parse to exactly the `f64` they were printed from, in every build of every crate
+    /// (serde_json `float_roundtrip`, enabled once for the workspace). Without it about 30 % of
+    /// these random doubles come back off by an ulp or two.
+    #[test]
+    fn json_floats_round_trip_exactly() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut off = 0;
+        for _ in 0..200_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let x = f64::from_bits(state);
+            if !x.is_finite() {
+                continue;
+            }
+            let text = serde_json::to_string(&x).unwrap();
+            let back: f64 = serde_json::from_str(&text).unwrap();
+            off += usize::from(back.to_bits() != x.to_bits());
+        }
+        assert_eq!(off, 0, "{off} values did not round-trip through JSON");
+    }
 }

@@ -71,6 +71,11 @@ type ControlPort = IoxClient<Svc, [u8], ControlHeader, [u8], ControlHeader>;
 pub const DEFAULT_DEADLINE: Duration = Duration::from_secs(600);
 /// Longest single wait on the listener before re-checking the response queue.
 const WAIT_SLICE: Duration = Duration::from_millis(100);
+/// How long a request the server has let go of is still polled for its response before the
+/// server counts as gone.
+const DISCONNECT_GRACE: Duration = Duration::from_millis(100);
+/// Poll interval during [`DISCONNECT_GRACE`].
+const DISCONNECT_POLL: Duration = Duration::from_millis(2);
 /// Interval of dead-node cleanup while waiting (detects a killed server before the deadline).
 const CLEANUP_INTERVAL: Duration = Duration::from_millis(500);
 /// Pause between attempts to open the services.
@@ -588,8 +593,19 @@ impl Client {
                 let _ = self.node.try_cleanup_dead_nodes();
             }
             if !connected() {
-                // The server dropped the request: either it answered in between or it is gone.
-                return drain(self)?.ok_or(ClientError::ServerGone);
+                // The server dropped the request: either it answered in between (the response may
+                // take a moment to become receivable, e.g. while its data segment is mapped) or
+                // it is gone.
+                let grace = Instant::now() + DISCONNECT_GRACE;
+                loop {
+                    if let Some(r) = drain(self)? {
+                        return Ok(r);
+                    }
+                    if Instant::now() >= grace {
+                        return Err(ClientError::ServerGone);
+                    }
+                    ipc!("waiting on response_ready", self.listener.timed_wait(|_| {}, DISCONNECT_POLL))?;
+                }
             }
             let slice = (deadline_at - now).min(WAIT_SLICE);
             ipc!("waiting on response_ready", self.listener.timed_wait(|_| {}, slice))?;

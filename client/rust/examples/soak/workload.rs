@@ -129,6 +129,8 @@ fn classify(e: ClientError) -> Outcome {
     let documented = |code: i32| BatchStatus::from_code(code).is_ok_and(|s| DOCUMENTED.contains(&s));
     match e {
         ClientError::Timeout(_) => Outcome::Timeout,
+        // The deadline passed while the batch waited or was evaluated (its prefix is dropped).
+        ClientError::Cancelled { .. } => Outcome::Status(BatchStatus::Cancelled.name().to_owned()),
         ClientError::Batch(s) if DOCUMENTED.contains(&s) => Outcome::Status(s.name().to_owned()),
         ClientError::Command(ref b) if documented(b.code) => Outcome::Status(b.status.clone()),
         // A wrong status, a wrong id or a malformed response: the answer to another request.
