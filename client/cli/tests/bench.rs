@@ -10,7 +10,7 @@ mod support;
 use std::process::{Command, Output};
 
 use serde_json::Value;
-use support::Server;
+use support::start_server;
 
 fn prfit(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_prfit")).args(args).output().expect("run prfit")
@@ -81,7 +81,7 @@ fn bench_in_process_reports_consistent_json() {
 
 #[test]
 fn bench_against_a_server_reports_round_trips_and_stages() {
-    let server = Server::start("null");
+    let server = start_server("null", 1);
     let (repeat, warmup, batches) = (200u64, 20u64, [64u64, 8]);
     let r = json(&[
         "bench",

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use prfit_core::task::HRC_TASK_TOML;
 use serde_json::Value;
-use support::Server;
+use support::start_server;
 
 const STRUCTURE: &str = "6-RUS:G6P4";
 
@@ -327,7 +327,7 @@ fn lone_prfit(dir: &Path) -> PathBuf {
 #[test]
 fn synth_attaches_to_a_running_server_without_the_server_binary() {
     let dir = TempDir::new("synth");
-    let server = Server::start("synth-attach");
+    let server = start_server("synth-attach", 1);
     let exe = lone_prfit(&dir.0);
     let args = ["synth", "--particles", "4", "--iterations", "1", "--structures", STRUCTURE, "--seed", "1"];
     let child = Command::new(&exe)

@@ -2,44 +2,14 @@
 //! JSON of the same particles is identical with and without `--server`, except `eval_us`.
 //!
 //! The server binary is taken from the target directory of this test (`target/<profile>/
-//! prfit-server`); build it first (`cargo build -p prfit-server`).
+//! prfit-server`); build it first (`cargo build --release -p prfit-server`).
 
-use std::path::PathBuf;
-use std::process::{Child, Command, Output, Stdio};
-use std::time::Duration;
+mod support;
+
+use std::process::{Command, Output};
 
 use serde_json::Value;
-
-/// `target/<profile>/prfit-server`, next to the `deps` directory of this test binary.
-fn server_binary() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe.parent().and_then(|deps| deps.parent()).expect("target/<profile> directory");
-    let path = dir.join(format!("prfit-server{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        path.is_file(),
-        "prfit-server binary not found at {} — build it first with `cargo build -p prfit-server` \
-         (same profile and target directory as this test)",
-        path.display()
-    );
-    path
-}
-
-/// A spawned server, killed and reaped on drop.
-struct Server(Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = Command::new("kill").args(["-TERM", &self.0.id().to_string()]).status();
-        for _ in 0..100 {
-            if matches!(self.0.try_wait(), Ok(Some(_))) {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+use support::start_server;
 
 fn prfit(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_prfit")).args(args).output().expect("run prfit")
@@ -66,16 +36,8 @@ fn csv_row(p: &[f64]) -> String {
 
 #[test]
 fn eval_through_the_server_equals_in_process() {
-    let service = format!("prfit-cli-test-{}", std::process::id());
-    let _server = Server(
-        Command::new(server_binary())
-            .args(["--service", &service, "--threads", "2"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("spawn prfit-server"),
-    );
+    let server = start_server("eval", 2);
+    let service = server.service.clone();
 
     let layout = json(&["layout", "--structure", "6-RUS:G6P4", "--json"]);
     let bounds: Vec<(f64, f64)> = layout["parameters"]
