@@ -227,25 +227,38 @@ mod tests {
         ServerState::new(config, Arc::new(NullFactory)).unwrap()
     }
 
-    /// Log output of `f` (tracing `fmt` subscriber writing into a buffer, no ANSI colours).
-    fn captured_log(f: impl FnOnce()) -> String {
-        #[derive(Clone, Default)]
-        struct Buf(Arc<std::sync::Mutex<Vec<u8>>>);
-        impl std::io::Write for Buf {
-            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-                self.0.lock().unwrap().extend_from_slice(b);
-                Ok(b.len())
-            }
-            fn flush(&mut self) -> std::io::Result<()> {
-                Ok(())
-            }
+    thread_local! {
+        /// Log output of the calling thread while [`captured_log`] runs.
+        static CAPTURE: std::cell::RefCell<Option<Vec<u8>>> = const { std::cell::RefCell::new(None) };
+    }
+
+    /// Writer of the test subscriber: appends to the calling thread's [`CAPTURE`], if any.
+    struct ThreadCapture;
+
+    impl std::io::Write for ThreadCapture {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            CAPTURE.with(|c| c.borrow_mut().as_mut().map(|v| v.extend_from_slice(b)));
+            Ok(b.len())
         }
-        let buf = Buf::default();
-        let writer = buf.clone();
-        let subscriber =
-            tracing_subscriber::fmt().with_ansi(false).with_writer(move || writer.clone()).finish();
-        tracing::subscriber::with_default(subscriber, f);
-        String::from_utf8(buf.0.lock().unwrap().clone()).unwrap()
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// Log output that `f` writes on this thread (tracing `fmt` subscriber, no ANSI colours).
+    /// The subscriber is the process-wide default, installed once: a scoped one races with the
+    /// callsite interest cache of tests running on other threads and may see nothing.
+    fn captured_log(f: impl FnOnce()) -> String {
+        static INSTALL: std::sync::Once = std::sync::Once::new();
+        INSTALL.call_once(|| {
+            let subscriber =
+                tracing_subscriber::fmt().with_ansi(false).with_writer(|| ThreadCapture).finish();
+            tracing::subscriber::set_global_default(subscriber).expect("no other global subscriber");
+        });
+        CAPTURE.with(|c| *c.borrow_mut() = Some(Vec::new()));
+        f();
+        let bytes = CAPTURE.with(|c| c.borrow_mut().take()).unwrap_or_default();
+        String::from_utf8(bytes).unwrap()
     }
 
     #[test]
