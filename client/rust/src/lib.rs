@@ -621,8 +621,22 @@ impl Client {
 
     /// Sends raw control payload bytes (normally one JSON object) and returns the reply body.
     /// Replies with another `request_id` are discarded (schema/README.md §6).
+    ///
+    /// Control commands are idempotent, so a command whose request the server let go of without
+    /// a receivable reply (a reply lost in transit, e.g. while a grown data segment is mapped)
+    /// is sent once more before [`ClientError::ServerGone`] is reported.
     pub fn control_raw(&mut self, body: &[u8]) -> Result<Value, ClientError> {
         let deadline_at = Instant::now() + self.deadline;
+        match self.control_once(body, deadline_at) {
+            Err(ClientError::ServerGone) => {
+                tracing::warn!("control reply lost in transit: sending the command once more");
+                self.control_once(body, deadline_at)
+            }
+            r => r,
+        }
+    }
+
+    fn control_once(&mut self, body: &[u8], deadline_at: Instant) -> Result<Value, ClientError> {
         let request_id = self.request_ids.next();
         let mut req = ipc!("loaning a control request", self.control.loan_slice_uninit(body.len()))?;
         *req.user_header_mut() = ControlHeader {

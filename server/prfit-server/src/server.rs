@@ -59,6 +59,11 @@ const TICK: Duration = Duration::from_secs(1);
 /// with all its active requests (QoS, README §1).
 const QUEUE_CAPACITY: usize = 2 * qos::MAX_CLIENTS * qos::MAX_ACTIVE_REQUESTS_PER_CLIENT;
 
+/// Initial control response capacity in bytes: above the largest `load_model` reply, so that the
+/// response segment does not grow (and clients need not remap it) in normal operation; larger
+/// replies (`evaluate_detail`) grow it by powers of two.
+const CONTROL_INITIAL_SLICE_BYTES: usize = 64 * 1024;
+
 /// Fatal server error (setup failed or the event loop broke).
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -297,7 +302,7 @@ fn setup(node: &Node<Ipc>, cfg: &ServerConfig) -> Result<Ports, ServerError> {
             control_service
                 .server_builder()
                 .max_loaned_responses_per_request(1)
-                .initial_max_slice_len(4096)
+                .initial_max_slice_len(CONTROL_INITIAL_SLICE_BYTES)
                 .allocation_strategy(AllocationStrategy::PowerOfTwo)
                 .create()
         },
