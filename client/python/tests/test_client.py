@@ -479,9 +479,9 @@ def test_real_model_matches_cli_bit_for_bit(server, tmp_path):
     try:
         model = c.load_model(REAL_STRUCTURE, "hrc")
     except prfit.ModelError as e:
-        pytest.skip(f"the server does not know real structures yet ({c.list_structures()}): {e}")
+        pytest.fail(f"the server cannot load {REAL_STRUCTURE} ({c.list_structures()}): {e}", pytrace=False)
     if not cli_binary().is_file():
-        pytest.skip(f"CLI binary {cli_binary()} not built (cargo build --release -p prfit-cli)")
+        pytest.fail(f"CLI binary {cli_binary()} not built (cargo build --release -p prfit-cli)", pytrace=False)
     help_text = subprocess.run(
         [str(cli_binary()), "eval", "--help"], check=False, capture_output=True, text=True
     ).stdout

@@ -93,10 +93,10 @@ def test_two_rust_and_two_python_clients_get_their_own_results(spawn, tmp_path):
         try:
             real = c.load_model(REAL, "hrc")
         except prfit.ModelError as e:
-            pytest.skip(f"the server does not know real structures: {e}")
+            pytest.fail(f"the server cannot load the real structure {REAL}: {e}", pytrace=False)
         null = c.load_model(NULL)
     if not cli_binary().is_file():
-        pytest.skip(f"CLI binary {cli_binary()} not built (cargo build --release -p prfit-cli)")
+        pytest.fail(f"CLI binary {cli_binary()} not built (cargo build --release -p prfit-cli)", pytrace=False)
     rust = eval_loop_binary()
 
     # Own particle sets per client: real ones uniform in the layout bounds, null ones in [-1, 1].
