@@ -485,8 +485,7 @@ def test_real_model_matches_cli_bit_for_bit(server, tmp_path):
     help_text = subprocess.run(
         [str(cli_binary()), "eval", "--help"], check=False, capture_output=True, text=True
     ).stdout
-    if "--params" not in help_text:
-        pytest.skip("the CLI has no `prfit eval` yet")
+    assert "--params" in help_text, f"`prfit eval --help` lacks --params:\n{help_text}"
     assert model.dim == len(model.layout["parameters"]) == 13
     rng = np.random.default_rng(20240601)
     lo, hi = model.lower, model.upper
