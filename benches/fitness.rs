@@ -1,4 +1,4 @@
-//! Criterion benches of the per-particle fitness cost on the built-in HRC task (SPEC.md §10.3):
+//! Criterion benches of the per-particle fitness cost on the built-in HRC task (docs/model.md §10.3):
 //!
 //! * `abort/<structure>/<stage>`: seeded uniform random particles within the layout bounds of
 //!   `6-RUS:G6P4` and `6-RRRS:G6P4`, classified once by the stage at which they end; each bench

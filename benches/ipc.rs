@@ -1,4 +1,4 @@
-//! Criterion benches of the IPC path against a real `prfit-server` process (SPEC.md §9, §10.3):
+//! Criterion benches of the IPC path against a real `prfit-server` process (docs/model.md §9, §10.3):
 //!
 //! * `ipc/rust_null_64x17`: one `prfit-client` round trip of a 64 × 17 batch on the `null:17`
 //!   transport dummy (budget: p50 ≤ 15 µs);
@@ -16,7 +16,6 @@
 
 use std::hint::black_box;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use criterion::Criterion;
@@ -24,6 +23,7 @@ use prfit_client::Client;
 use prfit_core::evaluation::{Model, evaluate_batch_in};
 use prfit_core::math::SplitMix64;
 use prfit_core::task::Task;
+use prfit_testkit::server::{ServerProcess, built_server_binary};
 use prfit_testkit::valid::VALID;
 
 /// Worker threads of the in-process pool and of the server.
@@ -36,61 +36,25 @@ fn valid_rus_g6p4() -> &'static [f64] {
     set.particles[0]
 }
 
-/// `$PRFIT_SERVER_BIN`, else `prfit-server` next to the `deps` directory of this executable.
-fn server_binary() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("PRFIT_SERVER_BIN") {
-        return Some(PathBuf::from(p));
-    }
-    let exe = std::env::current_exe().ok()?;
-    let dir = exe.parent()?.parent()?;
-    Some(dir.join(format!("prfit-server{}", std::env::consts::EXE_SUFFIX))).filter(|p| p.is_file())
+/// A server on a unique service name (`$PRFIT_SERVER_BIN`, else `prfit-server` in the profile
+/// directory), stopped and reaped on drop.
+fn start_server() -> Result<ServerProcess, String> {
+    let binary = std::env::var_os("PRFIT_SERVER_BIN").map(PathBuf::from).or_else(built_server_binary).ok_or(
+        "prfit-server binary not found: build it with `cargo build --release -p prfit-server` \
+         or set PRFIT_SERVER_BIN",
+    )?;
+    let service = format!("prfit-bench-ipc-{}", std::process::id());
+    ServerProcess::spawn_binary(&binary, service, &["--threads", &THREADS.to_string(), "--null-model"])
+        .map_err(|e| format!("cannot start {}: {e}", binary.display()))
 }
 
-/// A spawned server on a unique service name, stopped with SIGTERM (then SIGKILL) and reaped.
-struct Server {
-    child: Child,
-    service: String,
-}
-
-impl Server {
-    fn start() -> Result<Self, String> {
-        let binary = server_binary().ok_or(
-            "prfit-server binary not found: build it with `cargo build --release -p prfit-server` \
-             or set PRFIT_SERVER_BIN",
-        )?;
-        let service = format!("prfit-bench-ipc-{}", std::process::id());
-        let child = Command::new(&binary)
-            .args(["--service", &service, "--threads", &THREADS.to_string(), "--null-model"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .map_err(|e| format!("cannot start {}: {e}", binary.display()))?;
-        Ok(Self { child, service })
-    }
-
-    fn client(&self) -> Result<Client, String> {
-        Client::builder()
-            .service(self.service.as_str())
-            .connect_timeout(Duration::from_secs(10))
-            .deadline(Duration::from_secs(120))
-            .connect()
-            .map_err(|e| format!("cannot connect to the server: {e}"))
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = Command::new("kill").args(["-TERM", &self.child.id().to_string()]).status();
-        for _ in 0..100 {
-            if matches!(self.child.try_wait(), Ok(Some(_))) {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+fn connect(server: &ServerProcess) -> Result<Client, String> {
+    Client::builder()
+        .service(server.service.as_str())
+        .connect_timeout(Duration::from_secs(10))
+        .deadline(Duration::from_secs(120))
+        .connect()
+        .map_err(|e| format!("cannot connect to the server: {e}"))
 }
 
 /// `n` particles uniform in `bounds`, row-major, from SplitMix64(`seed`).
@@ -134,8 +98,8 @@ fn bench_in_process(c: &mut Criterion, hrc: &HrcBatches) -> Result<(), String> {
     Ok(())
 }
 
-fn bench_server(c: &mut Criterion, hrc: &HrcBatches, server: &Server) -> Result<(), String> {
-    let mut client = server.client()?;
+fn bench_server(c: &mut Criterion, hrc: &HrcBatches, server: &ServerProcess) -> Result<(), String> {
+    let mut client = connect(server)?;
     let err = |e: prfit_client::ClientError| e.to_string();
     let null = client.load_model("null:17", "hrc", Default::default()).map_err(err)?;
     let real = client.load_model(STRUCTURE, "hrc", Default::default()).map_err(err)?;
@@ -187,7 +151,7 @@ fn main() {
     if let Err(e) = bench_in_process(&mut criterion, &hrc) {
         eprintln!("ipc bench: in-process: {e}");
     }
-    match Server::start() {
+    match start_server() {
         Ok(server) => {
             if let Err(e) = bench_server(&mut criterion, &hrc, &server) {
                 eprintln!("ipc bench: server: {e}");

@@ -1,4 +1,4 @@
-//! Criterion benches of the kinematics and dynamics kernels (SPEC.md §10.3), for 6-RUS (Case A)
+//! Criterion benches of the kinematics and dynamics kernels (docs/model.md §10.3), for 6-RUS (Case A)
 //! and 6-RRRS: cold and warm leg IK, full 6-leg IK with `J_qa_x`, and dynamics per sample.
 
 use std::hint::black_box;
@@ -12,7 +12,8 @@ use prfit_core::kinematics::{
 };
 use prfit_core::math::Pose;
 use prfit_core::robot::Robot;
-use prfit_testkit::robots::{case_a_spec, reachable_pose, rrrs_spec};
+use prfit_testkit::case_a::case_a_spec;
+use prfit_testkit::robots::{reachable_pose, rrrs_spec};
 use prfit_testkit::sample::evaluate_sample;
 
 /// A small joint offset (rad) as left by one trajectory sample of smooth motion.

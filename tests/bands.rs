@@ -1,4 +1,4 @@
-//! Penalty bands of SPEC.md §5.2 reached by real particles: per stage one particle that ends in
+//! Penalty bands of docs/model.md §5.2 reached by real particles: per stage one particle that ends in
 //! that stage on the built-in HRC task or a small variant of it, with `fval` inside the stage's
 //! band.
 //!
@@ -243,7 +243,7 @@ fn hrc_variant(edit: impl FnOnce(&mut TaskDefinition)) -> Task {
 }
 
 /// Evaluates `p` and asserts that it ends in `stage` with `fval` inside the stage's band and the
-/// penalty as every objective (SPEC.md §5.2, §5.7).
+/// penalty as every objective (docs/model.md §5.2, §5.7).
 fn lands(structure: &str, task: Task, p: &[f64], stage: Stage) -> Evaluation {
     let model = Model::compile(structure, task, "variant").expect("admitted structure");
     let mut ws = Workspace::new(&model);

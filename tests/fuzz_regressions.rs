@@ -1,7 +1,8 @@
 //! Inputs found by the fuzz targets of `tests/fuzz` (cargo-fuzz, README "Fuzzing"), kept as plain
 //! tests so the regular suite replays them without libFuzzer.
 
-use prfit_core::task::{BodyMask, parse_task_file};
+use prfit_core::input::parse_task_file;
+use prfit_core::task::BodyMask;
 
 /// A task with an installation space whose body list is `bodies`.
 fn task_with_bodies(bodies: &str) -> String {
@@ -14,7 +15,7 @@ fn task_with_bodies(bodies: &str) -> String {
 
 /// `task_file` crash: a body number ≥ 8 in `installation_space.bodies` overflowed the shift of
 /// the body mask (`1u8 << 65`), a panic wherever overflow checks are on (debug builds, the fuzz
-/// build); the file must be rejected with the key path instead (SPEC.md §4.5: bodies are 0 to 6).
+/// build); the file must be rejected with the key path instead (docs/model.md §4.5: bodies are 0 to 6).
 #[test]
 fn installation_space_body_number_beyond_the_mask_is_rejected() {
     for bodies in ["[0, 65]", "[7]", "[8]", "[63]", "[64]", "[1, 9223372036854775807]"] {

@@ -1,4 +1,4 @@
-//! The per-sample kinematics/dynamics path performs no heap allocation (SPEC.md §10.2 rule 1).
+//! The per-sample kinematics/dynamics path performs no heap allocation (docs/model.md §10.2 rule 1).
 
 use prfit_core::dynamics::RobotInertia;
 use prfit_core::evaluation::{Model, Stage, Workspace, evaluate};
@@ -7,8 +7,10 @@ use prfit_core::math::SplitMix64;
 use prfit_core::robot::Robot;
 use prfit_core::task::Task;
 use prfit_testkit::alloc_counter::{CountingAllocator, allocations_during};
-use prfit_testkit::robots::{case_a_spec, reachable_pose, rrrs_spec};
+use prfit_testkit::case_a::case_a_spec;
+use prfit_testkit::robots::{reachable_pose, rrrs_spec};
 use prfit_testkit::sample::evaluate_sample;
+use prfit_testkit::valid::VALID;
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -48,36 +50,20 @@ fn per_sample_path_does_not_allocate() {
     }
 }
 
-/// A valid HRC particle of `6-RUS:G6P4` (SPEC.md §4.4, parameter order of `prfit layout`).
-const VALID_RUS: [f64; 13] = [
-    2.0,
-    -0.14763897029005435,
-    0.7843450979042172,
-    0.4764699811701135,
-    1.4951963993724071,
-    -6.752381585019285e-5,
-    -0.018043323149775928,
-    2.497009336911781,
-    0.6292392017143973,
-    0.2585416263270408,
-    0.12200309477665226,
-    0.26924231886858563,
-    1.1564132846374535,
-];
-
 #[test]
 fn particle_evaluation_does_not_allocate() {
     let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").expect("admitted structure");
     let mut ws = Workspace::new(&model);
     let layout = model.layout();
     let mut rng = SplitMix64::new(11);
-    let mut particles = vec![VALID_RUS.to_vec()];
+    let valid = VALID.iter().find(|s| s.structure == "6-RUS:G6P4").expect("valid 6-RUS:G6P4 particles");
+    let mut particles: Vec<Vec<f64>> = valid.particles.iter().map(|p| p.to_vec()).collect();
     for _ in 0..40 {
         particles.push(layout.parameters().iter().map(|p| rng.uniform(p.lower, p.upper)).collect());
     }
     particles.push(vec![f64::NAN; 13]);
     // Warm-up: the workspace is allocated at construction; evaluation must reuse it.
-    let first = evaluate(&model, &VALID_RUS, &mut ws);
+    let first = evaluate(&model, valid.particles[0], &mut ws);
     assert_eq!(first.stage, Stage::Valid, "{first:?}");
     for p in &particles {
         let (n, e) = allocations_during(|| evaluate(&model, p, &mut ws));

@@ -1,6 +1,6 @@
 //! The shared valid particles of `prfit_testkit::valid` stay valid on the built-in HRC task: stage
 //! `valid`, an aggregate in band 0, finite in-range objectives and every hard limit held
-//! (SPEC.md §4.4, §5.2, §5.4).
+//! (docs/model.md §4.4, §5.2, §5.4).
 
 use prfit_core::evaluation::{MAX_NORMALIZED, Model, Stage, Workspace, evaluate};
 use prfit_core::task::Task;

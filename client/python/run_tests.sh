@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# Builds and tests the Python package `prfit` from a clean state (SPEC.md §9.5):
-# fresh venv → pip install maturin numpy pytest (+ pymoo) → abi3 wheel (maturin, release) →
+# Builds and tests the Python package `prfit` from a clean state (docs/model.md §9.5):
+# fresh venv → pip install maturin numpy pytest and the pinned optimizers (pymoo, pygmo, Optuna)
+# → abi3 wheel (maturin, release) →
 # install it → release build of prfit-server (and the CLI) → pytest against real servers.
 #
 # Needs only PyPI and crates.io. Environment: CARGO_TARGET_DIR (default <repo>/target),
 # PYTHON (default python3), PRFIT_VENV (default $CARGO_TARGET_DIR/python-venv),
-# PRFIT_SKIP_PYMOO=1, PRFIT_SKIP_CLI=1 (the CLI is only needed by the real-model test).
+# PRFIT_SKIP_CLI=1 (the CLI is only needed by the real-model test).
 # Extra arguments go to pytest.
 set -euo pipefail
 
@@ -22,10 +23,9 @@ step "fresh virtual environment in $VENV"
 rm -rf "$VENV"
 "$PY" -m venv "$VENV"
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check maturin numpy pytest
-if [ "${PRFIT_SKIP_PYMOO:-0}" != 1 ]; then
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check pymoo \
-        || echo "warning: pymoo did not install; its adapter tests will be skipped"
-fi
+# The optimizers the adapters serve, pinned; a package that does not install fails the run.
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+    pymoo==0.6.2 pygmo==2.20.0 optuna==5.1.0
 
 step "wheel (maturin build --release, abi3)"
 rm -rf "$WHEELS"

@@ -1,4 +1,4 @@
-//! Control-plane JSON commands of `<prefix>/control` (SPEC.md §9.3).
+//! Control-plane JSON commands of `<prefix>/control` (docs/model.md §9.3).
 //!
 //! A request payload is one UTF-8 JSON object `{"cmd": NAME, ...}`; the response payload is one
 //! JSON object with `"ok": true` and the command's reply fields, or `"ok": false` and an
@@ -49,7 +49,7 @@ pub enum ControlRequest {
 pub struct LoadModel {
     /// Structure name (`6-RUS:G6P4`, catalog name, or `null:<d>` for the transport dummy).
     pub structure: String,
-    /// `"hrc"` (built-in task, the default) or the text of a task TOML file (SPEC.md §4.5).
+    /// `"hrc"` (built-in task, the default) or the text of a task TOML file (docs/model.md §4.5).
     #[serde(default = "default_task")]
     pub task: String,
     /// Model options (JSON object; meaning defined by the model factory).
@@ -135,7 +135,7 @@ pub struct ListStructuresReply {
     pub structures: Vec<String>,
 }
 
-/// Record layout as announced by `load_model` (SPEC.md §9.3).
+/// Record layout as announced by `load_model` (docs/model.md §9.3).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RecordInfo {
     /// `f64` per record.
@@ -156,7 +156,7 @@ impl RecordInfo {
     }
 
     /// Record info with trailing physical `extras` after the constraints (e.g.
-    /// [`crate::RECORD_EXTRAS`], SPEC.md §5.7).
+    /// [`crate::RECORD_EXTRAS`], docs/model.md §5.7).
     pub fn with_extras<S: AsRef<str>, E: AsRef<str>>(
         objectives: &[S],
         constraints: &[S],
@@ -204,7 +204,7 @@ pub struct LoadModelReply {
     pub dim: u32,
     /// Record layout of eval responses for this model.
     pub record: RecordInfo,
-    /// Parameter/objective/constraint layout as printed by `prfit layout --json` (INTERFACES.md §3).
+    /// Parameter/objective/constraint layout as printed by `prfit layout --json` (docs/interfaces.md §3).
     pub layout: Value,
 }
 
@@ -222,7 +222,7 @@ pub struct UnloadModelReply {
 pub struct EvaluateDetailReply {
     /// The identifier of the request.
     pub model_id: String,
-    /// One particle object as in `prfit eval --json --detail` (INTERFACES.md §3).
+    /// One particle object as in `prfit eval --json --detail` (docs/interfaces.md §3).
     pub result: Value,
 }
 
@@ -238,7 +238,7 @@ pub struct PingReply {
 /// Per-stage counters of [`StatsReply`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StageStats {
-    /// Stage code (SPEC.md §5.2).
+    /// Stage code (docs/model.md §5.2).
     pub code: u32,
     /// Stage name.
     pub stage: String,
@@ -280,7 +280,7 @@ pub struct StatsReply {
     pub stages: Vec<StageStats>,
 }
 
-/// Converts a record into the `prfit eval --json` particle object (INTERFACES.md §3); NaN → null.
+/// Converts a record into the `prfit eval --json` particle object (docs/interfaces.md §3); NaN → null.
 /// `physical` holds the physical objective values followed by the extras (named by the trailing
 /// `fields`, e.g. `link_outer_diameter`, `link_wall_thickness`), as `prfit eval` prints them.
 pub fn record_json(info: &RecordInfo, values: &[f64]) -> Value {

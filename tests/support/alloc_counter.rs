@@ -1,6 +1,6 @@
 //! A global allocator wrapper that counts heap allocations per thread, so tests
 //! can assert that hot paths (per sample, per particle) never allocate
-//! (SPEC.md §10.2 rule 1).
+//! (docs/model.md §10.2 rule 1).
 //!
 //! Install it in a test binary with
 //! `#[global_allocator] static ALLOC: CountingAllocator = CountingAllocator;`

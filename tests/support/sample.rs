@@ -1,5 +1,5 @@
 //! One trajectory sample of the per-sample kinematics/dynamics path, as the fitness evaluation
-//! runs it (SPEC.md §2.4, §2.5, §3): warm-started IK, Jacobians, joint motion, dynamics, stress.
+//! runs it (docs/model.md §2.4, §2.5, §3): warm-started IK, Jacobians, joint motion, dynamics, stress.
 //! Shared by the allocation test and the benches so both measure the same work.
 
 use nalgebra::Matrix6;

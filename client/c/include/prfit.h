@@ -1,5 +1,5 @@
 /*
- * prfit.h - C client of the prfit evaluation server (SPEC.md §9.5, INTERFACES.md §4).
+ * prfit.h - C client of the prfit evaluation server (docs/model.md §9.5, docs/interfaces.md §4).
  *
  * The server (prfit-server --service NAME) evaluates batches of normalized parameter vectors
  * ("particles") of one model over shared memory; this library talks to it. Sketch:
@@ -19,7 +19,7 @@
  *      0     1           2              3        4 ...             4+n_obj ...      4+2*n_obj ...
  *
  *   fval           scalar fitness: penalty for invalid particles, else the aggregate of normalized
- *                  objectives (SPEC.md §5)
+ *                  objectives (docs/model.md §5)
  *   stage_code     first violated stage (exact integer; 0 = valid, name: prfit_stage_name)
  *   assembly_mode  index of the chosen assembly mode (exact integer), NaN = none
  *   eval_us        evaluation time of the particle, microseconds (the only non-reproducible entry)
@@ -70,7 +70,7 @@
 #define PRFIT_PROTOCOL_VERSION 2
 
 /**
- * Per-call deadline used when `prfit_client_new` gets `deadline_s <= 0` or NaN, in s (SPEC.md §9.4).
+ * Per-call deadline used when `prfit_client_new` gets `deadline_s <= 0` or NaN, in s (docs/model.md §9.4).
  */
 #define PRFIT_DEFAULT_DEADLINE_S 600.0
 
@@ -80,7 +80,7 @@
 #define PRFIT_MAX_DEADLINE_S 31536000.0
 
 /**
- * Record index of `fval` (SPEC.md §9.3).
+ * Record index of `fval` (docs/model.md §9.3).
  */
 #define PRFIT_RECORD_FVAL 0
 
@@ -106,12 +106,12 @@
 #define PRFIT_RECORD_OBJ_NORM 4
 
 /**
- * Stage code of a valid particle (SPEC.md §5.2).
+ * Stage code of a valid particle (docs/model.md §5.2).
  */
 #define PRFIT_STAGE_VALID 0
 
 /**
- * Stage code `invalid_input` (non-finite parameters; `fval` = 1e14), SPEC.md §5.2.
+ * Stage code `invalid_input` (non-finite parameters; `fval` = 1e14), docs/model.md §5.2.
  */
 #define PRFIT_STAGE_INVALID_INPUT 45
 
@@ -326,7 +326,7 @@ int prfit_last_status(void);
 const char *prfit_status_name(int status);
 
 /**
- * Static NUL-terminated name of a stage code (record entry `PRFIT_RECORD_STAGE_CODE`, SPEC.md
+ * Static NUL-terminated name of a stage code (record entry `PRFIT_RECORD_STAGE_CODE`, docs/model.md
  * §5.2: 0 `"valid"`, ..., 45 `"invalid_input"`, 46 `"numeric_error"`), NULL for unknown codes.
  * Do not free.
  */

@@ -1,4 +1,4 @@
-//! C ABI of the prfit client (SPEC.md §9.5, INTERFACES.md §4).
+//! C ABI of the prfit client (docs/model.md §9.5, docs/interfaces.md §4).
 //!
 //! A thin layer over the Rust client [`prfit_client::Client`]: an opaque connection handle, model
 //! loading, batch evaluation into caller-owned buffers, and a thread-local error message. The C
@@ -30,7 +30,7 @@ use std::collections::BTreeMap;
 use std::ffi::{CStr, CString, c_char, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
-use std::sync::{Once, OnceLock};
+use std::sync::OnceLock;
 use std::time::Duration;
 
 use prfit_client::prfit_schema::{self, BatchStatus, RecordLayout};
@@ -42,11 +42,11 @@ use prfit_client::{Client, ClientError};
 
 /// Wire protocol version this library speaks (schema/README.md §7).
 pub const PRFIT_PROTOCOL_VERSION: u32 = 2;
-/// Per-call deadline used when `prfit_client_new` gets `deadline_s <= 0` or NaN, in s (SPEC.md §9.4).
+/// Per-call deadline used when `prfit_client_new` gets `deadline_s <= 0` or NaN, in s (docs/model.md §9.4).
 pub const PRFIT_DEFAULT_DEADLINE_S: f64 = 600.0;
 /// Largest accepted per-call deadline, s (one year).
 pub const PRFIT_MAX_DEADLINE_S: f64 = 31_536_000.0;
-/// Record index of `fval` (SPEC.md §9.3).
+/// Record index of `fval` (docs/model.md §9.3).
 pub const PRFIT_RECORD_FVAL: u32 = 0;
 /// Record index of `stage_code` (an exact integer, see `prfit_stage_name`).
 pub const PRFIT_RECORD_STAGE_CODE: u32 = 1;
@@ -57,9 +57,9 @@ pub const PRFIT_RECORD_EVAL_US: u32 = 3;
 /// Record index of `obj_norm[0]`; `obj_phys` starts at `PRFIT_RECORD_OBJ_NORM + n_objectives`,
 /// `g` at `PRFIT_RECORD_OBJ_NORM + 2 * n_objectives`.
 pub const PRFIT_RECORD_OBJ_NORM: u32 = 4;
-/// Stage code of a valid particle (SPEC.md §5.2).
+/// Stage code of a valid particle (docs/model.md §5.2).
 pub const PRFIT_STAGE_VALID: u32 = 0;
-/// Stage code `invalid_input` (non-finite parameters; `fval` = 1e14), SPEC.md §5.2.
+/// Stage code `invalid_input` (non-finite parameters; `fval` = 1e14), docs/model.md §5.2.
 pub const PRFIT_STAGE_INVALID_INPUT: u32 = 45;
 
 // ---------------------------------------------------------------------------------------------
@@ -156,43 +156,15 @@ impl PrfitStatus {
         Self::ALL.iter().copied().find(|s| s.code() == code)
     }
 
-    /// Status mirroring a wire status code of the server.
+    /// Status mirroring a wire status code of the server: [`PrfitStatus::ALL`] starts with
+    /// [`BatchStatus::ALL`] (code 0, −1, …), checked at compile time below.
     pub const fn from_batch(status: BatchStatus) -> Self {
-        match status {
-            BatchStatus::Ok => Self::Ok,
-            BatchStatus::Malformed => Self::Malformed,
-            BatchStatus::UnknownModel => Self::UnknownModel,
-            BatchStatus::ProtocolMismatch => Self::ProtocolMismatch,
-            BatchStatus::DeadlineExpired => Self::DeadlineExpired,
-            BatchStatus::ShuttingDown => Self::ShuttingDown,
-            BatchStatus::OversizedBatch => Self::OversizedBatch,
-            BatchStatus::DimensionMismatch => Self::DimensionMismatch,
-            BatchStatus::Internal => Self::Internal,
-            BatchStatus::BadCommand => Self::BadCommand,
-            BatchStatus::ModelError => Self::ModelError,
-            BatchStatus::Cancelled => Self::Cancelled,
-            BatchStatus::ClientLimit => Self::ClientLimit,
-            BatchStatus::PayloadTooLarge => Self::PayloadTooLarge,
-        }
+        Self::ALL[status.code().unsigned_abs() as usize]
     }
 
-    /// snake_case name (the wire name for server statuses, schema/README.md §3).
-    pub const fn name(self) -> &'static CStr {
+    /// snake_case name (the wire name [`BatchStatus::name`] for server statuses, schema/README.md §3).
+    pub fn name(self) -> &'static CStr {
         match self {
-            Self::Ok => c"ok",
-            Self::Malformed => c"malformed",
-            Self::UnknownModel => c"unknown_model",
-            Self::ProtocolMismatch => c"protocol_mismatch",
-            Self::DeadlineExpired => c"deadline_expired",
-            Self::ShuttingDown => c"shutting_down",
-            Self::OversizedBatch => c"oversized_batch",
-            Self::DimensionMismatch => c"dimension_mismatch",
-            Self::Internal => c"internal",
-            Self::BadCommand => c"bad_command",
-            Self::ModelError => c"model_error",
-            Self::Cancelled => c"cancelled",
-            Self::ClientLimit => c"client_limit",
-            Self::PayloadTooLarge => c"payload_too_large",
             Self::InvalidArgument => c"invalid_argument",
             Self::BufferTooSmall => c"buffer_too_small",
             Self::NoServer => c"no_server",
@@ -201,16 +173,40 @@ impl PrfitStatus {
             Self::IpcError => c"ipc_error",
             Self::ProtocolError => c"protocol_error",
             Self::Panic => c"panic",
+            wire => WIRE_STATUS_NAMES
+                .get(wire.code().unsigned_abs() as usize)
+                .and_then(|bytes| CStr::from_bytes_until_nul(bytes).ok())
+                .unwrap_or(c"unknown"),
         }
     }
 }
+
+/// Room for the longest wire status name and its NUL.
+const STATUS_NAME_BYTES: usize = 24;
+
+/// [`BatchStatus::name`] of every [`BatchStatus::ALL`] entry as a NUL-terminated C string, built at
+/// compile time (a name that does not fit fails the build).
+static WIRE_STATUS_NAMES: [[u8; STATUS_NAME_BYTES]; BatchStatus::ALL.len()] = {
+    let mut table = [[0; STATUS_NAME_BYTES]; BatchStatus::ALL.len()];
+    let mut i = 0;
+    while i < table.len() {
+        let name = BatchStatus::ALL[i].name().as_bytes();
+        assert!(name.len() < STATUS_NAME_BYTES);
+        let mut j = 0;
+        while j < name.len() {
+            table[i][j] = name[j];
+            j += 1;
+        }
+        i += 1;
+    }
+    table
+};
 
 // The wire statuses are mirrored code for code, and the exported record indices match the schema.
 const _: () = {
     let mut i = 0;
     while i < BatchStatus::ALL.len() {
-        let s = BatchStatus::ALL[i];
-        assert!(PrfitStatus::from_batch(s) as i32 == s.code());
+        assert!(PrfitStatus::ALL[i].code() == BatchStatus::ALL[i].code());
         i += 1;
     }
     assert!(PRFIT_PROTOCOL_VERSION == prfit_schema::PROTOCOL_VERSION);
@@ -383,13 +379,6 @@ unsafe fn put<T>(p: *mut T, v: T) {
     }
 }
 
-/// Limits iceoryx2's own diagnostics on stderr to errors unless `IOX2_LOG_LEVEL` is set (the
-/// library reports failures through its status codes; the logger is private to this library).
-fn quiet_iceoryx2_logs() {
-    static INIT: Once = Once::new();
-    INIT.call_once(|| iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error));
-}
-
 /// Per-call deadline of a `deadline_s` argument (≤ 0 or NaN: the default).
 fn deadline_from_seconds(deadline_s: f64) -> Result<Duration, Failure> {
     if deadline_s.is_nan() || deadline_s <= 0.0 {
@@ -435,7 +424,9 @@ fn overlaps(a: *const f64, a_len: usize, b: *const f64, b_len: usize) -> bool {
 pub unsafe extern "C" fn prfit_client_new(service: *const c_char, deadline_s: f64) -> *mut PrfitClient {
     let mut handle = ptr::null_mut();
     guard(|| {
-        quiet_iceoryx2_logs();
+        // The library reports failures through its status codes: iceoryx2's own diagnostics
+        // on stderr are limited to errors unless `IOX2_LOG_LEVEL` is set.
+        prfit_client::quiet_ipc_logging();
         // SAFETY: `service` is NULL or NUL-terminated by the caller's contract; it is only read
         // during this call.
         let service = unsafe { c_str(service, "service") }?;
@@ -635,7 +626,7 @@ pub extern "C" fn prfit_status_name(status: c_int) -> *const c_char {
     PrfitStatus::from_code(status).map_or(c"unknown", PrfitStatus::name).as_ptr()
 }
 
-/// Static NUL-terminated name of a stage code (record entry `PRFIT_RECORD_STAGE_CODE`, SPEC.md
+/// Static NUL-terminated name of a stage code (record entry `PRFIT_RECORD_STAGE_CODE`, docs/model.md
 /// §5.2: 0 `"valid"`, ..., 45 `"invalid_input"`, 46 `"numeric_error"`), NULL for unknown codes.
 /// Do not free.
 #[unsafe(no_mangle)]

@@ -1,4 +1,4 @@
-//! End-to-end tests of the C ABI (SPEC.md §9.5): `examples/evaluate.c` is compiled with the
+//! End-to-end tests of the C ABI (docs/model.md §9.5): `examples/evaluate.c` is compiled with the
 //! system C compiler (`$CC`, default `cc`) against the built library, shared and static, and run
 //! against a real `prfit-server`; the printed records must equal the `null:<d>` formula bit for
 //! bit. The FFI error paths are exercised against the same kind of server from Rust.
@@ -21,6 +21,7 @@ use prfit::{
     PrfitStatus, prfit_client_free, prfit_client_new, prfit_evaluate, prfit_last_error, prfit_last_status,
     prfit_load_model,
 };
+use prfit_client::prfit_schema::RecordLayout;
 
 /// `target/<profile>/deps`, the directory of this test executable. The C libraries built for this
 /// test live here: cargo copies `cdylib`/`staticlib` outputs up to `target/<profile>` only when
@@ -208,23 +209,17 @@ fn parse_line(line: &str) -> Line {
     Line { index, fval, stage, mode, obj_norm, obj_phys, g }
 }
 
-/// The `null:<d>` record of `row` (SPEC.md §9.3), computed in the same order as the server.
+/// The `null:<d>` record of `row` (docs/model.md §9.3), as the server computes it.
 fn null_line(index: usize, row: &[f64]) -> Line {
-    let (mut sum_sq, mut sum_abs, mut max_abs, mut max) = (0.0_f64, 0.0_f64, 0.0_f64, f64::NEG_INFINITY);
-    for &x in row {
-        sum_sq += x * x;
-        sum_abs += x.abs();
-        max_abs = max_abs.max(x.abs());
-        max = max.max(x);
-    }
+    let r = prfit_server::NullModel::record(row);
     Line {
         index,
-        fval: sum_sq,
+        fval: r[RecordLayout::FVAL],
         stage: "0:valid".to_owned(),
-        mode: 0.0,
-        obj_norm: vec![sum_sq, sum_abs],
-        obj_phys: vec![sum_sq.sqrt(), max_abs],
-        g: vec![max - 1.0],
+        mode: r[RecordLayout::ASSEMBLY_MODE],
+        obj_norm: r[4..6].to_vec(),
+        obj_phys: r[6..8].to_vec(),
+        g: r[8..].to_vec(),
     }
 }
 

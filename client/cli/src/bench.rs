@@ -1,12 +1,14 @@
 //! `prfit bench`: round-trip latency and throughput of batch evaluation, through a running
-//! `prfit-server` (SPEC.md §9) or in-process (SPEC.md §10.3).
+//! `prfit-server` (docs/model.md §9) or in-process (docs/model.md §10.3).
 //!
 //! For every (structure, batch size) one batch of particles is drawn uniformly in the layout
 //! bounds by [`SplitMix64`] from `--seed` (restarted per case, so a smaller batch is a prefix of a
 //! larger one and the cases do not depend on each other) and evaluated `--warmup` times
-//! unmeasured, then `--repeat` times (or for `--duration` seconds) measured. A round trip is
-//! `Client::evaluate_into` against the server (loan, send, wake-up, compute, response, copy out),
-//! or `evaluate_batch_in` on the in-process pool. The summary has nearest-rank percentiles of the
+//! unmeasured, then `--repeat` times (or for `--duration` seconds) measured. A round trip is one
+//! batch of the [`BatchEvaluator`]: `Client::evaluate_into` against the server (loan, send,
+//! wake-up, compute, response, copy out), or `evaluate_batch_in` on the in-process pool. Real
+//! structures are compiled here; a server's model is loaded before measuring and checked against
+//! the local one. The summary has nearest-rank percentiles of the
 //! round-trip times, the throughput `batch / mean round trip`, and the share of the round trips
 //! the server spent computing (`compute_ns` of the response headers; 1 in-process).
 
@@ -16,13 +18,14 @@ use std::num::NonZeroUsize;
 use std::time::{Duration, Instant};
 
 use prfit_client::prfit_schema::control::StatsReply;
-use prfit_client::{Client, ClientError};
-use prfit_core::evaluation::{Model, evaluate_batch_in};
+use prfit_client::{BatchEvaluator, ClientError, EvaluatorError, ModelHandle};
+use prfit_core::evaluation::Model;
 use prfit_core::math::SplitMix64;
 use serde::Serialize;
 
 use crate::error::CliError;
-use crate::lists::{available_cores, parse_positive, worker_threads};
+use crate::evaluator;
+use crate::lists::parse_positive;
 use crate::model::{BUILTIN_TASK, ModelArgs};
 
 /// Keys of the `--json` output (shown in `--help`).
@@ -47,7 +50,7 @@ JSON output (--json): one object
     wall_s            summed measured round-trip time, seconds
   server_stages     with --stats only: the particles the server finished during the run (including
                     other clients' ones) per final stage, in code order:
-    stage, code       stage name and code (SPEC.md §5.2)
+    stage, code       stage name and code (docs/model.md §5.2)
     count             particles
     mean_us           mean evaluation time per particle, microseconds
 
@@ -61,8 +64,6 @@ Exit status:
 const DEFAULT_SERVER_STRUCTURE: &str = "null:17";
 /// Structure benchmarked when `--structure` is not given, in-process.
 const DEFAULT_LOCAL_STRUCTURE: &str = "6-RUS:G6P4";
-/// How long `--server` waits for the server's services to appear.
-const SERVER_CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// Arguments of `prfit bench`.
 #[derive(Debug, clap::Args)]
@@ -85,7 +86,7 @@ pub struct BenchArgs {
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     structure: Vec<String>,
 
-    /// Task of the real structures: `hrc` or a task file (TOML, SPEC.md §4.5).
+    /// Task of the real structures: `hrc` or a task file (TOML, docs/model.md §4.5).
     #[arg(long, value_name = "FILE|hrc", default_value = BUILTIN_TASK)]
     task: String,
 
@@ -134,7 +135,7 @@ fn parse_seconds(s: &str) -> Result<Duration, String> {
     Duration::try_from_secs_f64(secs).map_err(|e| format!("`{s}`: {e}"))
 }
 
-/// Whether `structure` names the server's transport dummy `null:<d>` (SPEC.md §9.3).
+/// Whether `structure` names the server's transport dummy `null:<d>` (docs/model.md §9.3).
 fn is_null(structure: &str) -> bool {
     structure.trim().starts_with("null:")
 }
@@ -294,7 +295,7 @@ struct Report {
 
 /// Runs `prfit bench`.
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
-    let report = if args.server { run_server(args)? } else { run_in_process(args)? };
+    let report = run_cases(args)?;
     let mut out = io::stdout().lock();
     if args.json {
         serde_json::to_writer(&mut out, &report).map_err(io::Error::from)?;
@@ -313,116 +314,163 @@ fn structures(args: &BenchArgs, default: &str) -> Vec<String> {
     if given.is_empty() { vec![default.to_owned()] } else { given }
 }
 
-/// Benchmarks `evaluate_batch_in` on a pool of `--threads` threads.
-fn run_in_process(args: &BenchArgs) -> Result<Report, CliError> {
-    let structures = structures(args, DEFAULT_LOCAL_STRUCTURE);
-    if let Some(s) = structures.iter().find(|s| is_null(s)) {
-        return Err(CliError::Input(format!(
-            "`{s}` is the transport dummy of prfit-server: benchmark it with --server"
-        )));
-    }
-    let models = structures
-        .iter()
-        .map(|s| ModelArgs { structure: s.clone(), task: args.task.clone() }.compile())
-        .collect::<Result<Vec<Model>, CliError>>()?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(worker_threads(args.threads, available_cores()))
-        .build()
-        .map_err(|e| CliError::System(format!("cannot start the worker threads: {e}")))?;
-    let mut results = Vec::new();
-    for (structure, model) in structures.iter().zip(&models) {
-        let bounds: Vec<(f64, f64)> =
-            model.layout().parameters().iter().map(|p| (p.lower, p.upper)).collect();
-        let (warmup, stop) = plan(args, structure);
-        for batch in args.batch.iter().map(|b| b.get()) {
-            let x = particles(&bounds, batch, args.seed);
-            let mut out = vec![f64::NAN; batch * model.record().width()];
-            let summary = measure(warmup, stop, batch, || {
-                evaluate_batch_in(&pool, model, &x, &mut out).map_err(|e| CliError::System(e.to_string()))?;
-                Ok(None)
-            })?;
-            let dim = bounds.len();
-            results.push(CaseResult { structure: structure.clone(), dim, batch, warmup, summary });
-        }
-    }
-    Ok(Report {
-        mode: "in-process",
-        service: None,
-        threads: pool.current_num_threads(),
-        task: args.task.clone(),
-        seed: args.seed,
-        results,
-        server_stages: None,
-    })
+/// What the particles of one structure are evaluated on.
+enum Target<'a> {
+    /// A model compiled here: evaluated in-process or by the server (checked against it).
+    Model(&'a Model),
+    /// The server's transport dummy `null:<d>` (docs/model.md §9.3), known only by its handle.
+    Dummy(ModelHandle),
 }
 
-/// Benchmarks round trips through a running server.
-fn run_server(args: &BenchArgs) -> Result<Report, CliError> {
-    let server_error = |e: ClientError| CliError::System(format!("prfit-server: {e}"));
-    let structures = structures(args, DEFAULT_SERVER_STRUCTURE);
-    // The task source `load_model` takes: `hrc` or the task file's text (read once, validated
-    // locally only through the server's reply).
-    let task_source = if args.task == BUILTIN_TASK || structures.iter().all(|s| is_null(s)) {
-        BUILTIN_TASK.to_owned()
-    } else {
-        std::fs::read_to_string(&args.task)
-            .map_err(|e| CliError::Input(format!("cannot read task file `{}`: {e}", args.task)))?
-    };
-    let mut builder = Client::builder().connect_timeout(SERVER_CONNECT_TIMEOUT);
-    if let Some(service) = &args.service {
-        builder = builder.service(service.as_str());
+/// Parameters per particle, their `(lower, upper)` bounds and the record width of a [`Target`].
+struct Shape {
+    dim: usize,
+    bounds: Vec<(f64, f64)>,
+    width: usize,
+}
+
+impl Target<'_> {
+    /// The shape of the particles and records of `structure`.
+    fn shape(&self, structure: &str) -> Result<Shape, CliError> {
+        Ok(match self {
+            Target::Model(model) => Shape {
+                dim: model.dimension(),
+                bounds: model.layout().parameters().iter().map(|p| (p.lower, p.upper)).collect(),
+                width: model.record().width(),
+            },
+            Target::Dummy(handle) => {
+                let bounds = layout_bounds(&handle.layout, handle.dim).ok_or_else(|| {
+                    CliError::System(format!("prfit-server: malformed layout of {structure}"))
+                })?;
+                Shape { dim: handle.dim, bounds, width: handle.record.width as usize }
+            }
+        })
     }
-    let mut client = builder.connect().map_err(server_error)?;
-    let info = client.server_info().map_err(server_error)?;
-    if let Some(b) = args.batch.iter().find(|b| b.get() > info.max_batch_particles as usize) {
-        return Err(CliError::Input(format!(
-            "batch size {b} exceeds the server's max_batch_particles {}",
-            info.max_batch_particles
-        )));
+}
+
+/// The input error of `null:<d>` without a server.
+fn dummy_needs_server(structure: &str) -> CliError {
+    CliError::Input(format!(
+        "`{structure}` is the transport dummy of prfit-server: benchmark it with --server"
+    ))
+}
+
+/// A failed server request about `structure`: a refused `load_model` is an input error.
+fn load_error(structure: &str, e: EvaluatorError) -> CliError {
+    match e {
+        EvaluatorError::Server(ClientError::Command(body)) => {
+            CliError::Input(format!("{structure}: {}", body.message))
+        }
+        e => evaluator::system(e),
     }
-    let before = if args.stats { Some(client.stats(false).map_err(server_error)?) } else { None };
+}
+
+/// Benchmarks every (structure, batch size): in-process on `--threads` threads, or round trips
+/// through a running server with `--server`. Real structures are compiled here (and, on a
+/// server, loaded before measuring and checked against the server's model).
+fn run_cases(args: &BenchArgs) -> Result<Report, CliError> {
+    let default = if args.server { DEFAULT_SERVER_STRUCTURE } else { DEFAULT_LOCAL_STRUCTURE };
+    let structures = structures(args, default);
+    if !args.server
+        && let Some(s) = structures.iter().find(|s| is_null(s))
+    {
+        return Err(dummy_needs_server(s));
+    }
+    // The task source `load_model` takes: `hrc` or the task file's text.
+    let mut task_source = BUILTIN_TASK.to_owned();
+    let mut models = Vec::with_capacity(structures.len());
+    for s in &structures {
+        models.push(if is_null(s) {
+            None
+        } else {
+            let (model, source) =
+                ModelArgs { structure: s.clone(), task: args.task.clone() }.compile_with_source()?;
+            task_source = source;
+            Some(model)
+        });
+    }
+    let mut evaluator =
+        evaluator::evaluator(args.server, args.service.as_deref(), args.threads, &task_source)?;
+    let mut before = None;
+    if let Some(server) = evaluator.as_server() {
+        if let Some(b) = args.batch.iter().find(|b| b.get() > server.max_batch_particles()) {
+            return Err(CliError::Input(format!(
+                "batch size {b} exceeds the server's max_batch_particles {}",
+                server.max_batch_particles()
+            )));
+        }
+        if args.stats {
+            before = Some(server.client().stats(false).map_err(server_error)?);
+        }
+    }
 
     let mut results = Vec::new();
-    for structure in &structures {
-        let task = if is_null(structure) { BUILTIN_TASK } else { task_source.as_str() };
-        let handle = client.load_model(structure, task, Default::default()).map_err(|e| match e {
-            ClientError::Command(body) => CliError::Input(format!("{structure}: {}", body.message)),
-            e => server_error(e),
-        })?;
-        let bounds = layout_bounds(&handle.layout, handle.dim)
-            .ok_or_else(|| CliError::System(format!("prfit-server: malformed layout of {structure}")))?;
-        let width = handle.record.width as usize;
+    for (structure, model) in structures.iter().zip(&models) {
+        let target = match (model, evaluator.as_server()) {
+            (Some(model), Some(server)) => {
+                server.load(model).map_err(|e| load_error(structure, e))?;
+                Target::Model(model)
+            }
+            (Some(model), None) => Target::Model(model),
+            (None, Some(server)) => Target::Dummy(
+                server
+                    .client()
+                    .load_model(structure, BUILTIN_TASK, Default::default())
+                    .map_err(|e| load_error(structure, e.into()))?,
+            ),
+            (None, None) => return Err(dummy_needs_server(structure)),
+        };
+        let Shape { dim, bounds, width } = target.shape(structure)?;
         let (warmup, stop) = plan(args, structure);
         for batch in args.batch.iter().map(|b| b.get()) {
             let x = particles(&bounds, batch, args.seed);
             let mut out = vec![f64::NAN; batch * width];
-            let summary = measure(warmup, stop, batch, || {
-                let b = client.evaluate_into(handle.model_id, &x, batch, &mut out).map_err(server_error)?;
-                Ok(Some(b.compute_ns))
-            })?;
-            results.push(CaseResult {
-                structure: structure.clone(),
-                dim: handle.dim,
-                batch,
-                warmup,
-                summary,
-            });
+            let summary =
+                measure(warmup, stop, batch, || round_trip(evaluator.as_mut(), &target, &x, &mut out))?;
+            results.push(CaseResult { structure: structure.clone(), dim, batch, warmup, summary });
         }
     }
 
-    let server_stages = match before {
-        Some(before) => Some(stage_rows(&before, &client.stats(false).map_err(server_error)?)),
-        None => None,
+    let server = evaluator.as_server();
+    let server_stages = match (before, server) {
+        (Some(before), Some(server)) => {
+            Some(stage_rows(&before, &server.client().stats(false).map_err(server_error)?))
+        }
+        _ => None,
     };
     Ok(Report {
-        mode: "server",
-        service: Some(client.service().to_owned()),
-        threads: info.threads as usize,
+        mode: evaluator.kind(),
+        service: evaluator.as_server().map(|s| s.service().to_owned()),
+        threads: evaluator.threads(),
         task: args.task.clone(),
         seed: args.seed,
         results,
         server_stages,
     })
+}
+
+/// One round trip of the batch `x` of `target` into `out`; returns the server's compute time
+/// (ns), `None` in-process.
+fn round_trip(
+    evaluator: &mut dyn BatchEvaluator,
+    target: &Target,
+    x: &[f64],
+    out: &mut [f64],
+) -> Result<Option<u64>, CliError> {
+    match target {
+        Target::Model(model) => Ok(evaluator.evaluate(model, x, out).map_err(evaluator::system)?.compute_ns),
+        Target::Dummy(handle) => {
+            let server = evaluator.as_server().ok_or_else(|| dummy_needs_server(&handle.description))?;
+            let n = x.len() / handle.dim.max(1);
+            let info = server.client().evaluate_into(handle.model_id, x, n, out).map_err(server_error)?;
+            Ok(Some(info.compute_ns))
+        }
+    }
+}
+
+/// A failed server request (exit status 1).
+fn server_error(e: ClientError) -> CliError {
+    evaluator::system(e.into())
 }
 
 /// `(lower, upper)` of the `dim` parameters of a `prfit layout --json` object.

@@ -1,5 +1,5 @@
 //! `prfit eval`: fitness of normalized parameter vectors for one structure and task
-//! (INTERFACES.md §3, SPEC.md §5.6, §5.7).
+//! (docs/interfaces.md §3, docs/model.md §5.6, §5.7).
 //!
 //! Particles come from a CSV file (one particle per row, columns in `prfit layout` order) or from
 //! `--params` (repeatable, one particle each). In the CSV a leading UTF-8 byte-order mark, blank
@@ -20,16 +20,16 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::ArgGroup;
-use prfit_core::evaluation::{
-    Detail, Evaluation, Model, Workspace, evaluate_batch_in, evaluate_detail, evaluate_record,
-};
+use prfit_client::{BatchEvaluator, InProcess};
+use prfit_core::evaluation::{Detail, Evaluation, Model, Workspace, evaluate_detail, evaluate_record};
 use prfit_core::report::{Names, ParticleJson, physical_values};
 use prfit_core::robot::params::ParamError;
 use prfit_core::task::Constraint;
 use rayon::prelude::*;
 
 use crate::error::CliError;
-use crate::lists::{available_cores, parse_positive, worker_threads};
+use crate::evaluator;
+use crate::lists::parse_positive;
 use crate::model::ModelArgs;
 use crate::table::{num, write_table};
 
@@ -49,8 +49,8 @@ pub struct EvalArgs {
 
     /// One particle: comma-separated normalized parameters (values may begin with `-`).
     /// Repeat the flag for several particles.
-    #[arg(long, value_name = "P1,P2,...", allow_hyphen_values = true, value_parser = parse_particle)]
-    params: Vec<Particle>,
+    #[arg(long, value_name = "P1,P2,...", allow_hyphen_values = true, value_parser = parse_row)]
+    params: Vec<ParamRow>,
 
     /// Print a JSON array, one object per particle, instead of tables.
     #[arg(long)]
@@ -76,9 +76,9 @@ pub struct EvalArgs {
     service: Option<String>,
 }
 
-/// One particle as given on the command line.
+/// The normalized parameters of one particle as given on the command line (`--params`).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Particle(Vec<f64>);
+pub struct ParamRow(Vec<f64>);
 
 /// Parses one particle: comma-separated numbers, whitespace around each ignored; `nan`, `inf`
 /// and `-inf` are accepted (they make the particle `invalid_input`). Invisible characters in a
@@ -95,8 +95,8 @@ fn parse_values(s: &str) -> Result<Vec<f64>, String> {
 }
 
 /// clap value parser of `--params`.
-fn parse_particle(s: &str) -> Result<Particle, String> {
-    parse_values(s).map(Particle)
+fn parse_row(s: &str) -> Result<ParamRow, String> {
+    parse_values(s).map(ParamRow)
 }
 
 /// The particles of a run in input order.
@@ -154,7 +154,7 @@ fn check_header(row: &str, names: &[&str]) -> Result<(), String> {
 }
 
 /// Warns on stderr about every particle that the evaluation rejects as `invalid_input` by its
-/// values — wrong length, a non-finite value, a value outside its bounds (SPEC.md §1.7): one line
+/// values — wrong length, a non-finite value, a value outside its bounds (docs/model.md §1.7): one line
 /// each with its index (and CSV line), then the count.
 fn warn_invalid(model: &Model, particles: &Particles) {
     let mut n_invalid = 0;
@@ -221,22 +221,17 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     let input = args.particles(&names)?;
     warn_invalid(&model, &input);
     let particles = &input.values;
-    let (results, wall, threads) = if args.server {
+    let (results, wall, threads) = if args.detail {
+        let local = evaluator::in_process(args.threads)?;
         let start = Instant::now();
-        let (results, threads) = evaluate_on_server(args, &model, &task_source, particles)?;
-        (results, start.elapsed().as_secs_f64(), threads)
+        let results = evaluate_with_detail(&local, &model, particles);
+        (results, start.elapsed().as_secs_f64(), local.threads())
     } else {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(worker_threads(args.threads, available_cores()))
-            .build()
-            .map_err(|e| CliError::System(format!("cannot start the worker threads: {e}")))?;
+        let mut evaluator =
+            evaluator::evaluator(args.server, args.service.as_deref(), args.threads, &task_source)?;
         let start = Instant::now();
-        let results = if args.detail {
-            evaluate_with_detail(&pool, &model, particles)
-        } else {
-            evaluate_particles(&pool, &model, particles)?
-        };
-        (results, start.elapsed().as_secs_f64(), pool.current_num_threads())
+        let results = evaluate_particles(evaluator.as_mut(), &model, particles)?;
+        (results, start.elapsed().as_secs_f64(), evaluator.threads())
     };
 
     let mut out = io::stdout().lock();
@@ -260,11 +255,12 @@ struct Outcome {
     detail: Option<Detail>,
 }
 
-/// Evaluates `particles` in input order: the rows of the model's dimension as one batch on
-/// `pool` (the flat-record path of the server, SPEC.md §9.3), the others one by one (the
-/// pipeline rejects their length as `invalid_input`).
+/// Evaluates `particles` in input order: the rows of the model's dimension as one batch with
+/// `evaluator` (the flat-record path of the server, docs/model.md §9.3: in-process, or through
+/// `prfit-server` with `--server`, records decoded with the local model's layout), the others one
+/// by one here (the pipeline rejects their length as `invalid_input`; they cannot be sent).
 fn evaluate_particles(
-    pool: &rayon::ThreadPool,
+    evaluator: &mut dyn BatchEvaluator,
     model: &Model,
     particles: &[Vec<f64>],
 ) -> Result<Vec<Outcome>, CliError> {
@@ -272,56 +268,9 @@ fn evaluate_particles(
     let n_batch = particles.iter().filter(|p| p.len() == d).count();
     let batch: Vec<f64> = particles.iter().filter(|p| p.len() == d).flatten().copied().collect();
     let mut records = vec![f64::NAN; n_batch * w];
-    evaluate_batch_in(pool, model, &batch, &mut records).map_err(|e| CliError::System(e.to_string()))?;
+    evaluator.evaluate(model, &batch, &mut records).map_err(evaluator::system)?;
     outcomes(model, particles, &records)
 }
-
-/// Evaluates `particles` through `prfit-server` (`--server`, SPEC.md §9): loads the model by
-/// structure and task source, sends the rows of the model's dimension as batches of at most
-/// `max_batch_particles`, and decodes the records with the local model's layout (the other rows
-/// are `invalid_input` in-process, as they cannot be sent). Returns the outcomes in input order
-/// and the server's thread count.
-fn evaluate_on_server(
-    args: &EvalArgs,
-    model: &Model,
-    task_source: &str,
-    particles: &[Vec<f64>],
-) -> Result<(Vec<Outcome>, usize), CliError> {
-    let server_error = |e: prfit_client::ClientError| CliError::System(format!("prfit-server: {e}"));
-    let mut builder = prfit_client::Client::builder().connect_timeout(SERVER_CONNECT_TIMEOUT);
-    if let Some(service) = &args.service {
-        builder = builder.service(service.as_str());
-    }
-    let mut client = builder.connect().map_err(server_error)?;
-    let info = client.server_info().map_err(server_error)?;
-    let handle =
-        client.load_model(&args.model.structure, task_source, Default::default()).map_err(server_error)?;
-    let (d, w) = (model.dimension(), model.record().width());
-    if handle.dim != d || handle.record.width as usize != w || handle.model_id != model.id() {
-        return Err(CliError::System(format!(
-            "prfit-server: model {:016x} (dimension {}, record width {}) differs from the local model \
-             {:016x} (dimension {d}, record width {w})",
-            handle.model_id,
-            handle.dim,
-            handle.record.width,
-            model.id()
-        )));
-    }
-    let batch: Vec<f64> = particles.iter().filter(|p| p.len() == d).flatten().copied().collect();
-    let chunk = info.max_batch_particles.max(1) as usize;
-    let mut records = Vec::with_capacity(batch.len() / d.max(1) * w);
-    for rows in batch.chunks(chunk * d.max(1)) {
-        let result = client.evaluate(handle.model_id, rows, rows.len() / d.max(1)).map_err(server_error)?;
-        if result.info.layout.width() != w {
-            return Err(CliError::System("prfit-server: malformed result record".to_owned()));
-        }
-        records.extend_from_slice(&result.records);
-    }
-    Ok((outcomes(model, particles, &records)?, info.threads as usize))
-}
-
-/// How long `--server` waits for the server's services to appear.
-const SERVER_CONNECT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// The outcomes of `particles` in input order: the rows of the model's dimension take the
 /// `records` (one per such row, in order), the others are evaluated here (`invalid_input`).
@@ -347,10 +296,10 @@ fn outcomes(model: &Model, particles: &[Vec<f64>], records: &[f64]) -> Result<Ve
         .collect()
 }
 
-/// Evaluates `particles` with their per-sample detail on `pool`, in input order (one workspace
-/// per worker split, as in the batch path).
-fn evaluate_with_detail(pool: &rayon::ThreadPool, model: &Model, particles: &[Vec<f64>]) -> Vec<Outcome> {
-    pool.install(|| {
+/// Evaluates `particles` with their per-sample detail on the pool of `local`, in input order
+/// (one workspace per worker split, as in the batch path).
+fn evaluate_with_detail(local: &InProcess, model: &Model, particles: &[Vec<f64>]) -> Vec<Outcome> {
+    local.install(|| {
         particles
             .par_iter()
             .map_init(
@@ -517,9 +466,9 @@ mod tests {
     fn json_object_keys_order_and_nulls() {
         let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
         let names = Names::new(&model);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let mut one = InProcess::with_threads(1).unwrap();
         let results =
-            evaluate_particles(&pool, &model, &[vec![f64::NAN; model.dimension()], vec![]]).unwrap();
+            evaluate_particles(&mut one, &model, &[vec![f64::NAN; model.dimension()], vec![]]).unwrap();
         let mut out = Vec::new();
         write_json(&mut out, &names, &results).unwrap();
         let text = String::from_utf8(out).unwrap();

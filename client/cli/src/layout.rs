@@ -1,5 +1,5 @@
 //! `prfit layout --structure NAME [--task FILE|hrc] [--json]`: the parameter vector, objectives,
-//! constraints and flat record of one model (INTERFACES.md §3, SPEC.md §1.7, §5.3, §5.4, §9.3).
+//! constraints and flat record of one model (docs/interfaces.md §3, docs/model.md §1.7, §5.3, §5.4, §9.3).
 
 use std::io::{self, Write};
 

@@ -1,4 +1,4 @@
-//! `prfit`: the command-line interface (INTERFACES.md §2–§5).
+//! `prfit`: the command-line interface (docs/interfaces.md §2–§5).
 //!
 //! A thin binary: [`Cli`] parses the command line and dispatches to one module per
 //! subcommand; each module turns its arguments into calls of `prfit_core` and prints
@@ -10,6 +10,7 @@
 mod bench;
 mod error;
 mod eval;
+mod evaluator;
 mod layout;
 mod lists;
 mod model;
@@ -41,7 +42,7 @@ Exit status:
   2  usage or input error (bad flag, unknown or inadmissible structure, unreadable or invalid
      task file, unreadable parameter file or a value that is not a number)";
 
-/// Synthesis and evaluation of 6-DoF fully parallel robots.
+/// Synthesis and evaluation of 6-DoF fully parallel robots (documentation: docs/README.md).
 #[derive(Debug, Parser)]
 #[command(name = "prfit", version, after_help = EXIT_STATUS_HELP)]
 struct Cli {
@@ -52,21 +53,21 @@ struct Cli {
 /// The subcommands, one module each.
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Kinematics and dynamics of one robot at one pose (INTERFACES.md §2).
+    /// Kinematics and dynamics of one robot at one pose (docs/interfaces.md §2).
     #[command(after_help = EXIT_STATUS_HELP)]
     Robot(robot::RobotArgs),
-    /// Fitness of normalized parameter vectors for one structure and task (INTERFACES.md §3).
+    /// Fitness of normalized parameter vectors for one structure and task (docs/interfaces.md §3).
     #[command(after_help = MODEL_EXIT_STATUS_HELP)]
     Eval(eval::EvalArgs),
     /// Parameter vector, objectives, constraints and record layout of one structure and task
-    /// (INTERFACES.md §3).
+    /// (docs/interfaces.md §3).
     #[command(after_help = MODEL_EXIT_STATUS_HELP)]
     Layout(layout::LayoutArgs),
     /// Combined structural and dimensional synthesis on the HRC task: one MOPSO per structure,
-    /// Pareto sets, diagrams and a report (INTERFACES.md §5).
+    /// Pareto sets, diagrams and a report (docs/interfaces.md §5).
     Synth(synth::SynthArgs),
     /// Evaluation latency and throughput against a running server or in-process (round-trip
-    /// percentiles, particles/s, server compute share).
+    /// percentiles, particles/s, server compute share; docs/interfaces.md §4).
     Bench(bench::BenchArgs),
 }
 

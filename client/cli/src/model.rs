@@ -1,16 +1,17 @@
 //! `--structure NAME [--task FILE|hrc]`: the model selection shared by `prfit eval` and
-//! `prfit layout` (INTERFACES.md §3).
+//! `prfit layout` (docs/interfaces.md §3).
 
 use std::fs;
 use std::path::PathBuf;
 
-use prfit_core::evaluation::Model;
+use prfit_core::evaluation::{Model, Workspace};
+use prfit_core::input::parse_task_file;
 use prfit_core::memory::{MEMINFO_PATH, MemoryBudget};
-use prfit_core::task::{Task, parse_task_file};
+use prfit_core::task::Task;
 
 use crate::error::CliError;
 
-/// Name of the built-in task (SPEC.md §4.4) for `--task`.
+/// Name of the built-in task (docs/model.md §4.4) for `--task`.
 pub const BUILTIN_TASK: &str = "hrc";
 
 /// Structure and task of a model.
@@ -20,8 +21,8 @@ pub struct ModelArgs {
     #[arg(long, value_name = "NAME")]
     pub structure: String,
 
-    /// Task: `hrc` (the built-in HRC pick-and-place task) or a task file (TOML, SPEC.md §4.5).
-    /// A file literally named `hrc` is given as `./hrc`.
+    /// Task: `hrc` (the built-in HRC pick-and-place task) or a task file (TOML,
+    /// docs/model.md §4.5). A file literally named `hrc` is given as `./hrc`.
     #[arg(long, value_name = "FILE|hrc", default_value = BUILTIN_TASK)]
     pub task: String,
 }
@@ -35,7 +36,7 @@ impl ModelArgs {
     }
 
     /// Like [`ModelArgs::compile`], also returning the task source: `hrc` or the task file's text
-    /// (what `load_model` of `prfit-server` takes, SPEC.md §9.3).
+    /// (what `load_model` of `prfit-server` takes, docs/model.md §9.3).
     ///
     /// The model must fit the memory budget of the server's default (half the physical memory,
     /// [`MemoryBudget::from_meminfo`]) with one workspace per core, so that a task with a tiny
@@ -52,9 +53,18 @@ impl ModelArgs {
         };
         let model =
             Model::compile(&self.structure, task, &source).map_err(|e| CliError::Input(e.to_string()))?;
+        if let Some(r) = model.rank_check().filter(|r| r.warning()) {
+            crate::warn(&format!(
+                "{}: the numeric rank check is inconclusive ({} of {} drawn designs converged at the \
+                 task's first IK point); admitted without a full-rank design",
+                model.structure(),
+                r.converged,
+                r.draws
+            ));
+        }
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
         MemoryBudget::from_meminfo(fs::read_to_string(MEMINFO_PATH).ok().as_deref())
-            .check(model.memory_need(threads))
+            .check(Workspace::memory_need(&model, threads))
             .map_err(|e| CliError::Input(format!("{}: {e}", self.task)))?;
         Ok((model, source))
     }

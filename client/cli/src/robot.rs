@@ -1,5 +1,5 @@
 //! `prfit robot FILE --pose ...`: kinematics and dynamics of one robot at one pose
-//! (INTERFACES.md §2).
+//! (docs/interfaces.md §2).
 
 use std::fs;
 use std::io::{self, Write};
@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use nalgebra::Matrix6;
 use prfit_core::analysis::{PoseAnalysis, PoseError, PoseQuery, analyze_pose};
-use prfit_core::robot::robot_file::parse_robot_file;
+use prfit_core::input::parse_robot_file;
 use serde::Serialize;
 
 use crate::error::CliError;
@@ -17,7 +17,7 @@ use crate::table::{labelled, write_row, write_table};
 /// Arguments of `prfit robot`. List values may begin with `-` (`--pose -0.1,0,1,0,0,0`).
 #[derive(Debug, clap::Args)]
 pub struct RobotArgs {
-    /// Robot file (TOML, INTERFACES.md §1).
+    /// Robot file (TOML, docs/interfaces.md §1).
     #[arg(value_name = "FILE")]
     file: PathBuf,
 
@@ -115,7 +115,7 @@ fn rows(m: &Matrix6<f64>) -> [[f64; 6]; 6] {
     std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
 }
 
-/// The JSON object of INTERFACES.md §2, keys in table order (non-finite numbers print as `null`).
+/// The JSON object of docs/interfaces.md §2, keys in table order (non-finite numbers print as `null`).
 #[derive(Serialize)]
 #[allow(non_snake_case)]
 struct RobotJson<'a> {
@@ -233,23 +233,11 @@ mod tests {
         let a = sample();
         let v = serde_json::to_value(RobotJson::new(&a)).unwrap();
         let text = serde_json::to_string(&RobotJson::new(&a)).unwrap();
-        let keys = [
-            "converged",
-            "residual",
-            "q",
-            "qd",
-            "qdd",
-            "J_qa_x",
-            "J_x_qa",
-            "cond_J",
-            "tau_static",
-            "tau",
-            "F_x",
-            "M_x",
-            "effective_mass",
-            "body_masses",
-            "joint_positions",
-        ];
+        // docs/interfaces.md §2 order.
+        let keys: Vec<&str> = "converged residual q qd qdd J_qa_x J_x_qa cond_J tau_static tau F_x M_x \
+                               effective_mass body_masses joint_positions"
+            .split_whitespace()
+            .collect();
         assert_eq!(v.as_object().unwrap().len(), keys.len());
         let mut at = 0;
         for k in keys {

@@ -1,18 +1,18 @@
-//! `prfit synth`: the main job (INTERFACES.md §5, SPEC.md §5.8). Combined structural and
+//! `prfit synth`: the main job (docs/interfaces.md §5, docs/model.md §5.8). Combined structural and
 //! dimensional synthesis on the built-in `hrc` task: one MOPSO per structure through a
 //! `prfit-server` (attached or started) or in-process, progress bars per structure,
 //! checkpoint/resume, then the results folder with Pareto sets, diagrams and the report.
 
-use std::io::{IsTerminal, Write};
+use std::io::{self, IsTerminal, Write};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use prfit_client::{BatchEvaluator, EvaluatorError, InProcess, ServerEvaluator};
 use prfit_synth::checkpoint::Checkpoint;
 use prfit_synth::data::{StructureRun, SynthResult, SynthSettings, select_designs};
-use prfit_synth::evaluator::{Evaluator, EvaluatorError, InProcess, ServerEvaluator};
 use prfit_synth::run::{self, Observer, Outcome};
 use prfit_synth::{artifacts, figures};
 
@@ -169,9 +169,11 @@ fn settings(args: &SynthArgs) -> Result<SynthSettings, CliError> {
 }
 
 /// The evaluator the flags ask for, and a description for the header line.
-fn evaluator(args: &SynthArgs) -> Result<(Box<dyn Evaluator>, String), CliError> {
+fn evaluator(args: &SynthArgs) -> Result<(Box<dyn BatchEvaluator>, String), CliError> {
     if args.in_process {
-        return Ok((Box::new(InProcess), format!("in-process on {} threads", rayon::current_num_threads())));
+        let e = InProcess::new();
+        let text = format!("in-process on {} threads", e.threads());
+        return Ok((Box::new(e), text));
     }
     let system = |e: EvaluatorError| CliError::System(e.to_string());
     if args.server {
@@ -181,16 +183,21 @@ fn evaluator(args: &SynthArgs) -> Result<(Box<dyn Evaluator>, String), CliError>
         return Ok((Box::new(e), text));
     }
     let locate_server = || {
-        let spawn_error = |path: PathBuf, detail: String| EvaluatorError::Spawn { path, detail };
+        let spawn_error = |path: PathBuf, source: io::Error| EvaluatorError::Spawn { path, source };
         let exe = std::env::current_exe()
-            .map_err(|e| spawn_error("prfit-server".into(), format!("cannot locate prfit: {e}")))?
+            .map_err(|e| {
+                spawn_error(
+                    "prfit-server".into(),
+                    io::Error::new(e.kind(), format!("cannot locate prfit: {e}")),
+                )
+            })?
             .with_file_name(format!("prfit-server{}", std::env::consts::EXE_SUFFIX));
         if exe.is_file() {
             Ok(exe)
         } else {
             let detail = "no server runs on the service and the binary next to prfit is missing: start \
                           one, build it (cargo build --release -p prfit-server) or use --in-process";
-            Err(spawn_error(exe, detail.to_owned()))
+            Err(spawn_error(exe, io::Error::new(io::ErrorKind::NotFound, detail)))
         }
     };
     let log = args.out.join("server.log");

@@ -7,21 +7,10 @@
 
 mod support;
 
-use std::process::{Command, Output};
+use std::process::Command;
 
 use serde_json::Value;
-use support::start_server;
-
-fn prfit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_prfit")).args(args).output().expect("run prfit")
-}
-
-fn json(args: &[&str]) -> Value {
-    let out = prfit(args);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{args:?}: invalid JSON: {e}"))
-}
+use support::{json, prfit, start_server};
 
 fn num(v: &Value, key: &str) -> f64 {
     v[key].as_f64().unwrap_or_else(|| panic!("`{key}` missing or not a number in {v}"))

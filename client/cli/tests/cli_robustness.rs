@@ -10,12 +10,13 @@ mod support;
 use std::io::{Read, Write};
 use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Command, Output};
+use std::time::Duration;
 
 use prfit_core::task::HRC_TASK_TOML;
+use prfit_testkit::server::{output_within, spawn_captured, wait_within};
 use serde_json::Value;
-use support::start_server;
+use support::{json, json_and_stderr, prfit, start_server};
 
 const STRUCTURE: &str = "6-RUS:G6P4";
 
@@ -52,42 +53,8 @@ impl Drop for TempDir {
     }
 }
 
-/// Waits for `child` and collects its output; kills it after `limit` (a hang guard: the old
-/// thread handling ran for many minutes) and fails.
-fn finish(mut child: Child, limit: Duration) -> Output {
-    let start = Instant::now();
-    while child.try_wait().expect("wait for prfit").is_none() {
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("prfit did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().expect("collect prfit output")
-}
-
-fn prfit(args: &[&str]) -> Output {
-    let child = Command::new(env!("CARGO_BIN_EXE_prfit"))
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run prfit");
-    finish(child, Duration::from_secs(300))
-}
-
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Runs `args`, which must succeed; returns stdout as JSON and stderr.
-fn json(args: &[&str]) -> (Value, String) {
-    let out = prfit(args);
-    assert_eq!(out.status.code(), Some(0), "{args:?}: {}", stderr(&out));
-    let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{args:?}: invalid JSON: {e}"));
-    (v, stderr(&out))
 }
 
 /// Runs `args`, which must fail with exit status 2; returns stderr.
@@ -101,7 +68,7 @@ fn usage_error(args: &[&str]) -> String {
 
 /// The parameter names and lower bounds of the layout of [`STRUCTURE`].
 fn layout() -> (Vec<String>, Vec<f64>) {
-    let (l, _) = json(&["layout", "--structure", STRUCTURE, "--json"]);
+    let l = json(&["layout", "--structure", STRUCTURE, "--json"]);
     let params = l["parameters"].as_array().expect("parameters");
     let names = params.iter().map(|p| p["name"].as_str().expect("name").to_owned()).collect();
     let lower = params.iter().map(|p| p["lower"].as_f64().expect("lower")).collect();
@@ -129,11 +96,11 @@ fn threads_above_the_cores_are_capped_with_a_warning() {
     assert!(text.contains(&format!("1 particle, 0 valid; {n} threads")), "{text}");
 
     let args = ["bench", "--structure", STRUCTURE, "--batch", "2", "--repeat", "1", "--warmup", "0"];
-    let (report, err) = json(&[&args[..], &["--threads", "100000", "--json"]].concat());
+    let (report, err) = json_and_stderr(&[&args[..], &["--threads", "100000", "--json"]].concat());
     assert_eq!(err, warning);
     assert_eq!(report["threads"], n);
     // At or below the core count: no warning.
-    let (_, err) = json(&[&args[..], &["--threads", "1", "--json"]].concat());
+    let (_, err) = json_and_stderr(&[&args[..], &["--threads", "1", "--json"]].concat());
     assert_eq!(err, "");
 }
 
@@ -166,9 +133,10 @@ fn csv_with_bom_comments_blank_lines_and_the_layout_header() {
         names.join(",")
     );
     let csv = dir.file("bom.csv", &text);
-    let (from_file, err) = json(&["eval", "--structure", STRUCTURE, "--params-file", &csv, "--json"]);
+    let (from_file, err) =
+        json_and_stderr(&["eval", "--structure", STRUCTURE, "--params-file", &csv, "--json"]);
     assert_eq!(err, "");
-    let (from_flag, _) = json(&["eval", "--structure", STRUCTURE, "--params", &row, "--json"]);
+    let from_flag = json(&["eval", "--structure", STRUCTURE, "--params", &row, "--json"]);
     let strip = |mut v: Value| {
         v.as_array_mut().expect("array").iter_mut().for_each(|p| {
             p.as_object_mut().expect("object").remove("eval_us");
@@ -203,7 +171,7 @@ fn invalid_particles_get_one_warning_each_and_a_count() {
     high[0] = 1e3;
     let rows = [csv_row(&lower), csv_row(&lower[..12]), csv_row(&nan), csv_row(&high)];
     let csv = dir.file("p.csv", &format!("{}\n", rows.join("\n")));
-    let (v, err) = json(&["eval", "--structure", STRUCTURE, "--params-file", &csv, "--json"]);
+    let (v, err) = json_and_stderr(&["eval", "--structure", STRUCTURE, "--params-file", &csv, "--json"]);
     let stages: Vec<&str> =
         v.as_array().expect("array").iter().map(|p| p["stage"].as_str().unwrap()).collect();
     assert_eq!(stages[1..], ["invalid_input"; 3]);
@@ -243,16 +211,10 @@ fn invalid_particles_get_one_warning_each_and_a_count() {
 /// waits for is given by `feed` (the process cannot have written anything yet; `feed` runs on
 /// its own thread, so a process that never reads does not block the test); returns its output.
 fn with_closed_stdout(args: &[&str], feed: impl FnOnce() + Send + 'static) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_prfit"))
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run prfit");
+    let mut child = spawn_captured(Command::new(env!("CARGO_BIN_EXE_prfit")).args(args));
     drop(child.stdout.take());
     std::thread::spawn(feed);
-    finish(child, Duration::from_secs(120))
+    wait_within(child, Duration::from_secs(120))
 }
 
 /// Writes `text` to the named pipe `fifo` (blocks until prfit opens it).
@@ -286,17 +248,12 @@ fn a_reader_that_goes_away_ends_quietly() {
     for json in [true, false] {
         let mut args = vec!["eval", "--structure", STRUCTURE, "--params-file", &csv];
         args.extend(json.then_some("--json"));
-        let mut child = Command::new(env!("CARGO_BIN_EXE_prfit"))
-            .args(&args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("run prfit");
+        let mut child = spawn_captured(Command::new(env!("CARGO_BIN_EXE_prfit")).args(&args));
         let mut stdout = child.stdout.take().expect("stdout pipe");
         let mut head = [0u8; 16];
         stdout.read_exact(&mut head).expect("read the first bytes");
         drop(stdout);
-        let out = finish(child, Duration::from_secs(120));
+        let out = wait_within(child, Duration::from_secs(120));
         assert_eq!((out.status.code(), stderr(&out)), (Some(0), String::new()), "{args:?}");
     }
 }
@@ -330,33 +287,19 @@ fn synth_attaches_to_a_running_server_without_the_server_binary() {
     let server = start_server("synth-attach", 1);
     let exe = lone_prfit(&dir.0);
     let args = ["synth", "--particles", "4", "--iterations", "1", "--structures", STRUCTURE, "--seed", "1"];
-    let child = Command::new(&exe)
-        .args(args)
-        .args(["--service", &server.service, "--out"])
-        .arg(dir.0.join("results"))
-        .env_remove("PRFIT_SERVICE")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run the copied prfit");
-    let out = finish(child, Duration::from_secs(300));
+    let synth = |service: &str, out: &str, limit: Duration| {
+        let mut cmd = Command::new(&exe);
+        cmd.args(args).args(["--service", service, "--out"]).arg(dir.0.join(out));
+        output_within(cmd.env_remove("PRFIT_SERVICE"), limit)
+    };
+    let out = synth(&server.service, "results", Duration::from_secs(300));
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(0), "{err}");
     assert!(err.contains(&format!("attached to prfit-server on service \"{}\"", server.service)), "{err}");
     assert!(dir.0.join("results/summary.json").is_file());
 
     // Without a server the missing binary is named, with what to do.
-    let child = Command::new(&exe)
-        .args(args)
-        .args(["--service", &format!("{}-none", server.service), "--out"])
-        .arg(dir.0.join("none"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run the copied prfit");
-    let out = finish(child, Duration::from_secs(120));
+    let out = synth(&format!("{}-none", server.service), "none", Duration::from_secs(120));
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("no server runs on the service") && err.contains("--in-process"), "{err}");

@@ -1,52 +1,16 @@
-//! End-to-end tests of `prfit layout` and `prfit eval` (INTERFACES.md §3, SPEC.md §1.7, §5.7):
+//! End-to-end tests of `prfit layout` and `prfit eval` (docs/interfaces.md §3, docs/model.md §1.7, §5.7):
 //! the binary is run with parameter and task files written to the temporary directory.
 
 use std::collections::BTreeSet;
 use std::io::Write;
-use std::path::PathBuf;
-use std::process::{Command, Output, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::process::{Command, Stdio};
+
+mod support;
 
 use prfit_core::task::HRC_TASK_TOML;
+use prfit_testkit::valid::{HRC_6_RUS_G6P4_PARAMETERS, VALID_6_RUS_G6P4};
 use serde_json::Value;
-
-/// A file in the temporary directory, removed on drop.
-struct TempFile(PathBuf);
-
-impl TempFile {
-    fn new(ext: &str, contents: &str) -> Self {
-        static COUNTER: AtomicUsize = AtomicUsize::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let path = std::env::temp_dir().join(format!("prfit-eval-cli-{}-{n}.{ext}", std::process::id()));
-        std::fs::write(&path, contents).expect("write temporary file");
-        TempFile(path)
-    }
-
-    fn path(&self) -> &str {
-        self.0.to_str().expect("UTF-8 temp path")
-    }
-}
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-fn prfit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_prfit")).args(args).output().expect("run prfit")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Runs a command that must succeed and parses its JSON output.
-fn json(args: &[&str]) -> Value {
-    let out = prfit(args);
-    assert_eq!(out.status.code(), Some(0), "{args:?}: {}", stderr(&out));
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{args:?}: invalid JSON: {e}"))
-}
+use support::{TempFile, json, prfit, stderr};
 
 /// Runs a command that must fail with exit status 2 and one line on stderr; returns that line.
 fn input_error(args: &[&str]) -> String {
@@ -138,25 +102,8 @@ fn layout_json_has_the_interface_keys() {
 #[test]
 fn layout_of_6_rus_g6p4_matches_spec_example() {
     let l = layout("6-RUS:G6P4");
-    assert_eq!(
-        names(&l["parameters"]),
-        [
-            "scale",
-            "leg_a2",
-            "leg_a4",
-            "leg_alpha2",
-            "leg_alpha4",
-            "leg_d2",
-            "leg_d4",
-            "base_z",
-            "base_rot_z",
-            "base_radius",
-            "platform_radius",
-            "base_pair_distance",
-            "platform_pair_distance",
-        ]
-    );
-    // SPEC.md §1.7 HRC decision: absolute base z, base and platform radius; scale from L_ref.
+    assert_eq!(names(&l["parameters"]), HRC_6_RUS_G6P4_PARAMETERS);
+    // docs/model.md §1.7 HRC decision: absolute base z, base and platform radius; scale from L_ref.
     let b = bounds(&l);
     assert_eq!((b[7], b[9], b[10]), ((2.1, 3.1), (0.10, 1.00), (0.05, 0.30)));
     assert!((b[0].0 - 0.002075).abs() < 1e-12 && (b[0].1 - 6.225).abs() < 1e-12, "{:?}", b[0]);
@@ -164,7 +111,7 @@ fn layout_of_6_rus_g6p4_matches_spec_example() {
 
 #[test]
 fn layout_parameter_counts_per_chain_match_spec_table() {
-    // SPEC.md §1.7: n = 5 + n_DH + n_G + n_P.
+    // docs/model.md §1.7: n = 5 + n_DH + n_G + n_P.
     for (structure, n) in [
         ("6-RUS:G1P1", 11),
         ("6-RUS:G5P1", 12),
@@ -215,7 +162,7 @@ fn layout_errors_exit_with_status_2() {
     let bad = TempFile::new("toml", "[task]\nmounting = \"wall\"\n");
     let err = input_error(&["layout", "--structure", "6-RUS:G6P4", "--task", bad.path()]);
     assert!(err.contains(bad.path()) && err.contains("mounting"), "{err}");
-    // A rank-deficient catalog row (SPEC.md §1.6).
+    // A rank-deficient catalog row (docs/model.md §1.6).
     input_error(&["layout", "--structure", "6-RURU:G1P1"]);
 }
 
@@ -231,7 +178,7 @@ fn layout_readable_output() {
 
 // --- prfit eval -----------------------------------------------------------------------------
 
-/// Checks the INTERFACES.md §3 object of one particle against the layout `l`.
+/// Checks the docs/interfaces.md §3 object of one particle against the layout `l`.
 fn assert_particle_shape(p: &Value, l: &Value) {
     assert_eq!(
         key_set(p),
@@ -328,7 +275,7 @@ fn invalid_particles_are_invalid_input_results() {
     // The same through --params.
     let v = json(&["eval", "--structure", "6-RRUU:G8P4", "--params", &with(5, "-inf"), "--json"]);
     assert_invalid_input(&particles(&v)[0]);
-    // Excursions within 1e-9·(ub − lb) are clamped, not rejected (SPEC.md §1.7).
+    // Excursions within 1e-9·(ub − lb) are clamped, not rejected (docs/model.md §1.7).
     let v =
         json(&["eval", "--structure", "6-RRUU:G8P4", "--params", &with(2, &format!("{:?}", hi)), "--json"]);
     assert_ne!(particles(&v)[0]["stage"], "invalid_input");
@@ -435,16 +382,13 @@ fn eval_readable_output_and_help() {
     }
 }
 
-/// A valid particle of `6-RUS:G6P4` for the HRC task (found by a seeded search).
-const VALID_6_RUS_G6P4: &str = "2.0,-0.14763897029005435,0.7843450979042172,0.4764699811701135,\
-1.4951963993724071,-6.752381585019285e-5,-0.018043323149775928,2.497009336911781,0.6292392017143973,\
-0.2585416263270408,0.12200309477665226,0.26924231886858563,1.1564132846374535";
-
 #[test]
 fn valid_particle_with_and_without_detail() {
     let l = layout("6-RUS:G6P4");
+    let params: Vec<String> = VALID_6_RUS_G6P4.iter().map(|v| format!("{v:?}")).collect();
+    let params = params.join(",");
     let run = |extra: &[&str]| {
-        let mut args = vec!["eval", "--structure", "6-RUS:G6P4", "--params", VALID_6_RUS_G6P4, "--json"];
+        let mut args = vec!["eval", "--structure", "6-RUS:G6P4", "--params", &params, "--json"];
         args.extend(extra);
         let v = json(&args);
         assert_eq!(particles(&v).len(), 1);

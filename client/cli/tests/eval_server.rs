@@ -1,4 +1,4 @@
-//! `prfit eval --server` against a real `prfit-server` (INTERFACES.md §3, §4, SPEC.md §9): the
+//! `prfit eval --server` against a real `prfit-server` (docs/interfaces.md §3, §4, docs/model.md §9): the
 //! JSON of the same particles is identical with and without `--server`, except `eval_us`.
 //!
 //! The server binary is taken from the target directory of this test (`target/<profile>/
@@ -6,21 +6,10 @@
 
 mod support;
 
-use std::process::{Command, Output};
+use std::process::Command;
 
 use serde_json::Value;
-use support::start_server;
-
-fn prfit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_prfit")).args(args).output().expect("run prfit")
-}
-
-fn json(args: &[&str]) -> Value {
-    let out = prfit(args);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{args:?}: invalid JSON: {e}"))
-}
+use support::{json, prfit, start_server};
 
 /// The particles with `eval_us` removed.
 fn without_eval_us(mut v: Value) -> Value {

@@ -1,64 +1,19 @@
-//! End-to-end tests of `prfit robot` (INTERFACES.md §1, §2): the binary is run on robot files
+//! End-to-end tests of `prfit robot` (docs/interfaces.md §1, §2): the binary is run on robot files
 //! written to the temporary directory.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod support;
 
+use prfit_core::input::parse_robot_file;
 use prfit_core::kinematics::{LegFrames, leg_fk};
 use prfit_core::robot::Robot;
-use prfit_core::robot::robot_file::parse_robot_file;
+use prfit_testkit::case_a::{
+    BODY_MASSES, CASE_A_Q, COND, EFFECTIVE_MASS, F_X, J_QA_X, J_X_QA, M_X, ROBOT_FILE as EXAMPLE, TAU,
+    TAU_STATIC,
+};
 use serde_json::Value;
+use support::{TempFile, prfit, stderr};
 
-/// The example robot file of INTERFACES.md §1 (TUBS Hexa2, SPEC.md §8.1).
-const EXAMPLE: &str = r#"
-[robot]
-leg_chain = "RUS"
-base_coupling = "G6"
-platform_coupling = "P4"
-mounting = "floor"
-mirror_legs = false
-
-[robot.leg]
-a2 = 0.240
-a4 = 0.564
-alpha2 = 90.0
-alpha4 = 90.0
-d2 = 0.0
-d4 = 0.0
-
-[robot.base]
-radius = 0.360
-pair_distance = 0.1032
-elevation = 0.0
-position = [0.0, 0.0, 0.0]
-rotation_z = 0.0
-
-[robot.platform]
-radius = 0.05196
-pair_distance = 0.1032
-axis_angle = 0.0
-
-[robot.end_effector]
-position = [0.0, 0.0, 0.0]
-rotation = [0.0, 0.0, 0.0]
-
-[robot.links]
-outer_diameter = 0.0266667
-wall_thickness = 0.0016667
-density = 2700.0
-platform_thickness = 0.010
-
-[robot.payload]
-mass = 3.0
-sphere_radius = 0.06
-
-[robot.joint_limits]
-lower = [0, -360, -360, -360, -360, -360]
-upper = [150, 360, 360, 360, 360, 360]
-"#;
-
-/// Case A exactly (SPEC.md §8.1): the example with the §3.4 default link section
+/// Case A exactly (docs/model.md §8.1): the example with the §3.4 default link section
 /// (the example writes it rounded to 7 digits).
 fn case_a_file() -> String {
     let start = EXAMPLE.find("[robot.links]").unwrap();
@@ -71,37 +26,6 @@ const CASE_A_START: &str = "60,-120,0,0,0,0";
 const CASE_A_VELOCITY: &str = "0.1,-0.05,0.2,0.3,-0.2,0.1";
 const CASE_A_ACCELERATION: &str = "1.0,0.5,-2.0,2.0,1.0,-1.5";
 
-/// A robot file in the temporary directory, removed on drop.
-struct TempFile(PathBuf);
-
-impl TempFile {
-    fn new(contents: &str) -> Self {
-        static COUNTER: AtomicUsize = AtomicUsize::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let path = std::env::temp_dir().join(format!("prfit-robot-cli-{}-{n}.toml", std::process::id()));
-        std::fs::write(&path, contents).expect("write temporary robot file");
-        TempFile(path)
-    }
-
-    fn path(&self) -> &str {
-        self.0.to_str().expect("UTF-8 temp path")
-    }
-}
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-fn prfit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_prfit")).args(args).output().expect("run prfit")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
 /// `text` with one substitution (which must apply).
 fn edit(text: &str, from: &str, to: &str) -> String {
     assert!(text.contains(from), "test edit: `{from}` not in the file");
@@ -111,7 +35,7 @@ fn edit(text: &str, from: &str, to: &str) -> String {
 /// Runs `prfit robot` on a bad file and checks: exit status 2, one line on stderr naming the
 /// file, the key and the reason.
 fn assert_rejected(contents: &str, key: &str, reason: &str) {
-    let file = TempFile::new(contents);
+    let file = TempFile::new("toml", contents);
     let out = prfit(&["robot", file.path(), "--pose", "0,0,0.5,0,0,0"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -174,20 +98,20 @@ fn parameters_not_used_by_the_structure_are_rejected() {
 
 #[test]
 fn coupling_not_defined_for_the_chain_is_rejected() {
-    let text = edit(&edit(EXAMPLE, "\"P4\"", "\"P2\""), "pair_distance = 0.1032\naxis", "axis");
+    let text = edit(&edit(EXAMPLE, "\"P4\"", "\"P2\""), "pair_distance = 0.1032     # P4..P6 only\n", "");
     assert_rejected(&text, "robot.platform_coupling", "not defined for 6-RUS");
 }
 
 #[test]
 fn rank_deficient_combination_is_rejected() {
     let text = edit(&edit(&edit(EXAMPLE, "\"RUS\"", "\"RURU\""), "alpha4 = 90.0\n", ""), "\"P4\"", "\"P1\"");
-    let text = edit(&text, "pair_distance = 0.1032\naxis", "axis");
+    let text = edit(&text, "pair_distance = 0.1032     # P4..P6 only\n", "");
     assert_rejected(&text, "robot.platform_coupling", "rank-deficient");
 }
 
 #[test]
 fn syntax_errors_and_unreadable_files_are_rejected() {
-    let file = TempFile::new("[robot\nleg_chain = \"RUS\"\n");
+    let file = TempFile::new("toml", "[robot\nleg_chain = \"RUS\"\n");
     let out = prfit(&["robot", file.path(), "--pose", "0,0,0.5,0,0,0"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("TOML syntax error at line 1"), "{}", stderr(&out));
@@ -202,7 +126,7 @@ fn syntax_errors_and_unreadable_files_are_rejected() {
 fn list_values_may_begin_with_a_hyphen() {
     // The file is invalid, so a run that gets past argument parsing fails on its key: every
     // hyphen-leading list value below was accepted by the argument parser.
-    let file = TempFile::new(&edit(EXAMPLE, "[robot.base]", "[robot.bse]"));
+    let file = TempFile::new("toml", &edit(EXAMPLE, "[robot.base]", "[robot.bse]"));
     for args in [
         vec!["--pose", "-0.1,0,1,0,0,0"],
         vec!["--pose=-0.1,0,1,0,0,0"],
@@ -220,7 +144,7 @@ fn list_values_may_begin_with_a_hyphen() {
 
 #[test]
 fn malformed_list_values_are_usage_errors() {
-    let file = TempFile::new(EXAMPLE);
+    let file = TempFile::new("toml", EXAMPLE);
     for args in [["--pose", "0,0,1"], ["--pose", "0,0,1,0,0,x"], ["--pose", "0,0,1,0,0,nan"]] {
         let out = prfit(&["robot", file.path(), args[0], args[1]]);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
@@ -244,7 +168,7 @@ fn help_documents_the_exit_status() {
 
 /// Runs Case A with `--json` (static unless `motion`) and returns the parsed object.
 fn case_a_json(motion: bool) -> serde_json::Map<String, Value> {
-    let file = TempFile::new(&case_a_file());
+    let file = TempFile::new("toml", &case_a_file());
     let mut args = vec!["robot", file.path(), "--pose", CASE_A_POSE, "--start-deg", CASE_A_START, "--json"];
     if motion {
         args.extend(["--velocity", CASE_A_VELOCITY, "--acceleration", CASE_A_ACCELERATION]);
@@ -276,7 +200,7 @@ fn shape(v: &Value) -> Vec<usize> {
     }
 }
 
-/// SPEC.md §8 tolerance: `|actual − expected| ≤ 1e-6·max(1, |expected|)` per entry.
+/// docs/model.md §8 tolerance: `|actual − expected| ≤ 1e-6·max(1, |expected|)` per entry.
 fn assert_close(name: &str, actual: &[f64], expected: &[f64]) {
     assert_eq!(actual.len(), expected.len(), "{name}");
     for (i, (a, e)) in actual.iter().zip(expected).enumerate() {
@@ -336,25 +260,17 @@ fn case_a_kinematics_match_spec() {
     let obj = case_a_json(true);
     assert!(numbers(&obj["residual"])[0] < 1e-9);
 
-    // q: U/S representations may differ, so compare joint positions (SPEC.md §8.5); the
+    // q: U/S representations may differ, so compare joint positions (docs/model.md §8.5); the
     // actuated angle q1 is unique and is compared directly.
-    let spec_q: [[f64; 6]; 6] = [
-        [1.3716783, 2.96562119, 0.995261125, -0.203278759, 0.953157972, -1.45455993],
-        [1.28611482, 2.94797123, 1.07048804, -0.183647843, 0.93997879, -1.42861039],
-        [0.607071827, -1.89635737, 1.28767646, -0.963429232, 0.905734801, -3.09790854],
-        [0.627753749, -2.08205, 1.25555118, -0.917883084, 0.743715522, -2.97714032],
-        [0.371494142, 1.47869807, 1.37491854, 1.43463008, 1.57072488, 0.286099036],
-        [0.33373317, 1.24570928, 1.36586902, 1.42040203, 1.8038345, 0.321066524],
-    ];
     let q = numbers(&obj["q"]);
     assert!(q.iter().all(|v| *v > -std::f64::consts::PI && *v <= std::f64::consts::PI), "q wrapped");
     let q1: Vec<f64> = (0..6).map(|i| q[6 * i]).collect();
-    assert_close("q1", &q1, &spec_q.map(|leg| leg[0]));
+    assert_close("q1", &q1, &CASE_A_Q.map(|leg| leg[0]));
 
     let robot = Robot::new(&parse_robot_file(&case_a_file()).unwrap().description);
     let mut frames = LegFrames::default();
     let mut expected = Vec::new();
-    for (i, leg_q) in spec_q.iter().enumerate() {
+    for (i, leg_q) in CASE_A_Q.iter().enumerate() {
         leg_fk(&robot.legs[i], leg_q, &mut frames);
         for p in &frames.pos {
             expected.extend(robot.base_frames[i].transform_point(p).iter());
@@ -362,62 +278,22 @@ fn case_a_kinematics_match_spec() {
     }
     assert_close("joint_positions", &numbers(&obj["joint_positions"]), &expected);
 
-    let j_qa_x = [
-        [3.43320638, -0.47326236, -3.55786001, 0.170977778, 0.223114809, 0.0696564849],
-        [3.31560785, -0.43830511, -3.37115747, -0.173087445, 0.178203348, -0.199196733],
-        [-2.81635416, 2.58096179, -2.05849416, -0.183352152, 0.0242914442, 0.258385234],
-        [-2.90769571, 2.66610851, -1.9091143, -0.00167106978, -0.129913003, -0.122932151],
-        [-2.64037938, -2.92676231, -1.58338231, -0.0111016744, -0.0396290544, 0.146619306],
-        [-2.63379781, -2.92054932, -1.62622385, 0.0890065497, 0.0153895328, -0.270154244],
-    ];
-    assert_close("J_qa_x", &numbers(&obj["J_qa_x"]), j_qa_x.as_flattened());
-    let j_x_qa = [
-        [0.0234250488, 0.0997995851, -0.188597474, 0.0810956258, 0.112256104, -0.223906143],
-        [0.0387369862, -0.0492434434, 0.0925307584, 0.073949147, -0.189763703, -0.00184247789],
-        [-0.0874703193, -0.0945172976, 0.0696792352, -0.197027219, -0.189897901, 0.100376098],
-        [2.21991456, -2.30056184, -0.827782964, 0.807697224, -0.723758348, 0.716627823],
-        [0.901002311, -1.16704249, 4.71433021, -4.72473774, -5.09404775, 4.9870823],
-        [0.662100047, -0.696095119, 0.414748885, -0.407072689, 1.57153415, -1.58278472],
-    ];
-    assert_close("J_x_qa", &numbers(&obj["J_x_qa"]), j_x_qa.as_flattened());
-    // Printed with 4 decimals in SPEC.md §8.2.
+    assert_close("J_qa_x", &numbers(&obj["J_qa_x"]), J_QA_X.as_flattened());
+    assert_close("J_x_qa", &numbers(&obj["J_x_qa"]), J_X_QA.as_flattened());
+    // Printed with 4 decimals in docs/model.md §8.2.
     let cond = numbers(&obj["cond_J"])[0];
-    assert!((cond - 73.3967).abs() < 1e-4, "cond_J = {cond}");
+    assert!((cond - COND).abs() < 1e-4, "cond_J = {cond}");
 }
 
 #[test]
 fn case_a_dynamics_match_spec() {
     let obj = case_a_json(true);
-    assert_close(
-        "body_masses",
-        &numbers(&obj["body_masses"]),
-        &[0.0848230016, 0.0, 0.199334054, 0.0, 0.0, 0.0, 3.22900867],
-    );
-    assert_close(
-        "F_x",
-        &numbers(&obj["F_x"]),
-        &[3.59644683, 1.85866462, 32.9014249, 0.036373441, -0.0673269564, -0.000310720985],
-    );
-    assert_close(
-        "tau",
-        &numbers(&obj["tau"]),
-        &[-2.69745329, -2.8520017, 1.44533647, -5.71246334, -5.87749563, 2.18120924],
-    );
-    assert_close(
-        "tau_static",
-        &numbers(&obj["tau_static"]),
-        &[-3.61179637, -3.86950672, 2.42513983, -7.59345518, -7.25076211, 3.65884129],
-    );
-    assert_close("effective_mass", &numbers(&obj["effective_mass"]), &[4.0333374]);
-    let m_x = [
-        [4.03194615, -0.00448561612, -0.00318081036, 0.00284035139, 0.0147149016, -0.00367998263],
-        [-0.00448561612, 3.94536361, 0.0189579618, -0.00737511211, -0.00345050962, 0.00650684473],
-        [-0.00318081036, 0.0189579618, 4.01445568, 0.00246026783, -0.0106389031, 0.00289945711],
-        [0.00284035139, -0.00737511211, 0.00246026783, 0.00662875962, 3.80418059e-05, -0.00150989179],
-        [0.0150532611, -0.0043196034, -0.0110638574, 0.000100733472, 0.00647172066, -0.00156194328],
-        [-0.000631544936, 0.00462699524, 0.001479252, -0.000352213877, 0.00106941788, 0.00841960769],
-    ];
-    assert_close("M_x", &numbers(&obj["M_x"]), m_x.as_flattened());
+    assert_close("body_masses", &numbers(&obj["body_masses"]), &BODY_MASSES);
+    assert_close("F_x", &numbers(&obj["F_x"]), &F_X);
+    assert_close("tau", &numbers(&obj["tau"]), &TAU);
+    assert_close("tau_static", &numbers(&obj["tau_static"]), &TAU_STATIC);
+    assert_close("effective_mass", &numbers(&obj["effective_mass"]), &[EFFECTIVE_MASS]);
+    assert_close("M_x", &numbers(&obj["M_x"]), M_X.as_flattened());
 
     // The static torques do not depend on the motion flags.
     let at_rest = case_a_json(false);
@@ -427,7 +303,7 @@ fn case_a_dynamics_match_spec() {
 
 #[test]
 fn readable_output_without_json() {
-    let file = TempFile::new(&case_a_file());
+    let file = TempFile::new("toml", &case_a_file());
     let out = prfit(&["robot", file.path(), "--pose", CASE_A_POSE, "--start-deg", CASE_A_START]);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let text = String::from_utf8_lossy(&out.stdout);
@@ -441,7 +317,7 @@ fn readable_output_without_json() {
 
 #[test]
 fn unreachable_pose_exits_with_status_1() {
-    let file = TempFile::new(&case_a_file());
+    let file = TempFile::new("toml", &case_a_file());
     let out = prfit(&["robot", file.path(), "--pose", "3,0,0.45,0,0,0"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");

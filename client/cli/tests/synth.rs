@@ -1,7 +1,9 @@
-//! End-to-end tests of `prfit synth` (INTERFACES.md §5, SPEC.md §5.8) with a small budget:
+//! End-to-end tests of `prfit synth` (docs/interfaces.md §5, docs/model.md §5.8) with a small budget:
 //! every artifact exists and parses, Pareto sets are non-dominated, physical values finite,
 //! `soft_ok` matches the soft limits, seeded runs are reproducible bit for bit, the server and
 //! the in-process evaluation agree, and an interrupted run resumes to the same result.
+
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -10,6 +12,7 @@ use std::time::{Duration, Instant};
 use prfit_core::pareto::dominates;
 use prfit_synth::artifacts::{ParetoRow, read_pareto_csv, read_particles_parquet};
 use serde_json::Value;
+use support::reproducible_synth_files;
 
 /// The structures and budget of the small runs: two leg chains, and a seed for which the
 /// swarms find valid designs within the budget.
@@ -45,18 +48,7 @@ fn read(path: &Path) -> Vec<u8> {
 
 /// The files whose bytes must agree between equal runs (everything but timings).
 fn reproducible_files(dir: &Path) -> Vec<PathBuf> {
-    let mut files = vec![dir.join("pareto.csv"), dir.join("particles.parquet")];
-    for s in STRUCTURES.split(',') {
-        files.push(dir.join("structures").join(s).join("pareto.csv"));
-    }
-    let mut figures: Vec<PathBuf> = std::fs::read_dir(dir.join("figures"))
-        .expect("figures folder")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
-        .collect();
-    figures.sort();
-    files.extend(figures);
-    files
+    reproducible_synth_files(dir, STRUCTURES)
 }
 
 /// `summary.json` without wall times and the evaluator's name.
@@ -87,7 +79,7 @@ fn norm(row: &ParetoRow) -> Vec<f64> {
 }
 
 /// `soft_ok` from the physical objective values and the soft limits of the `hrc` task
-/// (SPEC.md §4.3/§4.4: f1 ≥ 5 Nm, f2 ≥ 30°, f3 ≥ 30 mm, f5 ≤ 30 Nm; a value not reached,
+/// (docs/model.md §4.3/§4.4: f1 ≥ 5 Nm, f2 ≥ 30°, f3 ≥ 30 mm, f5 ≤ 30 Nm; a value not reached,
 /// such as f1 without a qualifying contact point, does not count).
 fn soft_ok_from_limits(phys: &dyn Fn(&str) -> f64) -> bool {
     !(phys("f1") < 5.0) && !(phys("f2") < 30f64.to_radians()) && !(phys("f3") < 0.03) && !(phys("f5") > 30.0)
@@ -118,7 +110,7 @@ fn check_artifacts(dir: &Path) {
             assert_eq!(a.structure, s);
             for o in &a.objectives {
                 assert!(o.norm.is_some_and(f64::is_finite), "{s}: {} normalized value not finite", o.name);
-                // f1 has no physical value where no contact point qualifies (SPEC.md §5.3).
+                // f1 has no physical value where no contact point qualifies (docs/model.md §5.3).
                 if o.name != "f1" {
                     assert!(o.phys.is_some_and(f64::is_finite), "{s}: {} physical value not finite", o.name);
                 }

@@ -1,4 +1,4 @@
-//! Task files beyond the evaluation limits (SPEC.md §4.5, §10.2): `prfit eval` refuses them at
+//! Task files beyond the evaluation limits (docs/model.md §4.5, §10.2): `prfit eval` refuses them at
 //! load with exit status 2 and one line naming the limit, instead of aborting on an allocation or
 //! spending minutes per particle.
 

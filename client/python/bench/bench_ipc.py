@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Round-trip latency of the Python client: 64 × 17 batches on the ``null:17`` transport dummy
-(SPEC.md §10.3 budget: p50 ≤ 30 µs).
+(docs/model.md §10.3 budget: p50 ≤ 30 µs).
 
 Needs the installed ``prfit`` wheel (``client/python/run_tests.sh`` builds one into its venv) and a
 server: either a running one (``--service``, default ``$PRFIT_SERVICE`` or ``prfit``) or one this

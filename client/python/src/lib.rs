@@ -1,4 +1,4 @@
-//! Python extension module `prfit._native` of the wheel `prfit` (SPEC.md §9.5, INTERFACES.md §4).
+//! Python extension module `prfit._native` of the wheel `prfit` (docs/model.md §9.5, docs/interfaces.md §4).
 //!
 //! A thin layer over the Rust client [`prfit_client::Client`]: the Python package (`prfit`,
 //! `client/python/python/prfit/`) wraps [`NativeClient`] into `prfit.Client`, `Model` and
@@ -268,7 +268,7 @@ impl NativeClient {
         py.detach(|| self.with(|c| c.unload_model(model_id))).map_err(to_py_err)
     }
 
-    /// `evaluate_detail` of one particle; returns the INTERFACES.md §3 object as JSON text.
+    /// `evaluate_detail` of one particle; returns the docs/interfaces.md §3 object as JSON text.
     fn evaluate_detail(&self, py: Python<'_>, model_id: u64, params: Vec<f64>) -> PyResult<String> {
         let v = py.detach(|| self.with(|c| c.evaluate_detail(model_id, &params))).map_err(to_py_err)?;
         Ok(to_json_text(&v))
@@ -322,7 +322,7 @@ impl NativeClient {
 }
 
 /// Converts records (`n × width`, any layout) into the `prfit eval --json` particle objects
-/// (INTERFACES.md §3; NaN → `null`) given the `record` object of `load_model`; returns a JSON
+/// (docs/interfaces.md §3; NaN → `null`) given the `record` object of `load_model`; returns a JSON
 /// array as text. Shares the converter with the server and the CLI, so the objects are identical.
 #[pyfunction]
 fn records_json(record: &str, records: PyReadonlyArray2<'_, f64>) -> PyResult<String> {
@@ -348,7 +348,7 @@ fn records_json(record: &str, records: PyReadonlyArray2<'_, f64>) -> PyResult<St
     Ok(to_json_text(&Value::Array(objects)))
 }
 
-/// Stage names by code (SPEC.md §5.2): `STAGE_NAMES[code]`.
+/// Stage names by code (docs/model.md §5.2): `STAGE_NAMES[code]`.
 fn stage_names(py: Python<'_>) -> PyResult<Bound<'_, PyTuple>> {
     PyTuple::new(py, prfit_schema::STAGE_NAMES)
 }
@@ -357,7 +357,7 @@ fn stage_names(py: Python<'_>) -> PyResult<Bound<'_, PyTuple>> {
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // iceoryx2 logs to stderr; keep the library quiet unless `IOX2_LOG_LEVEL` asks otherwise.
-    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    prfit_client::quiet_ipc_logging();
     m.add_class::<NativeClient>()?;
     m.add_function(wrap_pyfunction!(records_json, m)?)?;
     m.add("STAGE_NAMES", stage_names(m.py())?)?;

@@ -1,8 +1,7 @@
-"""Optimizer adapters (pymoo, pygmo, Optuna); each library is tested only if installed."""
+"""Optimizer adapters (pymoo, pygmo, Optuna); `run_tests.sh` installs all three, pinned."""
 
 from __future__ import annotations
 
-import importlib.util
 import pickle
 import sys
 
@@ -11,10 +10,6 @@ import prfit
 import pytest
 from prfit import adapters
 from test_client import expected_records, params
-
-
-def have(module: str) -> bool:
-    return importlib.util.find_spec(module) is not None
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +44,6 @@ def test_missing_libraries_raise_a_clear_import_error(client, null4, monkeypatch
 # -- pymoo ------------------------------------------------------------------------------------
 
 
-@pytest.mark.skipif(not have("pymoo"), reason="pymoo is not installed")
 def test_pymoo_problem_is_vectorized_and_exact(client, null4):
     problem = adapters.PymooProblem(client, null4)
     assert (problem.n_var, problem.n_obj, problem.n_ieq_constr) == (4, 2, 1)
@@ -66,7 +60,6 @@ def test_pymoo_problem_is_vectorized_and_exact(client, null4):
     np.testing.assert_array_equal(scalar.evaluate(X), e[:, :1])
 
 
-@pytest.mark.skipif(not have("pymoo"), reason="pymoo is not installed")
 def test_pymoo_nsga2_runs_one_batch_per_generation(client, null4):
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.optimize import minimize
@@ -103,7 +96,6 @@ def test_pygmo_udp_without_pygmo(client, null4):
     np.testing.assert_array_equal(udp2.batch_fitness(X.reshape(-1)), want.reshape(-1))
 
 
-@pytest.mark.skipif(not have("pygmo"), reason="pygmo is not installed")
 def test_pygmo_problem_evolves(client, null4):
     import pygmo as pg
 
@@ -145,7 +137,6 @@ def test_optuna_objective_with_a_duck_typed_trial(client, null4):
     assert adapters.optuna_directions(null4, "objectives") == ["minimize", "minimize"]
 
 
-@pytest.mark.skipif(not have("optuna"), reason="optuna is not installed")
 def test_optuna_study_optimizes(client, null4):
     import optuna
 

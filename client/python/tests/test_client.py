@@ -21,7 +21,7 @@ EVAL_US = 3
 
 
 def null_record(row) -> list:
-    """The `null:<d>` record of SPEC.md §9.3 / server `NullModel`, sums in index order."""
+    """The `null:<d>` record of docs/model.md §9.3 / server `NullModel`, sums in index order."""
     sum_sq = sum_abs = max_abs = 0.0
     mx = -math.inf
     for x in (float(v) for v in row):

@@ -1,5 +1,5 @@
 """Four concurrent client processes — two Rust, two Python — on one server each get exactly their own
-results under load, bit for bit (SPEC.md §9.2: responses go to the requesting client only).
+results under load, bit for bit (docs/model.md §9.2: responses go to the requesting client only).
 
 Every client evaluates its own seeded particle sets of a real structure and of ``null:17``, in many
 small batches alternating between the two models, for several rounds, all starting at the same

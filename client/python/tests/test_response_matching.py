@@ -54,8 +54,8 @@ with prfit.Client(service, 120.0) as c:
 
 
 def valid_particles() -> np.ndarray:
-    """The valid particles of 6-RUS:G6P4 from the shared test data (``tests/support/valid.rs``)."""
-    text = (REPO / "tests" / "support" / "valid.rs").read_text()
+    """The valid particles of 6-RUS:G6P4 from the shared test data (``server/core/src/fixtures/valid.rs``)."""
+    text = (REPO / "server" / "core" / "src" / "fixtures" / "valid.rs").read_text()
     start = text.index(f'structure: "{STRUCTURE}"')
     block = text[start : text.index("ValidSet {", start)]
     rows = [

@@ -1,5 +1,5 @@
 //! Checkpoints of a synthesis run, written after every completed iteration so that an
-//! interrupted run resumes exactly where it stopped (bit for bit, SPEC.md §5.8).
+//! interrupted run resumes exactly where it stopped (bit for bit, docs/model.md §5.8).
 //!
 //! Layout under `<out>/checkpoint/`: `run.json` (version, settings, wall time), per structure
 //! `k` `swarm-<k>.json` (its complete swarm and particle count, rewritten atomically) and

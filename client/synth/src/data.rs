@@ -1,11 +1,11 @@
-//! The results of a synthesis run (INTERFACES.md §5, SPEC.md §5.8): what the run produces and
+//! The results of a synthesis run (docs/interfaces.md §5, docs/model.md §5.8): what the run produces and
 //! every artifact writer and figure reads. Plain data, no I/O.
 
 use prfit_core::evaluation::Stage;
 use prfit_core::pareto;
 use serde::{Deserialize, Serialize};
 
-/// One entry of the normalized parameter vector (SPEC.md §1.7), as `prfit layout` names it.
+/// One entry of the normalized parameter vector (docs/model.md §1.7), as `prfit layout` names it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ParameterMeta {
     /// Parameter name (`base_radius`, ...).
@@ -18,7 +18,7 @@ pub struct ParameterMeta {
     pub unit: String,
 }
 
-/// One reported objective (SPEC.md §5.3).
+/// One reported objective (docs/model.md §5.3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObjectiveMeta {
     /// Name in task files and output (`f1`..`f6`, `mass`, ...).
@@ -29,12 +29,12 @@ pub struct ObjectiveMeta {
     pub maximize: bool,
 }
 
-/// One reported constraint (SPEC.md §5.4).
+/// One reported constraint (docs/model.md §5.4).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ConstraintMeta {
     /// Constraint name (`g:` fields of the record without the prefix).
     pub name: String,
-    /// Whether a violation discards the particle; soft violators stay valid (SPEC.md §4.3).
+    /// Whether a violation discards the particle; soft violators stay valid (docs/model.md §4.3).
     pub hard: bool,
     /// Threshold in SI units, if a single one exists.
     pub limit: Option<f64>,
@@ -47,16 +47,16 @@ pub struct ConstraintMeta {
 pub struct Particle {
     /// MOPSO iteration that produced it; 0 = the initial swarm.
     pub iteration: u32,
-    /// Normalized parameters in layout order (SPEC.md §1.7).
+    /// Normalized parameters in layout order (docs/model.md §1.7).
     #[serde(with = "json_f64::seq")]
     pub params: Vec<f64>,
-    /// Reference-compatible scalar fitness (SPEC.md §5.2).
+    /// Reference-compatible scalar fitness (docs/model.md §5.2).
     #[serde(with = "json_f64")]
     pub fval: f64,
     /// First violated constraint or [`Stage::Valid`].
     #[serde(with = "stage_code")]
     pub stage: Stage,
-    /// Chosen assembly mode (SPEC.md §2.3), if any mode was formed.
+    /// Chosen assembly mode (docs/model.md §2.3), if any mode was formed.
     pub assembly_mode: Option<u8>,
     /// Normalized objectives of every reported objective ([`StructureRun::objectives`] order).
     #[serde(with = "json_f64::seq")]
@@ -68,7 +68,7 @@ pub struct Particle {
     /// order.
     #[serde(with = "json_f64::seq")]
     pub constraints: Vec<f64>,
-    /// Link outer diameter and wall thickness after the design optimization (m, SPEC.md §7).
+    /// Link outer diameter and wall thickness after the design optimization (m, docs/model.md §7).
     #[serde(with = "json_f64::seq")]
     pub link_section: [f64; 2],
 }
@@ -79,7 +79,7 @@ impl Particle {
         self.stage == Stage::Valid
     }
 
-    /// `soft_ok` of INTERFACES.md §5: every soft-limit G ≤ 0 (unreached values do not count).
+    /// `soft_ok` of docs/interfaces.md §5: every soft-limit G ≤ 0 (unreached values do not count).
     pub fn soft_ok(&self, constraints: &[ConstraintMeta]) -> bool {
         constraints.iter().zip(&self.constraints).all(|(c, &g)| c.hard || !(g > 0.0))
     }
@@ -88,7 +88,7 @@ impl Particle {
 /// The synthesis of one structure: its metadata and everything its swarm evaluated.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StructureRun {
-    /// Short name, e.g. `6-RUS:G6P4` (SPEC.md §1.6).
+    /// Short name, e.g. `6-RUS:G6P4` (docs/model.md §1.6).
     pub name: String,
     /// Catalog name, e.g. `P6RRRRRR10V6G6P4A1`.
     pub catalog_name: String,
@@ -105,7 +105,7 @@ pub struct StructureRun {
     /// Every evaluated particle, in evaluation order.
     pub particles: Vec<Particle>,
     /// The structure's Pareto set: indices into [`StructureRun::particles`] of the valid
-    /// particles that are non-dominated in the selected normalized objectives (SPEC.md §5.8).
+    /// particles that are non-dominated in the selected normalized objectives (docs/model.md §5.8).
     pub pareto: Vec<usize>,
     /// Completed MOPSO iterations after the initial swarm.
     pub iterations: u32,
@@ -168,7 +168,7 @@ pub struct SynthSettings {
     pub iterations: u32,
     /// Wall-time limit (s): the run ends after the iteration in progress.
     pub time_limit_s: Option<f64>,
-    /// Seed of every swarm's SplitMix64 stream (with the structure name, SPEC.md §5.8).
+    /// Seed of every swarm's SplitMix64 stream (with the structure name, docs/model.md §5.8).
     pub seed: u64,
     /// Objectives the swarms optimize.
     pub objectives: Vec<String>,
@@ -288,7 +288,7 @@ pub struct Figure {
     pub caption: String,
 }
 
-/// Serde form of [`Stage`]: its numeric code (SPEC.md §5.2).
+/// Serde form of [`Stage`]: its numeric code (docs/model.md §5.2).
 mod stage_code {
     use prfit_core::evaluation::Stage;
     use serde::{Deserialize, Deserializer, Serializer, de::Error};

@@ -1,15 +1,15 @@
 //! `prfit-synth`: the combined structural and dimensional synthesis of `prfit synth`
-//! (INTERFACES.md §5, SPEC.md §5.8).
+//! (docs/interfaces.md §5, docs/model.md §5.8).
 //!
 //! Data flows one way: [`run`] drives one [`mopso`] swarm per structure, evaluating each swarm
-//! as one batch through an [`evaluator`] (the server over shared memory, or in-process), and
-//! collects a [`data::SynthResult`]; [`checkpoint`] persists it between iterations; then
-//! [`figures`] draws the diagrams and [`artifacts`] writes the results folder and the report.
+//! as one batch through a [`prfit_client::BatchEvaluator`] (the server over shared memory, or
+//! in-process), and collects a [`data::SynthResult`]; [`checkpoint`] persists it between
+//! iterations; then [`figures`] draws the diagrams and [`artifacts`] writes the results folder
+//! and the report.
 
 pub mod artifacts;
 pub mod checkpoint;
 pub mod data;
-pub mod evaluator;
 pub mod figures;
 mod markup;
 pub mod mopso;

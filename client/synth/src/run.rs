@@ -1,10 +1,11 @@
-//! The synthesis run (SPEC.md §5.8): one MOPSO swarm per structure on the built-in `hrc` task,
+//! The synthesis run (docs/model.md §5.8): one MOPSO swarm per structure on the built-in `hrc` task,
 //! each swarm evaluated as one batch per iteration, swarms advanced round-robin so that every
 //! structure has done the same number of iterations when the run stops (time limit, interrupt).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use prfit_client::{BatchEvaluator, EvaluatorError};
 use prfit_core::evaluation::{Evaluation, Model, ModelError};
 use prfit_core::math::{Fnv1a64, SplitMix64};
 use prfit_core::robot::LegChain;
@@ -15,11 +16,10 @@ use crate::checkpoint::{Checkpoint, CheckpointError, RunState, StructureState};
 use crate::data::{
     ConstraintMeta, ObjectiveMeta, ParameterMeta, Particle, StructureRun, SynthResult, SynthSettings,
 };
-use crate::evaluator::{Evaluator, EvaluatorError};
 use crate::mopso::{Mopso, MopsoError, MopsoSettings};
 
 /// Structures of the default run: two coupling variants per leg chain, sized so that the
-/// default run finishes within 10 minutes on two cores (INTERFACES.md §5).
+/// default run finishes within 10 minutes on two cores (docs/interfaces.md §5).
 pub const DEFAULT_STRUCTURES: [&str; 10] = [
     "6-RUS:G6P4",
     "6-RUS:G8P4",
@@ -38,7 +38,7 @@ pub const DEFAULT_PARTICLES: usize = 80;
 pub const DEFAULT_ITERATIONS: u32 = 80;
 /// Wall-time limit of the default run (s): it ends within 10 minutes even on a slow machine.
 pub const DEFAULT_TIME_LIMIT_S: f64 = 540.0;
-/// Swarm size with `--full` (the paper's scale, SPEC.md §5.8).
+/// Swarm size with `--full` (the paper's scale, docs/model.md §5.8).
 pub const FULL_PARTICLES: usize = 100;
 /// Iterations with `--full`.
 pub const FULL_ITERATIONS: u32 = 50;
@@ -124,7 +124,7 @@ impl Observer for Silent {}
 /// list. Names are returned in canonical short form where unique, else as catalog names.
 pub fn resolve_structures(list: Option<&str>, full: bool) -> Result<Vec<String>, RunError> {
     let catalog = Catalog::builtin();
-    // Every admitted variant that compiles (the numeric rank check drops some, SPEC.md §1.6).
+    // Every admitted variant that compiles (the numeric rank check drops some, docs/model.md §1.6).
     let chain_variants = |chain: LegChain| -> Vec<String> {
         catalog
             .admitted(chain)
@@ -180,7 +180,7 @@ struct Member {
 /// stop flag and the time limit end it after the iteration in progress.
 pub fn run(
     settings: &SynthSettings,
-    evaluator: &mut dyn Evaluator,
+    evaluator: &mut dyn BatchEvaluator,
     checkpoint: &Checkpoint,
     stop: &AtomicBool,
     observer: &mut dyn Observer,
@@ -226,7 +226,7 @@ pub fn run(
                 continue;
             }
             let t0 = Instant::now();
-            evaluator.evaluate(&m.model, m.swarm.positions(), &mut records)?;
+            evaluator.evaluate_vec(&m.model, m.swarm.positions(), &mut records)?;
             let new = particles(&m.model, m.swarm.positions(), &records, round)?;
             let fitness: Vec<f64> = new.iter().flat_map(|p| fitness(p, &m.run.selected)).collect();
             m.swarm.tell(&fitness)?;
@@ -264,7 +264,7 @@ pub fn run(
 }
 
 /// Compiles `name` for the `hrc` task and sets up its swarm, seeded by the run seed and the
-/// structure name (SPEC.md §5.8).
+/// structure name (docs/model.md §5.8).
 fn member(settings: &SynthSettings, name: &str) -> Result<Member, RunError> {
     let model = Model::compile(name, Task::hrc(), "hrc")
         .map_err(|source| RunError::Model { name: name.to_owned(), source })?;
@@ -373,7 +373,7 @@ fn particles(model: &Model, x: &[f64], records: &[f64], iteration: u32) -> Resul
 }
 
 /// The MOPSO fitness of a particle: its selected normalized objectives, which for invalid
-/// particles all equal the penalty (SPEC.md §5.7), so that the swarm is pulled towards validity
+/// particles all equal the penalty (docs/model.md §5.7), so that the swarm is pulled towards validity
 /// by the hierarchical constraints exactly as the scalar fitness is.
 fn fitness<'a>(p: &'a Particle, selected: &'a [usize]) -> impl Iterator<Item = f64> + 'a {
     selected.iter().map(move |&k| {

@@ -1,4 +1,4 @@
-//! One robot at one pose: everything `prfit robot` reports (INTERFACES.md §2).
+//! One robot at one pose: everything `prfit robot` reports (docs/interfaces.md §2).
 
 use nalgebra::Matrix6;
 
@@ -39,7 +39,7 @@ pub struct PoseQuery {
     pub start: [f64; 6],
 }
 
-/// Kinematic and dynamic state of the robot at the queried pose (INTERFACES.md §2).
+/// Kinematic and dynamic state of the robot at the queried pose (docs/interfaces.md §2).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PoseAnalysis {
     /// IK converged for all legs.
@@ -64,7 +64,7 @@ pub struct PoseAnalysis {
     pub tau: [f64; 6],
     /// Platform wrench (N; Nm about P; base frame).
     pub f_x: [f64; 6],
-    /// Platform mass matrix (SPEC.md §3.1).
+    /// Platform mass matrix (docs/model.md §3.1).
     pub m_x: Matrix6<f64>,
     /// Largest eigenvalue of the translational block of `M_x` (kg).
     pub effective_mass: f64,
@@ -92,7 +92,7 @@ pub enum PoseError {
 }
 
 /// Solves the IK from the query's start angles (with the robot's joint limits, if any, a converged
-/// solution outside them is retried from seeded random starts, SPEC.md §2.2) and computes
+/// solution outside them is retried from seeded random starts, docs/model.md §2.2) and computes
 /// Jacobians (§2.5), joint motion (§2.4) and dynamics (§3) at the queried pose.
 pub fn analyze_pose(spec: &RobotSpec, query: &PoseQuery) -> Result<PoseAnalysis, PoseError> {
     let x = query.pose;
@@ -162,5 +162,5 @@ pub fn analyze_pose(spec: &RobotSpec, query: &PoseQuery) -> Result<PoseAnalysis,
     })
 }
 
-/// Random restarts per leg of `prfit robot` when joint limits reject a solution (SPEC.md §2.2).
+/// Random restarts per leg of `prfit robot` when joint limits reject a solution (docs/model.md §2.2).
 const ROBOT_IK_RESTARTS: usize = 20;

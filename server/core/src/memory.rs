@@ -1,10 +1,10 @@
-//! Memory of compiled models (SPEC.md §9.3, §10.2 rule 1): fallible allocation of the buffers
+//! Memory of compiled models (docs/model.md §9.3, §10.2 rule 1): fallible allocation of the buffers
 //! whose sizes come from the task (reference points, trajectory samples), and the per-model
 //! memory budget a caller checks when it loads a model.
 //!
 //! A model needs `threads × workspace + model` bytes: every evaluation thread owns one
-//! [`crate::evaluation::Workspace`], sized by the task's IK points and trajectory samples
-//! ([`crate::evaluation::Workspace::bytes_for`]), and the model holds the task itself
+//! `evaluation::Workspace`, sized by the task's IK points and trajectory samples
+//! (`evaluation::Workspace::bytes_for`), and the model holds the task itself
 //! (trajectory samples, points). [`MemoryBudget::check`] refuses a model whose
 //! [`MemoryNeed::total`] exceeds the limit with a [`BudgetError`] that names the numbers, before
 //! any workspace is allocated. The default limit is half the physical memory

@@ -1,4 +1,4 @@
-//! Pareto dominance for minimization on `f64` objective vectors (SPEC.md §5.5, §5.8).
+//! Pareto dominance for minimization on `f64` objective vectors (docs/model.md §5.5, §5.8).
 //!
 //! Every function takes rows of one fixed dimension (`&[R]` with `R: AsRef<[f64]>`, e.g.
 //! `[f64; N]`, `Vec<f64>` or `&[f64]`), never allocates except where noted, and is
@@ -6,7 +6,7 @@
 //! order. A row containing NaN neither dominates nor is dominated (every comparison with
 //! NaN fails), so it is always non-dominated; callers filter such rows if that matters.
 
-/// Differences below this are zero in the assembly-mode comparison (SPEC.md §5.5).
+/// Differences below this are zero in the assembly-mode comparison (docs/model.md §5.5).
 pub const MODE_ZERO_DIFFERENCE: f64 = 1e-10;
 
 /// Whether `a` Pareto-dominates `b` (minimization): `a_k ≤ b_k` for every k and `a_k < b_k`
@@ -61,14 +61,14 @@ pub fn column_minima<R: AsRef<[f64]>>(rows: &[R], minima: &mut [f64]) {
     }
 }
 
-/// `value − minimum`, zeroed if below `tol` (SPEC.md §5.5 preprocessing of one entry).
+/// `value − minimum`, zeroed if below `tol` (docs/model.md §5.5 preprocessing of one entry).
 #[inline]
 pub fn shift_to_minimum(value: f64, minimum: f64, tol: f64) -> f64 {
     let d = value - minimum;
     if d < tol { 0.0 } else { d }
 }
 
-/// In place, the SPEC.md §5.5 preprocessing: subtract the column minima and zero the
+/// In place, the docs/model.md §5.5 preprocessing: subtract the column minima and zero the
 /// differences below `tol` ([`MODE_ZERO_DIFFERENCE`]), so entries within `tol` of the best
 /// value of their column tie exactly. No allocation.
 pub fn subtract_column_minima<R: AsRef<[f64]> + AsMut<[f64]>>(rows: &mut [R], tol: f64) {

@@ -1,5 +1,5 @@
-//! JSON reports of a compiled model, shared by `prfit` and `prfit-server` (INTERFACES.md §3,
-//! SPEC.md §5.7, §9.3): the layout object of `prfit layout --json` (also the `layout` of the
+//! JSON reports of a compiled model, shared by `prfit` and `prfit-server` (docs/interfaces.md §3,
+//! docs/model.md §5.7, §9.3): the layout object of `prfit layout --json` (also the `layout` of the
 //! server's `load_model` reply) and the per-particle object of `prfit eval --json [--detail]`
 //! (also the `result` of the server's `evaluate_detail`).
 //!
@@ -17,8 +17,8 @@ use crate::evaluation::{Detail, DetailSample, Evaluation, Model};
 // Layout
 // ---------------------------------------------------------------------------------------------
 
-/// The `prfit layout --json` object: the keys of INTERFACES.md §3 in that order, plus
-/// `model_id` (16 hex digits, SPEC.md §9.3) and `record` (the flat record layout).
+/// The `prfit layout --json` object: the keys of docs/interfaces.md §3 in that order, plus
+/// `model_id` (16 hex digits, docs/model.md §9.3) and `record` (the flat record layout).
 #[derive(Debug, Clone, Serialize)]
 pub struct LayoutJson<'a> {
     /// Short structure name, e.g. `6-RUS:G6P4`.
@@ -27,17 +27,17 @@ pub struct LayoutJson<'a> {
     pub catalog_name: &'a str,
     /// [`Model::id`] as 16 lower-case hex digits.
     pub model_id: String,
-    /// The normalized parameters in vector order (SPEC.md §1.7).
+    /// The normalized parameters in vector order (docs/model.md §1.7).
     pub parameters: Vec<ParameterJson<'a>>,
-    /// The reported objectives in record order (SPEC.md §5.3).
+    /// The reported objectives in record order (docs/model.md §5.3).
     pub objectives: Vec<ObjectiveJson>,
-    /// The reported constraints in record order (SPEC.md §5.4).
+    /// The reported constraints in record order (docs/model.md §5.4).
     pub constraints: Vec<ConstraintJson>,
-    /// The flat record (SPEC.md §9.3).
+    /// The flat record (docs/model.md §9.3).
     pub record: RecordJson,
 }
 
-/// One normalized parameter (SPEC.md §1.7).
+/// One normalized parameter (docs/model.md §1.7).
 #[derive(Debug, Clone, Serialize)]
 pub struct ParameterJson<'a> {
     /// Parameter name.
@@ -52,7 +52,7 @@ pub struct ParameterJson<'a> {
     pub meaning: &'a str,
 }
 
-/// One reported objective (SPEC.md §5.3).
+/// One reported objective (docs/model.md §5.3).
 #[derive(Debug, Clone, Serialize)]
 pub struct ObjectiveJson {
     /// Objective name (`f1` …).
@@ -63,7 +63,7 @@ pub struct ObjectiveJson {
     pub unit: &'static str,
 }
 
-/// One reported constraint (SPEC.md §5.4).
+/// One reported constraint (docs/model.md §5.4).
 #[derive(Debug, Clone, Serialize)]
 pub struct ConstraintJson {
     /// Constraint name.
@@ -76,7 +76,7 @@ pub struct ConstraintJson {
     pub unit: &'static str,
 }
 
-/// The flat per-particle record of the wire (SPEC.md §9.3).
+/// The flat per-particle record of the wire (docs/model.md §9.3).
 #[derive(Debug, Clone, Serialize)]
 pub struct RecordJson {
     /// `f64` per record.
@@ -122,7 +122,7 @@ impl<'a> LayoutJson<'a> {
         LayoutJson {
             structure: model.structure().short_name(),
             catalog_name: &model.catalog_entry().name,
-            model_id: format!("{:016x}", model.id()),
+            model_id: prfit_vocab::format_model_id(model.id()),
             parameters,
             objectives,
             constraints,
@@ -135,7 +135,7 @@ impl<'a> LayoutJson<'a> {
     }
 }
 
-/// Names of every record entry of `model`, in record order (SPEC.md §9.3).
+/// Names of every record entry of `model`, in record order (docs/model.md §9.3).
 pub fn record_fields(model: &Model) -> Vec<String> {
     let record = model.record();
     let mut fields: Vec<String> = RECORD_HEAD.iter().map(|s| s.to_string()).collect();
@@ -163,7 +163,7 @@ pub struct Names {
     pub objectives: Vec<&'static str>,
     /// Units of [`Names::physical`].
     pub units: Vec<&'static str>,
-    /// Objectives, then the link section [`RECORD_EXTRAS`] (SPEC.md §5.7).
+    /// Objectives, then the link section [`RECORD_EXTRAS`] (docs/model.md §5.7).
     pub physical: Vec<&'static str>,
     /// Reported constraints.
     pub constraints: Vec<&'static str>,
@@ -243,7 +243,7 @@ impl Serialize for DetailJson<'_> {
     }
 }
 
-/// The `prfit eval --json` object of one particle (INTERFACES.md §3): `fval`, `stage`,
+/// The `prfit eval --json` object of one particle (docs/interfaces.md §3): `fval`, `stage`,
 /// `objectives`, `physical` (objectives and link section), `constraints`, `assembly_mode`,
 /// `eval_us` (µs), and `detail` (the chosen mode's samples) when given.
 #[derive(Clone, Copy)]

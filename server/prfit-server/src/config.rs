@@ -1,4 +1,4 @@
-//! Server configuration: TOML file (`--config`) with command-line overrides (INTERFACES.md §4).
+//! Server configuration: TOML file (`--config`) with command-line overrides (docs/interfaces.md §4).
 
 use std::path::Path;
 
@@ -24,7 +24,7 @@ pub const MIN_CONTROL_BYTES: usize = 4096;
 /// force_recreate = false         # remove an incompatible stale service (never with live clients)
 /// max_control_bytes = 4194304    # longer control payloads get `payload_too_large`, unparsed (≥ 4096)
 /// null_model = false             # serve the `null:<d>` transport dummy (also `--null-model`)
-/// # scheduling and per-client limits (SPEC.md §9.1, schema/README.md §6)
+/// # scheduling and per-client limits (docs/model.md §9.1, schema/README.md §6)
 /// chunk_particles = 0            # particles per evaluation chunk, 0 = automatic (≈ 5 ms of compute)
 /// max_client_particles = 0       # particles queued or in flight per client port, 0 = 2 × max_batch_particles
 /// max_clients_per_process = 8    # client ports of one process with queued requests
@@ -44,17 +44,17 @@ pub const MIN_CONTROL_BYTES: usize = 4096;
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServerConfig {
-    /// Service-name prefix (SPEC.md §9.2).
+    /// Service-name prefix (docs/model.md §9.2).
     pub service: String,
     /// Worker threads of the evaluation pool; 0 = number of available cores.
     pub threads: usize,
     /// Largest accepted batch in particles.
     pub max_batch_particles: usize,
-    /// Initial response slice capacity in `f64` (SPEC.md §9.4 `initial_max_slice_len`).
+    /// Initial response slice capacity in `f64` (docs/model.md §9.4 `initial_max_slice_len`).
     pub initial_max_slice_len: usize,
-    /// Capacity of the model LRU cache (SPEC.md §9.3).
+    /// Capacity of the model LRU cache (docs/model.md §9.3).
     pub model_cache_capacity: usize,
-    /// Remove a stale service that cannot be opened with this server's QoS (SPEC.md §9.4); only
+    /// Remove a stale service that cannot be opened with this server's QoS (docs/model.md §9.4); only
     /// safe when no client uses it.
     pub force_recreate: bool,
     /// Largest accepted control payload in bytes (≥ [`MIN_CONTROL_BYTES`], ≤ 2³²−1); a longer
@@ -63,9 +63,9 @@ pub struct ServerConfig {
     /// Serve the `null:<d>` transport dummy and its `sleep_us` option (schema/README.md §5);
     /// off by default, on with `--null-model`.
     pub null_model: bool,
-    // --- scheduling and per-client limits (SPEC.md §9.1, schema/README.md §6) ---
+    // --- scheduling and per-client limits (docs/model.md §9.1, schema/README.md §6) ---
     /// Particles per evaluation chunk: between chunks the server serves other clients' work and
-    /// checks deadlines and disconnects. 0 = automatic (about [`crate::batch::AUTO_CHUNK_TARGET`]
+    /// checks deadlines and disconnects. 0 = automatic (about [`crate::scheduler::AUTO_CHUNK_TARGET`]
     /// of compute, measured per model; at least one particle per worker thread).
     pub chunk_particles: usize,
     /// Particles queued or in flight per client port; a request beyond it gets `client_limit`.

@@ -1,4 +1,4 @@
-//! The fitness models of `prfit-core` behind the server's model seam (SPEC.md §9.3, §10.2):
+//! The fitness models of `prfit-core` behind the server's model seam (docs/model.md §9.3, §10.2):
 //! [`CoreFactory`] compiles `load_model` requests into [`CoreModel`]s; `null:<d>` is delegated
 //! to [`NullFactory`].
 //!
@@ -17,16 +17,17 @@ use std::time::Instant;
 
 use prfit_core::evaluation::model::RECORD_EXTRAS;
 use prfit_core::evaluation::{Model, Workspace, evaluate_detail, evaluate_record};
+use prfit_core::input::parse_task_file;
 use prfit_core::memory::MemoryBudget;
 use prfit_core::report::{Names, ParticleJson, layout_value};
 use prfit_core::robot::catalog::Catalog;
-use prfit_core::task::{Task, parse_task_file};
+use prfit_core::task::Task;
 use prfit_schema::control::{LoadModel, RecordInfo};
 use serde_json::Value;
 
-use crate::model::{Evaluator, FactoryContext, ModelError, ModelFactory, NullFactory, PerThread};
+use crate::model::{FactoryContext, LoadError, ModelFactory, NullFactory, PerThread, ServedModel};
 
-/// Task source of the built-in HRC task (SPEC.md §4.4) in `load_model` and descriptions.
+/// Task source of the built-in HRC task (docs/model.md §4.4) in `load_model` and descriptions.
 pub const BUILTIN_TASK: &str = "hrc";
 
 /// One compiled `prfit-core` model with per-worker scratch.
@@ -45,7 +46,6 @@ impl CoreModel {
         let names = Names::new(&model);
         let record = RecordInfo::with_extras(&names.objectives, &names.constraints, &RECORD_EXTRAS);
         debug_assert_eq!(record.width as usize, model.record().width());
-        debug_assert_eq!(prfit_schema::RECORD_EXTRAS, RECORD_EXTRAS);
         let layout = layout_value(&model);
         Self { model, description, record, layout, names, scratch: PerThread::new(threads) }
     }
@@ -56,7 +56,7 @@ impl CoreModel {
     }
 }
 
-impl Evaluator for CoreModel {
+impl ServedModel for CoreModel {
     fn description(&self) -> &str {
         &self.description
     }
@@ -78,26 +78,26 @@ impl Evaluator for CoreModel {
         self.scratch.with(|| Workspace::new(model), |ws| evaluate_record(model, row, ws, out));
     }
 
-    /// The core maps non-finite parameters to its own `invalid_input` record (SPEC.md §5.2).
+    /// The core maps non-finite parameters to its own `invalid_input` record (docs/model.md §5.2).
     fn evaluate_invalid_input(&self, row: &[f64], out: &mut [f64]) {
         self.evaluate(row, out);
     }
 
-    fn evaluate_detail(&self, row: &[f64]) -> Result<Value, ModelError> {
+    fn evaluate_detail(&self, row: &[f64]) -> Value {
         let model = &self.model;
         let start = Instant::now();
         let (evaluation, detail) =
             self.scratch.with(|| Workspace::new(model), |ws| evaluate_detail(model, row, ws));
         let eval_us = start.elapsed().as_secs_f64() * 1e6;
-        Ok(ParticleJson { names: &self.names, evaluation: &evaluation, eval_us, detail: Some(&detail) }
-            .to_value())
+        ParticleJson { names: &self.names, evaluation: &evaluation, eval_us, detail: Some(&detail) }
+            .to_value()
     }
 }
 
 /// Factory of the `prfit-core` fitness models; `null:<d>` goes to [`NullFactory`].
 ///
 /// Request: `structure` = short (`6-RUS:G6P4[:mirror]`) or catalog name of an admitted
-/// structure (SPEC.md §1.6), `task` = `"hrc"` or the text of a task file (SPEC.md §4.5), no
+/// structure (docs/model.md §1.6), `task` = `"hrc"` or the text of a task file (docs/model.md §4.5), no
 /// options. The canonical description is `"<short structure name>\n<task source>"`, the string
 /// [`Model::id`] hashes, so the server's `model_id` equals the `model_id` of `prfit layout`.
 #[derive(Debug, Clone, Copy, Default)]
@@ -105,19 +105,19 @@ pub struct CoreFactory;
 
 impl CoreFactory {
     /// Validates `request` and returns its task and canonical description (no compilation).
-    fn parse(request: &LoadModel) -> Result<(Task, String), ModelError> {
+    fn parse(request: &LoadModel) -> Result<(Task, String), LoadError> {
         if let Some((k, _)) = request.options.iter().next() {
-            return Err(ModelError::InvalidOptions(format!("fitness models take no options (got {k:?})")));
+            return Err(LoadError::InvalidOptions(format!("fitness models take no options (got {k:?})")));
         }
         let catalog = Catalog::builtin();
         let (entry, structure) = catalog
             .resolve_structure(&request.structure)
-            .map_err(|e| ModelError::UnknownStructure(e.to_string()))?;
-        entry.admission().map_err(|e| ModelError::Compile(e.to_string()))?;
+            .map_err(|e| LoadError::UnknownStructure(e.to_string()))?;
+        entry.admission().map_err(|e| LoadError::Compile(e.to_string()))?;
         let task = if request.task.trim() == BUILTIN_TASK {
             Task::hrc()
         } else {
-            parse_task_file(&request.task).map_err(|e| ModelError::InvalidTask(e.to_string()))?
+            parse_task_file(&request.task).map_err(|e| LoadError::InvalidTask(e.to_string()))?
         };
         let source = if request.task.trim() == BUILTIN_TASK { BUILTIN_TASK } else { request.task.as_str() };
         Ok((task, format!("{}\n{source}", structure.short_name())))
@@ -125,9 +125,12 @@ impl CoreFactory {
 }
 
 impl ModelFactory for CoreFactory {
+    /// `null:<d>`, then the short name of every catalog row that `Model::compile` admits for the
+    /// HRC task (docs/model.md §1.6, with the numeric rank check for rows of unknown rank).
     fn structures(&self) -> Vec<String> {
         let mut names = NullFactory.structures();
-        for entry in Catalog::builtin().entries().iter().filter(|e| e.admission().is_ok()) {
+        let hrc = Task::hrc();
+        for entry in Catalog::builtin().entries().iter().filter(|e| Model::admit(e, &hrc).is_ok()) {
             let name = entry.structure.short_name();
             if !names.contains(&name) {
                 names.push(name);
@@ -136,7 +139,7 @@ impl ModelFactory for CoreFactory {
         names
     }
 
-    fn describe(&self, request: &LoadModel) -> Result<String, ModelError> {
+    fn describe(&self, request: &LoadModel) -> Result<String, LoadError> {
         if request.structure.trim().starts_with("null:") {
             return NullFactory.describe(request);
         }
@@ -148,17 +151,17 @@ impl ModelFactory for CoreFactory {
         request: &LoadModel,
         description: &str,
         ctx: &FactoryContext,
-    ) -> Result<Arc<dyn Evaluator>, ModelError> {
+    ) -> Result<Arc<dyn ServedModel>, LoadError> {
         if request.structure.trim().starts_with("null:") {
             return NullFactory.load(request, description, ctx);
         }
         let (task, _) = Self::parse(request)?;
         let source = description.split_once('\n').map_or(BUILTIN_TASK, |(_, s)| s);
         let model = Model::compile(&request.structure, task, source)
-            .map_err(|e| ModelError::Compile(e.to_string()))?;
+            .map_err(|e| LoadError::Compile(e.to_string()))?;
         MemoryBudget::new(ctx.max_model_bytes)
-            .check(model.memory_need(ctx.threads))
-            .map_err(|e| ModelError::Compile(format!("{e} (server setting `max_model_bytes`)")))?;
+            .check(Workspace::memory_need(&model, ctx.threads))
+            .map_err(|e| LoadError::Compile(format!("{e} (server setting `max_model_bytes`)")))?;
         Ok(Arc::new(CoreModel::new(model, description.to_owned(), ctx.threads)))
     }
 }
@@ -169,7 +172,7 @@ mod tests {
     use prfit_core::task::HRC_TASK_TOML;
     use prfit_schema::{RecordLayout, model_id_of};
 
-    fn load(structure: &str, task: &str) -> Result<Arc<dyn Evaluator>, ModelError> {
+    fn load(structure: &str, task: &str) -> Result<Arc<dyn ServedModel>, LoadError> {
         let req = LoadModel { structure: structure.into(), task: task.into(), options: Default::default() };
         let d = CoreFactory.describe(&req)?;
         CoreFactory.load(&req, &d, &FactoryContext { threads: 1, max_model_bytes: u64::MAX })
@@ -179,10 +182,10 @@ mod tests {
     fn load_checks_the_memory_budget_for_all_threads() {
         let req = LoadModel::new("6-RUS:G6P4");
         let d = CoreFactory.describe(&req).unwrap();
-        let need = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap().memory_need(4);
+        let need = Workspace::memory_need(&Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap(), 4);
         let ctx = |max_model_bytes| FactoryContext { threads: 4, max_model_bytes };
         assert!(CoreFactory.load(&req, &d, &ctx(need.total())).is_ok());
-        let Err(ModelError::Compile(m)) = CoreFactory.load(&req, &d, &ctx(need.total() - 1)) else {
+        let Err(LoadError::Compile(m)) = CoreFactory.load(&req, &d, &ctx(need.total() - 1)) else {
             panic!("a model one byte over its budget must be refused");
         };
         assert!(m.contains("4 threads") && m.contains("max_model_bytes"), "{m}");
@@ -204,12 +207,12 @@ mod tests {
     #[test]
     fn describe_rejects_bad_requests() {
         let f = CoreFactory;
-        assert!(matches!(f.describe(&LoadModel::new("6-XYZ:G1P1")), Err(ModelError::UnknownStructure(_))));
+        assert!(matches!(f.describe(&LoadModel::new("6-XYZ:G1P1")), Err(LoadError::UnknownStructure(_))));
         let bad_task = LoadModel { task: "[task]\nbogus = 1\n".into(), ..LoadModel::new("6-RUS:G6P4") };
-        assert!(matches!(f.describe(&bad_task), Err(ModelError::InvalidTask(_))));
+        assert!(matches!(f.describe(&bad_task), Err(LoadError::InvalidTask(_))));
         let mut opts = LoadModel::new("6-RUS:G6P4");
         opts.options.insert("x".into(), Value::from(1));
-        assert!(matches!(f.describe(&opts), Err(ModelError::InvalidOptions(_))));
+        assert!(matches!(f.describe(&opts), Err(LoadError::InvalidOptions(_))));
         let s = f.structures();
         assert!(s.iter().any(|n| n == "6-RUS:G6P4") && s.iter().any(|n| n == "null:<d>"), "{s:?}");
     }
@@ -229,7 +232,7 @@ mod tests {
         for k in (0..w).filter(|&k| k != RecordLayout::EVAL_US) {
             assert_eq!(got[k].to_bits(), want[k].to_bits(), "entry {k}");
         }
-        let v = m.evaluate_detail(&[f64::NAN]).unwrap();
+        let v = m.evaluate_detail(&[f64::NAN]);
         assert_eq!(v["stage"], "invalid_input");
         assert!(v["physical"].get("link_wall_thickness").is_some());
         assert!(v["detail"].is_array());

@@ -1,25 +1,32 @@
-//! `prfit-server`: long-lived evaluation server on iceoryx2 shared memory (SPEC.md §9,
-//! INTERFACES.md §4).
+//! `prfit-server`: long-lived evaluation server on iceoryx2 shared memory (docs/model.md §9,
+//! docs/interfaces.md §4).
 //!
 //! * [`server::run`] owns every iceoryx2 port on the calling (I/O) thread and evaluates batches
-//!   inside a rayon pool;
-//! * [`model`] is the seam for models: the [`model::Evaluator`] trait object per loaded model and
-//!   the [`model::ModelFactory`] hook ([`CoreFactory`] for the `prfit-core` fitness models,
-//!   [`model::NullFactory`] for the `null:<d>` transport dummy, which [`state::ServerState`]
-//!   serves only with `null_model` / `--null-model`);
+//!   inside a rayon pool; [`ipc`] sets up the services and ports;
+//! * [`protocol`] (request validation, response headers, control exchange) and [`scheduler`]
+//!   (queue, round robin, per-client limits, chunking, cancellation) are the transport seam: they
+//!   work on plain headers and slices, the iceoryx2 side only moves them between ports;
+//! * [`model`] is the seam for models: the [`model::ServedModel`] trait object per loaded model
+//!   and the [`model::ModelFactory`] hook; `main` passes [`CoreFactory`] (the `prfit-core`
+//!   fitness models, which delegates `null:<d>` to [`model::NullFactory`]); the `null:<d>`
+//!   transport dummy is served only with `null_model` / `--null-model` ([`state::ServerState`]);
 //! * [`batch`], [`registry`], [`state`], [`stats`] are transport-independent and unit-tested;
 //! * the wire format lives in `prfit-schema`.
 
 pub mod batch;
 pub mod config;
 pub mod core_model;
+pub mod ipc;
 pub mod model;
+pub mod protocol;
 pub mod registry;
+pub mod scheduler;
 pub mod server;
 pub mod state;
 pub mod stats;
 
 pub use config::ServerConfig;
 pub use core_model::{CoreFactory, CoreModel};
-pub use model::{Evaluator, FactoryContext, ModelError, ModelFactory, NullFactory, NullModel, PerThread};
-pub use server::{ServerError, Shutdown, run};
+pub use ipc::ServerError;
+pub use model::{FactoryContext, LoadError, ModelFactory, NullFactory, NullModel, PerThread, ServedModel};
+pub use server::{Shutdown, run};

@@ -1,4 +1,4 @@
-//! `prfit-server [--config FILE] [--service NAME] [--threads N] [--null-model]` (INTERFACES.md §4).
+//! `prfit-server [--config FILE] [--service NAME] [--threads N] [--null-model]` (docs/interfaces.md §4).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -12,7 +12,7 @@ use tracing::error;
 #[derive(Debug, Parser)]
 #[command(name = "prfit-server", version, about)]
 struct Args {
-    /// Configuration file (TOML).
+    /// Configuration file (TOML, docs/interfaces.md §4).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Service-name prefix (default `prfit`).

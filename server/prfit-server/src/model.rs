@@ -1,21 +1,21 @@
-//! Model seam of the server: the [`Evaluator`] trait object per loaded model, the [`ModelFactory`]
+//! Model seam of the server: the [`ServedModel`] trait object per loaded model, the [`ModelFactory`]
 //! hook that compiles models from `load_model` requests, and the deterministic `null:<d>` dummy
-//! (SPEC.md §9.3).
+//! (docs/model.md §9.3).
 //!
 //! # Plugging in the fitness model
 //!
 //! The server never names a concrete model. `prfit-server`'s `main` passes a
 //! `ModelFactory` to [`crate::server::run`]: [`crate::CoreFactory`] (the `prfit-core` fitness
 //! models, `crate::core_model`). [`NullFactory`] alone accepts only
-//! `null:<d>` and answers every other structure with [`ModelError::UnknownStructure`]. The real
-//! fitness model (`prfit-core`) is added by such a factory, which
+//! `null:<d>` and answers every other structure with [`LoadError::UnknownStructure`]. A
+//! factory
 //!
 //! 1. canonicalizes the request in [`ModelFactory::describe`] (resolved structure name, task text
 //!    or `"hrc"`, options in sorted key order), cheaply and deterministically: the model id is
 //!    FNV-1a-64 of that string, so the server can answer a repeated `load_model` from its cache
 //!    without compiling again, and ids stay stable across restarts;
-//! 2. compiles the model in [`ModelFactory::load`] and returns it as `Arc<dyn Evaluator>`;
-//!    per-thread scratch workspaces (SPEC.md §10.2) live inside the evaluator, e.g. in a
+//! 2. compiles the model in [`ModelFactory::load`] and returns it as `Arc<dyn ServedModel>`;
+//!    per-thread scratch workspaces (docs/model.md §10.2) live inside the model, e.g. in a
 //!    [`PerThread`] indexed by the rayon worker;
 //! 3. delegates `null:` structures to [`NullFactory`] so transport benchmarks keep working.
 //!
@@ -32,7 +32,7 @@ use serde_json::{Value, json};
 
 /// Why a model could not be described or compiled (reported as `model_error` to the client).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum ModelError {
+pub enum LoadError {
     /// The structure name is not accepted by the factory.
     #[error("unknown structure or model {0:?}")]
     UnknownStructure(String),
@@ -42,12 +42,9 @@ pub enum ModelError {
     /// The options object has unknown or ill-typed entries.
     #[error("invalid options: {0}")]
     InvalidOptions(String),
-    /// Compilation failed (e.g. structure rejected at admission, SPEC.md §1.6).
+    /// Compilation failed (e.g. structure rejected at admission, docs/model.md §1.6).
     #[error("model compilation failed: {0}")]
     Compile(String),
-    /// The operation is not supported by this model.
-    #[error("unsupported: {0}")]
-    Unsupported(String),
     /// `null:<d>` was requested from a server without `null_model` (schema/README.md §5).
     #[error(
         "the null:<d> transport dummy is disabled on this server; start prfit-server with \
@@ -56,9 +53,10 @@ pub enum ModelError {
     NullModelDisabled,
 }
 
-/// One compiled model: a pure, deterministic map from a normalized parameter row to a result
-/// record (SPEC.md §5.6, §9.3). Shared by all worker threads of the evaluation pool.
-pub trait Evaluator: Send + Sync {
+/// One compiled model as the server serves it: a pure, deterministic map from a normalized
+/// parameter row to a result record (docs/model.md §5.6, §9.3). Shared by all worker threads of the
+/// evaluation pool.
+pub trait ServedModel: Send + Sync {
     /// Canonical model description (the model id is its FNV-1a-64).
     fn description(&self) -> &str;
 
@@ -66,10 +64,10 @@ pub trait Evaluator: Send + Sync {
     fn dimension(&self) -> usize;
 
     /// Record layout with entry names; `record_info().width` is the length of `out` in
-    /// [`Evaluator::evaluate`].
+    /// [`ServedModel::evaluate`].
     fn record_info(&self) -> &RecordInfo;
 
-    /// Layout object as printed by `prfit layout --json` (INTERFACES.md §3).
+    /// Layout object as printed by `prfit layout --json` (docs/interfaces.md §3).
     fn layout_json(&self) -> &Value;
 
     /// Evaluates one particle. `row.len() == dimension()` and every entry is finite (the server
@@ -81,15 +79,15 @@ pub trait Evaluator: Send + Sync {
     /// Record of a row with a non-finite entry (`row.len() == dimension()`): stage
     /// `invalid_input`. The default is [`prfit_schema::fill_invalid_input_record`]; a model whose
     /// own invalid-input record differs (e.g. reports more values) overrides it, so that server
-    /// and in-process records agree bit for bit. Same rules as [`Evaluator::evaluate`].
+    /// and in-process records agree bit for bit. Same rules as [`ServedModel::evaluate`].
     fn evaluate_invalid_input(&self, row: &[f64], out: &mut [f64]) {
         let _ = row;
         prfit_schema::fill_invalid_input_record(self.record_info().layout(), out);
     }
 
-    /// One particle with per-sample detail (`evaluate_detail`, INTERFACES.md §3 `--detail`).
+    /// One particle with per-sample detail (`evaluate_detail`, docs/interfaces.md §3 `--detail`).
     /// The default returns the record as JSON with `"detail": null`.
-    fn evaluate_detail(&self, row: &[f64]) -> Result<Value, ModelError> {
+    fn evaluate_detail(&self, row: &[f64]) -> Value {
         let info = self.record_info();
         let mut out = vec![f64::NAN; info.width as usize];
         let t = Instant::now();
@@ -103,7 +101,7 @@ pub trait Evaluator: Send + Sync {
         if let Value::Object(m) = &mut v {
             m.insert("detail".to_owned(), Value::Null);
         }
-        Ok(v)
+        v
     }
 }
 
@@ -124,7 +122,7 @@ pub trait ModelFactory: Send + Sync {
 
     /// Canonical description of the model `request` asks for (cheap, deterministic, no
     /// compilation); errors here are the same as [`ModelFactory::load`] would return.
-    fn describe(&self, request: &LoadModel) -> Result<String, ModelError>;
+    fn describe(&self, request: &LoadModel) -> Result<String, LoadError>;
 
     /// Compiles the model; `description` is the value [`ModelFactory::describe`] returned.
     fn load(
@@ -132,10 +130,10 @@ pub trait ModelFactory: Send + Sync {
         request: &LoadModel,
         description: &str,
         ctx: &FactoryContext,
-    ) -> Result<Arc<dyn Evaluator>, ModelError>;
+    ) -> Result<Arc<dyn ServedModel>, LoadError>;
 }
 
-/// Per-thread scratch storage for an [`Evaluator`]: one lazily created `W` per rayon worker of
+/// Per-thread scratch storage for an [`ServedModel`]: one lazily created `W` per rayon worker of
 /// the evaluation pool, reused across particles and batches (no allocation after warm-up).
 #[derive(Debug)]
 pub struct PerThread<W> {
@@ -172,10 +170,14 @@ pub const NULL_MAX_DIM: usize = 4096;
 /// cancellation and dead servers, small enough that one particle cannot hold a worker for long.
 pub const NULL_MAX_SLEEP_US: u64 = 1_000_000;
 
+/// Record width of `null:<d>`: the 4 fixed entries, 2 objectives, 2 physical values, 1
+/// constraint (schema/README.md §5).
+pub const NULL_RECORD_WIDTH: usize = 9;
+
 /// Structure-name prefix of the transport dummy.
 const NULL_PREFIX: &str = "null:";
 
-/// Deterministic transport dummy `null:<d>` (SPEC.md §9.3).
+/// Deterministic transport dummy `null:<d>` (docs/model.md §9.3).
 ///
 /// For a row `x` of length `d`: `fval = Σ xᵢ²`, stage `valid` (0), assembly mode 0,
 /// objectives `sum_sq = Σ xᵢ²` and `sum_abs = Σ |xᵢ|` (normalized) with the physical values
@@ -199,9 +201,9 @@ impl NullModel {
     pub const CONSTRAINTS: [&'static str; 1] = ["max_minus_one"];
 
     /// The dummy of dimension `dim` (1 ..= [`NULL_MAX_DIM`]) with per-particle delay `sleep_us`.
-    pub fn new(dim: usize, sleep_us: u64) -> Result<Self, ModelError> {
+    pub fn new(dim: usize, sleep_us: u64) -> Result<Self, LoadError> {
         if dim == 0 || dim > NULL_MAX_DIM {
-            return Err(ModelError::UnknownStructure(format!(
+            return Err(LoadError::UnknownStructure(format!(
                 "null:{dim} (dimension must be 1..={NULL_MAX_DIM})"
             )));
         }
@@ -235,14 +237,34 @@ impl NullModel {
         structure.trim().starts_with(NULL_PREFIX)
     }
 
+    /// The record of `row` (any length, class docs), `eval_us` = 0: `[fval, stage, mode, eval_us,
+    /// sum_sq, sum_abs, √sum_sq, max |xᵢ|, max xᵢ − 1]`. The reference clients and tests compare
+    /// server records against.
+    pub fn record(row: &[f64]) -> [f64; NULL_RECORD_WIDTH] {
+        let (mut sum_sq, mut sum_abs, mut max_abs, mut max) = (0.0_f64, 0.0_f64, 0.0_f64, f64::NEG_INFINITY);
+        for &x in row {
+            sum_sq += x * x;
+            sum_abs += x.abs();
+            max_abs = max_abs.max(x.abs());
+            max = max.max(x);
+        }
+        let mut out = [0.0; NULL_RECORD_WIDTH];
+        out[RecordLayout::FVAL] = sum_sq;
+        out[RecordLayout::STAGE_CODE] = 0.0;
+        out[RecordLayout::ASSEMBLY_MODE] = 0.0;
+        out[RecordLayout::EVAL_US] = 0.0;
+        out[4..].copy_from_slice(&[sum_sq, sum_abs, sum_sq.sqrt(), max_abs, max - 1.0]);
+        out
+    }
+
     /// Parses `null:<d>` (`None` if `structure` does not start with `null:`).
-    pub fn parse_dim(structure: &str) -> Option<Result<usize, ModelError>> {
+    pub fn parse_dim(structure: &str) -> Option<Result<usize, LoadError>> {
         let rest = structure.trim().strip_prefix(NULL_PREFIX)?;
-        Some(rest.parse::<usize>().map_err(|_| ModelError::UnknownStructure(structure.to_owned())))
+        Some(rest.parse::<usize>().map_err(|_| LoadError::UnknownStructure(structure.to_owned())))
     }
 }
 
-impl Evaluator for NullModel {
+impl ServedModel for NullModel {
     fn description(&self) -> &str {
         &self.description
     }
@@ -266,39 +288,24 @@ impl Evaluator for NullModel {
                 std::hint::spin_loop();
             }
         }
-        let (mut sum_sq, mut sum_abs, mut max_abs, mut max) = (0.0_f64, 0.0_f64, 0.0_f64, f64::NEG_INFINITY);
-        for &x in row {
-            sum_sq += x * x;
-            sum_abs += x.abs();
-            max_abs = max_abs.max(x.abs());
-            max = max.max(x);
-        }
-        out[RecordLayout::FVAL] = sum_sq;
-        out[RecordLayout::STAGE_CODE] = 0.0;
-        out[RecordLayout::ASSEMBLY_MODE] = 0.0;
-        out[RecordLayout::EVAL_US] = 0.0;
-        out[4] = sum_sq;
-        out[5] = sum_abs;
-        out[6] = sum_sq.sqrt();
-        out[7] = max_abs;
-        out[8] = max - 1.0;
+        out.copy_from_slice(&Self::record(row));
     }
 }
 
 /// Factory that accepts only `null:<d>` (options: `sleep_us`); every other structure is
-/// [`ModelError::UnknownStructure`]. The task is ignored by the dummy.
+/// [`LoadError::UnknownStructure`]. The task is ignored by the dummy.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NullFactory;
 
 impl NullFactory {
-    fn parse(request: &LoadModel) -> Result<(usize, u64), ModelError> {
+    fn parse(request: &LoadModel) -> Result<(usize, u64), LoadError> {
         let dim = NullModel::parse_dim(&request.structure)
-            .unwrap_or_else(|| Err(ModelError::UnknownStructure(request.structure.clone())))?;
+            .unwrap_or_else(|| Err(LoadError::UnknownStructure(request.structure.clone())))?;
         let mut sleep_us = 0;
         for (k, v) in &request.options {
             match (k.as_str(), v.as_u64()) {
                 ("sleep_us", Some(us)) if us <= NULL_MAX_SLEEP_US => sleep_us = us,
-                _ => return Err(ModelError::InvalidOptions(format!("null model: {k} = {v}"))),
+                _ => return Err(LoadError::InvalidOptions(format!("null model: {k} = {v}"))),
             }
         }
         Ok((dim, sleep_us))
@@ -310,7 +317,7 @@ impl ModelFactory for NullFactory {
         vec!["null:<d>".to_owned()]
     }
 
-    fn describe(&self, request: &LoadModel) -> Result<String, ModelError> {
+    fn describe(&self, request: &LoadModel) -> Result<String, LoadError> {
         let (dim, sleep_us) = Self::parse(request)?;
         Ok(NullModel::new(dim, sleep_us)?.description)
     }
@@ -320,7 +327,7 @@ impl ModelFactory for NullFactory {
         request: &LoadModel,
         _description: &str,
         _ctx: &FactoryContext,
-    ) -> Result<Arc<dyn Evaluator>, ModelError> {
+    ) -> Result<Arc<dyn ServedModel>, LoadError> {
         let (dim, sleep_us) = Self::parse(request)?;
         Ok(Arc::new(NullModel::new(dim, sleep_us)?))
     }
@@ -338,7 +345,8 @@ mod tests {
         assert_eq!(out[0], 5.25);
         assert_eq!(&out[1..4], &[0.0, 0.0, 0.0]);
         assert_eq!(&out[4..], &[5.25, 3.5, 5.25_f64.sqrt(), 2.0, 0.0]);
-        assert_eq!(m.record_info().width, 9);
+        assert_eq!(m.record_info().width as usize, NULL_RECORD_WIDTH);
+        assert_eq!(NullModel::record(&[1.0, -2.0, 0.5]).map(f64::to_bits), out.map(f64::to_bits));
         assert_eq!(m.layout_json()["parameters"].as_array().unwrap().len(), 3);
     }
 
@@ -349,16 +357,16 @@ mod tests {
         let mut req = LoadModel::new("null:2");
         req.options.insert("sleep_us".into(), json!(10));
         assert_eq!(f.describe(&req).unwrap(), "null:2;sleep_us=10");
-        assert!(matches!(f.describe(&LoadModel::new("6-RUS:G6P4")), Err(ModelError::UnknownStructure(_))));
+        assert!(matches!(f.describe(&LoadModel::new("6-RUS:G6P4")), Err(LoadError::UnknownStructure(_))));
         assert!(f.describe(&LoadModel::new("null:0")).is_err());
         assert!(f.describe(&LoadModel::new("null:x")).is_err());
         req.options.insert("sleep_us".into(), json!(NULL_MAX_SLEEP_US));
         assert!(f.describe(&req).is_ok());
         req.options.insert("sleep_us".into(), json!(NULL_MAX_SLEEP_US + 1));
-        assert!(matches!(f.describe(&req), Err(ModelError::InvalidOptions(_))));
+        assert!(matches!(f.describe(&req), Err(LoadError::InvalidOptions(_))));
         req.options.insert("sleep_us".into(), json!(10));
         req.options.insert("bogus".into(), json!(1));
-        assert!(matches!(f.describe(&req), Err(ModelError::InvalidOptions(_))));
+        assert!(matches!(f.describe(&req), Err(LoadError::InvalidOptions(_))));
         let m = f
             .load(
                 &LoadModel::new("null:4"),
@@ -372,12 +380,12 @@ mod tests {
     #[test]
     fn detail_json_maps_nan_to_null() {
         let m = NullModel::new(2, 0).unwrap();
-        let v = m.evaluate_detail(&[0.5, f64::NAN]).unwrap();
+        let v = m.evaluate_detail(&[0.5, f64::NAN]);
         assert_eq!(v["stage"], "invalid_input");
         assert_eq!(v["fval"], 1e14);
         assert_eq!(v["assembly_mode"], Value::Null);
         assert_eq!(v["physical"]["sum_sq"], Value::Null);
-        let v = m.evaluate_detail(&[0.5, 1.0]).unwrap();
+        let v = m.evaluate_detail(&[0.5, 1.0]);
         assert_eq!(v["stage"], "valid");
         assert_eq!(v["objectives"]["sum_sq"], 1.25);
         assert_eq!(v["constraints"]["max_minus_one"], 0.0);

@@ -1,15 +1,15 @@
-//! LRU cache of compiled models keyed by model id (SPEC.md §9.3: 64 models).
+//! LRU cache of compiled models keyed by model id (docs/model.md §9.3: 64 models).
 
 use std::sync::Arc;
 
-use crate::model::Evaluator;
+use crate::model::ServedModel;
 
-/// Default capacity of the model cache (SPEC.md §9.3).
+/// Default capacity of the model cache (docs/model.md §9.3).
 pub const DEFAULT_MODEL_CACHE_CAPACITY: usize = 64;
 
 struct Entry {
     id: u64,
-    model: Arc<dyn Evaluator>,
+    model: Arc<dyn ServedModel>,
     last_used: u64,
     /// Measured wall-clock cost of one particle on the whole pool (ns), see [`ModelRegistry::cost_ns`].
     cost_ns: Option<f64>,
@@ -50,7 +50,7 @@ impl ModelRegistry {
     }
 
     /// The model with `id`, marked as most recently used.
-    pub fn get(&mut self, id: u64) -> Option<Arc<dyn Evaluator>> {
+    pub fn get(&mut self, id: u64) -> Option<Arc<dyn ServedModel>> {
         let now = self.tick();
         self.entries.iter_mut().find(|e| e.id == id).map(|e| {
             e.last_used = now;
@@ -59,7 +59,7 @@ impl ModelRegistry {
     }
 
     /// Inserts (or replaces) `model` under `id`; returns the id evicted to make room, if any.
-    pub fn insert(&mut self, id: u64, model: Arc<dyn Evaluator>) -> Option<u64> {
+    pub fn insert(&mut self, id: u64, model: Arc<dyn ServedModel>) -> Option<u64> {
         let now = self.tick();
         if let Some(e) = self.entries.iter_mut().find(|e| e.id == id) {
             e.model = model;
@@ -108,7 +108,7 @@ mod tests {
     use super::*;
     use crate::model::NullModel;
 
-    fn m(d: usize) -> Arc<dyn Evaluator> {
+    fn m(d: usize) -> Arc<dyn ServedModel> {
         Arc::new(NullModel::new(d, 0).unwrap())
     }
 

@@ -1,57 +1,27 @@
-//! The iceoryx2 side of the server (SPEC.md §9.1–§9.4): services with explicit QoS, one I/O
-//! thread owning every port, a WaitSet on the `request_ready` listener plus a 1 s interval, batch
-//! evaluation inside the rayon pool, and targeted `response_ready` notifications.
-//!
-//! # Scheduling (schema/README.md §6)
-//!
-//! Before every step the I/O thread moves all pending requests (eval and control) from the ports
-//! into one queue, bounded by the QoS (every client port with all its active requests). Eval
-//! requests are validated there; their response slice is loaned at once and filled chunk by chunk.
-//! A step serves the request at the front: a control command completely, an eval batch for one
-//! chunk (`chunk_particles`, automatic by measured cost). Then every queued request of that
-//! client port moves to the back, so client ports take turns (round robin per client, FIFO within
-//! one client) and a small batch waits at most one chunk per other client. Before each chunk a
-//! batch whose deadline has passed is answered `cancelled` with its finished prefix; one whose
-//! client disconnected is dropped.
+//! The I/O thread of the server (docs/model.md §9.1–§9.4): a WaitSet on the `request_ready` listener
+//! plus a 1 s interval, the serving loop that moves requests between the iceoryx2 ports
+//! (`crate::ipc`) and the transport-free protocol (`crate::protocol`) and scheduler
+//! (`crate::scheduler`, schema/README.md §6), batch evaluation inside the rayon pool, targeted
+//! `response_ready` notifications, and the graceful shutdown on SIGINT/SIGTERM.
 
-use std::collections::VecDeque;
 use std::sync::Arc;
-use std::thread::sleep;
 use std::time::{Duration, Instant};
 
-use iceoryx2::active_request::ActiveRequest;
-use iceoryx2::identifiers::{UniqueClientId, UniqueNodeId};
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::server::Server;
+use iceoryx2::identifiers::UniqueClientId;
 use iceoryx2::prelude::*;
-use iceoryx2::response_mut::ResponseMut;
-use iceoryx2::service::port_factory::{event, request_response};
 use iceoryx2::waitset::WaitSetRunResult;
-use prfit_schema::control::{ErrorBody, error_reply};
-use prfit_schema::{
-    BatchStatus, ControlHeader, EvalRequestHeader, EvalResponseHeader, PROTOCOL_VERSION, ServiceNames, qos,
-};
+use prfit_schema::{BatchStatus, EvalRequestHeader, qos};
 use tracing::{debug, error, info, warn};
 
-use crate::batch::{ValidRequest, chunk_len, evaluate_batch, unix_now_ns, validate_request};
 use crate::config::ServerConfig;
-use crate::model::{Evaluator, ModelFactory};
+use crate::ipc::{
+    ControlActive, EvalActive, Ipc, IpcBatch, Ports, ServerError, cleanup_dead_nodes, create_node,
+};
+use crate::model::ModelFactory;
+use crate::protocol::{control_reply, response_header, unix_now_ns, validate_request};
+use crate::scheduler::{Batch, Progress, Scheduler, Work};
 use crate::state::ServerState;
 
-type Ipc = ipc::Service;
-type EvalFactory = request_response::PortFactory<Ipc, [f64], EvalRequestHeader, [f64], EvalResponseHeader>;
-type ControlFactory = request_response::PortFactory<Ipc, [u8], ControlHeader, [u8], ControlHeader>;
-type EvalServer = Server<Ipc, [f64], EvalRequestHeader, [f64], EvalResponseHeader>;
-type ControlServer = Server<Ipc, [u8], ControlHeader, [u8], ControlHeader>;
-type EvalActive = ActiveRequest<Ipc, [f64], EvalRequestHeader, [f64], EvalResponseHeader>;
-type ControlActive = ActiveRequest<Ipc, [u8], ControlHeader, [u8], ControlHeader>;
-type EvalResponse = ResponseMut<Ipc, [f64], EvalResponseHeader>;
-
-/// Attempts to create or open a service or port before giving up (SPEC.md §9.4).
-const SETUP_ATTEMPTS: usize = 5;
-/// Pause between setup attempts.
-const SETUP_BACKOFF: Duration = Duration::from_millis(100);
 /// WaitSet interval: dead-node cleanup and a fallback poll of the request queues; also the
 /// cleanup interval while batches are being computed (a killed client is noticed after it).
 const TICK: Duration = Duration::from_secs(1);
@@ -59,24 +29,10 @@ const TICK: Duration = Duration::from_secs(1);
 /// with all its active requests (QoS, README §1).
 const QUEUE_CAPACITY: usize = 2 * qos::MAX_CLIENTS * qos::MAX_ACTIVE_REQUESTS_PER_CLIENT;
 
-/// Initial control response capacity in bytes: above the largest `load_model` reply, so that the
-/// response segment does not grow (and clients need not remap it) in normal operation; larger
-/// replies (`evaluate_detail`) grow it by powers of two.
-const CONTROL_INITIAL_SLICE_BYTES: usize = 64 * 1024;
-
-/// Fatal server error (setup failed or the event loop broke).
-#[derive(Debug, thiserror::Error)]
-pub enum ServerError {
-    /// A service or port could not be set up.
-    #[error("iceoryx2 setup failed: {0}")]
-    Setup(String),
-    /// The WaitSet loop failed.
-    #[error("event loop failed: {0}")]
-    EventLoop(String),
-    /// The evaluation pool could not be built.
-    #[error(transparent)]
-    Pool(#[from] crate::state::PoolError),
-}
+/// The request queue of the I/O thread over the iceoryx2 ports.
+type Queue = Scheduler<UniqueClientId, IpcBatch, ControlActive>;
+/// An accepted eval batch on the iceoryx2 ports.
+type IpcJob = Box<Batch<IpcBatch>>;
 
 /// Why [`run`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -138,324 +94,16 @@ mod termination {
     }
 }
 
-/// Retries `f` up to [`SETUP_ATTEMPTS`] times, cleaning up dead nodes between attempts.
-fn with_retry<T, E: core::fmt::Debug>(
-    node: &Node<Ipc>,
-    what: &str,
-    mut on_failure: impl FnMut(usize, &E),
-    mut f: impl FnMut() -> Result<T, E>,
-) -> Result<T, ServerError> {
-    let mut last = String::new();
-    for attempt in 1..=SETUP_ATTEMPTS {
-        match f() {
-            Ok(v) => return Ok(v),
-            Err(e) => {
-                warn!(what, attempt, error = ?e, "setup failed, cleaning up dead nodes and retrying");
-                let cleaned = node.try_cleanup_dead_nodes();
-                debug!(cleanups = cleaned.cleanups, failed = cleaned.failed_cleanups, "dead-node cleanup");
-                on_failure(attempt, &e);
-                last = format!("{e:?}");
-                if attempt < SETUP_ATTEMPTS {
-                    sleep(SETUP_BACKOFF);
-                }
-            }
-        }
-    }
-    let hint = if last.contains("ExceedsMaxSupportedServers") {
-        " (another prfit-server is running on this service)"
-    } else {
-        ""
-    };
-    Err(ServerError::Setup(format!("{what}: {last} after {SETUP_ATTEMPTS} attempts{hint}")))
-}
-
-fn service_name(name: &str) -> Result<ServiceName, ServerError> {
-    ServiceName::new(name).map_err(|e| ServerError::Setup(format!("invalid service name {name:?}: {e:?}")))
-}
-
-/// Removes a service whose resources cannot be opened any more (`force_recreate`, SPEC.md §9.4).
-#[allow(unsafe_code)]
-fn force_remove(node: &Node<Ipc>, name: &ServiceName, pattern: MessagingPattern) {
-    // SAFETY: only reached with `force_recreate = true`, whose documented contract is that no
-    // other process uses the service (a stale service left by a crash with different QoS).
-    let removed = unsafe { node.force_remove_service(name, pattern) };
-    warn!(service = %name, ?removed, "force_recreate: removed stale service");
-}
-
-fn eval_service(node: &Node<Ipc>, name: &ServiceName) -> Result<EvalFactory, String> {
-    node.service_builder(name)
-        .request_response::<[f64], [f64]>()
-        .request_user_header::<EvalRequestHeader>()
-        .response_user_header::<EvalResponseHeader>()
-        .max_servers(qos::MAX_SERVERS)
-        .max_clients(qos::MAX_CLIENTS)
-        .max_nodes(qos::MAX_NODES)
-        .max_active_requests_per_client(qos::MAX_ACTIVE_REQUESTS_PER_CLIENT)
-        .max_loaned_requests(qos::MAX_LOANED_REQUESTS)
-        .max_response_buffer_size(qos::MAX_RESPONSE_BUFFER_SIZE)
-        .max_borrowed_responses_per_pending_response(qos::MAX_BORROWED_RESPONSES_PER_PENDING_RESPONSE)
-        .enable_safe_overflow_for_requests(qos::SAFE_OVERFLOW)
-        .enable_safe_overflow_for_responses(qos::SAFE_OVERFLOW)
-        .enable_fire_and_forget_requests(qos::FIRE_AND_FORGET)
-        .open_or_create()
-        .map_err(|e| format!("{e:?}"))
-}
-
-fn control_service(node: &Node<Ipc>, name: &ServiceName) -> Result<ControlFactory, String> {
-    node.service_builder(name)
-        .request_response::<[u8], [u8]>()
-        .request_user_header::<ControlHeader>()
-        .response_user_header::<ControlHeader>()
-        .max_servers(qos::MAX_SERVERS)
-        .max_clients(qos::MAX_CLIENTS)
-        .max_nodes(qos::MAX_NODES)
-        .max_active_requests_per_client(qos::MAX_ACTIVE_REQUESTS_PER_CLIENT)
-        .max_loaned_requests(qos::MAX_LOANED_REQUESTS)
-        .max_response_buffer_size(qos::MAX_RESPONSE_BUFFER_SIZE)
-        .max_borrowed_responses_per_pending_response(qos::MAX_BORROWED_RESPONSES_PER_PENDING_RESPONSE)
-        .enable_safe_overflow_for_requests(qos::SAFE_OVERFLOW)
-        .enable_safe_overflow_for_responses(qos::SAFE_OVERFLOW)
-        .enable_fire_and_forget_requests(qos::FIRE_AND_FORGET)
-        .open_or_create()
-        .map_err(|e| format!("{e:?}"))
-}
-
-fn event_service(node: &Node<Ipc>, name: &ServiceName) -> Result<event::PortFactory<Ipc>, String> {
-    node.service_builder(name)
-        .event()
-        .max_listeners(qos::EVENT_MAX_LISTENERS)
-        .max_notifiers(qos::EVENT_MAX_NOTIFIERS)
-        .max_nodes(qos::EVENT_MAX_NODES)
-        .open_or_create()
-        .map_err(|e| format!("{e:?}"))
-}
-
-/// The four services and the server's ports on them (owned by the I/O thread).
-struct Ports {
-    _eval_service: EvalFactory,
-    _control_service: ControlFactory,
-    _request_ready: event::PortFactory<Ipc>,
-    _response_ready: event::PortFactory<Ipc>,
-    eval: EvalServer,
-    control: ControlServer,
-    listener: Listener<Ipc>,
-    notifier: Notifier<Ipc>,
-}
-
-fn open_service<T>(
-    node: &Node<Ipc>,
-    cfg: &ServerConfig,
-    name: &ServiceName,
-    pattern: MessagingPattern,
-    mut build: impl FnMut() -> Result<T, String>,
-) -> Result<T, ServerError> {
-    with_retry(
-        node,
-        name.as_str(),
-        |attempt, _| {
-            if cfg.force_recreate && attempt >= 2 {
-                force_remove(node, name, pattern);
-            }
-        },
-        &mut build,
-    )
-}
-
-fn setup(node: &Node<Ipc>, cfg: &ServerConfig) -> Result<Ports, ServerError> {
-    let names = ServiceNames::new(&cfg.service);
-    let (eval_n, control_n) = (service_name(&names.eval)?, service_name(&names.control)?);
-    let (rq_n, rs_n) = (service_name(&names.request_ready)?, service_name(&names.response_ready)?);
-
-    let cleaned = node.try_cleanup_dead_nodes();
-    if cleaned.cleanups + cleaned.failed_cleanups > 0 {
-        info!(
-            cleanups = cleaned.cleanups,
-            failed = cleaned.failed_cleanups,
-            "cleaned up dead nodes at start"
-        );
-    }
-
-    let request_ready =
-        open_service(node, cfg, &rq_n, MessagingPattern::Event, || event_service(node, &rq_n))?;
-    let response_ready =
-        open_service(node, cfg, &rs_n, MessagingPattern::Event, || event_service(node, &rs_n))?;
-    let control_service = open_service(node, cfg, &control_n, MessagingPattern::RequestResponse, || {
-        control_service(node, &control_n)
-    })?;
-    let eval_service =
-        open_service(node, cfg, &eval_n, MessagingPattern::RequestResponse, || eval_service(node, &eval_n))?;
-
-    // The listener exists before any server port, so no client can notify into the void.
-    let listener =
-        with_retry(node, "request_ready listener", |_, _| {}, || request_ready.listener_builder().create())?;
-    let notifier = with_retry(
-        node,
-        "response_ready notifier",
-        |_, _| {},
-        || response_ready.notifier_builder().create(),
-    )?;
-    let control = with_retry(
-        node,
-        "control server",
-        |_, _| {},
-        || {
-            control_service
-                .server_builder()
-                .max_loaned_responses_per_request(1)
-                .initial_max_slice_len(CONTROL_INITIAL_SLICE_BYTES)
-                .allocation_strategy(AllocationStrategy::PowerOfTwo)
-                .create()
-        },
-    )?;
-    let eval = with_retry(
-        node,
-        "eval server",
-        |_, _| {},
-        || {
-            eval_service
-                .server_builder()
-                .max_loaned_responses_per_request(1)
-                .initial_max_slice_len(cfg.initial_max_slice_len.max(1))
-                .allocation_strategy(AllocationStrategy::PowerOfTwo)
-                .create()
-        },
-    )?;
-    Ok(Ports {
-        _eval_service: eval_service,
-        _control_service: control_service,
-        _request_ready: request_ready,
-        _response_ready: response_ready,
-        eval,
-        control,
-        listener,
-        notifier,
-    })
-}
-
-/// Notifies the `response_ready` listeners created under `node_id` only (SPEC.md §9.2).
-fn notify_origin(notifier: &Notifier<Ipc>, node_id: UniqueNodeId) {
-    notifier.for_each_listener(|monofier, details| {
-        if details.node_id == node_id
-            && let Err(e) = monofier.notify()
-        {
-            debug!(error = ?e, "response_ready notification failed");
-        }
-        CallbackProgression::Continue
-    });
-}
-
-/// Response header for request `h`: `n` records of the layout `record` (`None` for an error
-/// without records).
-fn response_header(
-    h: &EvalRequestHeader,
-    status: BatchStatus,
-    record: Option<&prfit_schema::control::RecordInfo>,
-    n: usize,
-    compute_ns: u64,
-) -> EvalResponseHeader {
-    let mut header = EvalResponseHeader {
-        protocol_version: PROTOCOL_VERSION,
-        batch_status: status.code(),
-        batch_id: h.batch_id,
-        model_id: h.model_id,
-        compute_ns,
-        ..Default::default()
-    };
-    if let Some(info) = record {
-        header.n_particles = n as u32;
-        header.record_width = info.width;
-        header.n_objectives = info.n_objectives;
-        header.n_constraints = info.n_constraints;
-    }
-    header
-}
-
-/// An accepted eval batch, evaluated chunk by chunk into its loaned response.
-struct EvalJob {
-    req: EvalActive,
-    resp: EvalResponse,
-    header: EvalRequestHeader,
-    model: Arc<dyn Evaluator>,
-    /// Monotonic receipt time (start of `compute_ns`).
-    received: Instant,
-    /// `deadline_unix_ns` converted once at receipt.
-    deadline: Option<Instant>,
-    /// Process of the client's node (for `max_clients_per_process`).
-    pid: Option<i32>,
-    /// Particles finished (a prefix in request order).
-    done: usize,
-    /// Time spent evaluating chunks, ns (the `stats` compute time).
-    busy_ns: u64,
-}
-
-enum Work {
-    Eval(Box<EvalJob>),
-    Control(ControlActive),
-}
-
-/// A queued request and the client port that sent it (the round-robin key).
-struct Queued {
-    client: UniqueClientId,
-    work: Work,
-}
-
-/// The bounded queue of received requests (see the module docs).
-struct Scheduler {
-    queue: VecDeque<Queued>,
+/// The serving side of the I/O thread: the ports, the server state and the queue.
+struct Io<'a> {
+    node: &'a Node<Ipc>,
+    ports: &'a Ports,
+    state: ServerState,
+    queue: Queue,
     last_cleanup: Instant,
 }
 
-impl Scheduler {
-    fn new() -> Self {
-        Self { queue: VecDeque::with_capacity(QUEUE_CAPACITY), last_cleanup: Instant::now() }
-    }
-
-    fn eval_jobs(&self) -> impl Iterator<Item = (UniqueClientId, &EvalJob)> {
-        self.queue.iter().filter_map(|q| match &q.work {
-            Work::Eval(job) => Some((q.client, job.as_ref())),
-            Work::Control(_) => None,
-        })
-    }
-
-    /// Particles of the batches queued or in flight for `client`.
-    fn client_particles(&self, client: UniqueClientId) -> usize {
-        self.eval_jobs().filter(|(c, _)| *c == client).map(|(_, j)| j.header.n_particles as usize).sum()
-    }
-
-    /// Whether `client` of process `pid` may queue a batch: it already has one queued, or fewer
-    /// than `max` other client ports of `pid` have.
-    fn admits_process(&self, client: UniqueClientId, pid: i32, max: usize) -> bool {
-        let jobs: Vec<UniqueClientId> =
-            self.eval_jobs().filter(|(_, j)| j.pid == Some(pid)).map(|(c, _)| c).collect();
-        if jobs.contains(&client) {
-            return true;
-        }
-        let distinct = jobs.iter().enumerate().filter(|(i, c)| !jobs[..*i].contains(c)).count();
-        distinct < max
-    }
-
-    /// Puts `served` (if unfinished) and then every other queued request of `client` behind all
-    /// other clients' requests, keeping their order: the next step serves another client.
-    fn rotate(&mut self, client: UniqueClientId, served: Option<Queued>) {
-        let mut boundary = self.queue.len();
-        if let Some(q) = served {
-            self.queue.push_back(q);
-        }
-        let mut i = 0;
-        while i < boundary {
-            if self.queue[i].client == client {
-                if let Some(q) = self.queue.remove(i) {
-                    self.queue.push_back(q);
-                }
-                boundary -= 1;
-            } else {
-                i += 1;
-            }
-        }
-    }
-}
-
-impl Ports {
+impl Io<'_> {
     fn send_eval_error(&self, req: &EvalActive, h: &EvalRequestHeader, status: BatchStatus, compute_ns: u64) {
         match req.loan_slice(0) {
             Ok(mut resp) => {
@@ -466,26 +114,20 @@ impl Ports {
             }
             Err(e) => warn!(error = ?e, "cannot loan error response"),
         }
-        notify_origin(&self.notifier, req.header().node_id());
+        self.ports.notify_origin(req.header().node_id());
     }
 
     /// Validates a received eval request and applies the per-client limits; answers it at once
-    /// on error, else returns the job with its loaned response slice.
-    fn admit(
-        &self,
-        state: &mut ServerState,
-        sched: &Scheduler,
-        req: EvalActive,
-        shutting_down: bool,
-    ) -> Option<Box<EvalJob>> {
+    /// on error, else returns the batch with its loaned response slice.
+    fn admit(&mut self, req: EvalActive, shutting_down: bool) -> Option<IpcJob> {
         let received = Instant::now();
         let h = *req.user_header();
         let client = req.origin();
         let pid = req.header().node_id().pid::<Ipc>().ok().map(|p| p.value());
-        let n = h.n_particles as usize;
         let validated = if shutting_down {
             Err(BatchStatus::ShuttingDown)
         } else {
+            let state = &mut self.state;
             validate_request(
                 &h,
                 req.payload().len(),
@@ -494,33 +136,13 @@ impl Ports {
                 unix_now_ns(),
             )
         }
-        .and_then(|v| {
-            let queued = sched.client_particles(client);
-            let per_process = state.config.max_clients_per_process;
-            if queued.saturating_add(n) > state.config.client_particle_limit()
-                || pid.is_some_and(|p| !sched.admits_process(client, p, per_process))
-            {
-                warn!(batch_id = h.batch_id, n_particles = n, queued, ?pid, "client limit exceeded");
-                return Err(BatchStatus::ClientLimit);
-            }
-            Ok(v)
-        });
+        .and_then(|v| self.queue.check_limits(&self.state.config, client, pid, &h).map(|()| v));
         let status = match validated {
-            Ok(ValidRequest { model, time_left }) => {
-                let w = model.record_info().width as usize;
+            Ok(valid) => {
+                let (n, w) = (h.n_particles as usize, valid.model.record_info().width as usize);
                 match req.loan_slice(n * w) {
                     Ok(resp) => {
-                        return Some(Box::new(EvalJob {
-                            req,
-                            resp,
-                            header: h,
-                            model,
-                            received,
-                            deadline: time_left.map(|t| received + t),
-                            pid,
-                            done: 0,
-                            busy_ns: 0,
-                        }));
+                        return Some(Box::new(Batch::new(IpcBatch { req, resp }, h, valid, received, pid)));
                     }
                     Err(e) => {
                         error!(error = ?e, n, w, "cannot loan response slice");
@@ -534,156 +156,96 @@ impl Ports {
             warn!(batch_id = h.batch_id, model_id = h.model_id, n_particles = h.n_particles,
                   n_params = h.n_params, len = req.payload().len(), %status, "eval request rejected");
         }
-        state.stats.record_failed_batch(status);
+        self.state.stats.record_failed_batch(status);
         self.send_eval_error(&req, &h, status, received.elapsed().as_nanos() as u64);
         None
     }
 
     /// Evaluates the next chunk of `job` unless it is cancelled; returns it if unfinished.
-    fn advance(&self, state: &mut ServerState, mut job: Box<EvalJob>) -> Option<Box<EvalJob>> {
-        let n = job.header.n_particles as usize;
-        let w = job.model.record_info().width as usize;
-        if !job.req.is_connected() {
-            debug!(batch_id = job.header.batch_id, done = job.done, n, "client disconnected: batch dropped");
-            state.stats.record_cancelled(&job.resp.payload()[..job.done * w], w, job.busy_ns);
-            return None;
+    fn advance(&mut self, mut job: IpcJob) -> Option<IpcJob> {
+        match job.advance(&mut self.state) {
+            Progress::Unfinished => return Some(job),
+            Progress::Respond(status) => self.finish(job, status),
+            Progress::Dropped => {}
         }
-        if job.done < n && job.deadline.is_some_and(|d| Instant::now() >= d) {
-            self.finish(state, job, BatchStatus::Cancelled);
-            return None;
-        }
-        if job.done < n {
-            let d = job.model.dimension();
-            let k = chunk_len(
-                state.config.chunk_particles,
-                state.threads(),
-                state.registry.cost_ns(job.header.model_id),
-                n - job.done,
-            );
-            let (lo, hi) = (job.done, job.done + k);
-            let t = Instant::now();
-            evaluate_batch(
-                &state.pool,
-                job.model.as_ref(),
-                &job.req.payload()[lo * d..hi * d],
-                &mut job.resp.payload_mut()[lo * w..hi * w],
-            );
-            let ns = t.elapsed().as_nanos() as u64;
-            state.registry.record_cost(job.header.model_id, ns as f64 / k as f64);
-            job.busy_ns += ns;
-            job.done = hi;
-        }
-        if job.done < n {
-            return Some(job);
-        }
-        self.finish(state, job, BatchStatus::Ok);
         None
     }
 
     /// Sends the response of `job`: `Ok` with all records, or `Cancelled` with the finished
     /// prefix (copied into a response slice of that length).
-    fn finish(&self, state: &mut ServerState, job: Box<EvalJob>, status: BatchStatus) {
-        let EvalJob { req, resp, header: h, model, received, done, busy_ns, .. } = *job;
-        let info = model.record_info();
-        let w = info.width as usize;
+    fn finish(&mut self, job: IpcJob, status: BatchStatus) {
+        let len = job.record_response(&mut self.state.stats, status);
+        let Batch { port: IpcBatch { req, resp }, header: h, model, received, done, .. } = *job;
         let resp = if status == BatchStatus::Ok {
-            state.stats.record_batch(resp.payload(), w, busy_ns);
             Ok(resp)
         } else {
-            let prefix = resp.payload()[..done * w].to_vec();
-            state.stats.record_cancelled(&prefix, w, busy_ns);
+            let prefix = resp.payload()[..len].to_vec();
             drop(resp);
-            req.loan_slice_uninit(prefix.len()).map(|r| r.write_from_slice(&prefix))
+            req.loan_slice_uninit(len).map(|r| r.write_from_slice(&prefix))
         };
         let compute_ns = received.elapsed().as_nanos() as u64;
         match resp {
             Ok(mut resp) => {
-                *resp.user_header_mut() = response_header(&h, status, Some(info), done, compute_ns);
+                *resp.user_header_mut() =
+                    response_header(&h, status, Some(model.record_info()), done, compute_ns);
                 debug!(batch_id = h.batch_id, done, %status, compute_us = compute_ns as f64 * 1e-3, "batch done");
                 if let Err(e) = resp.send() {
                     warn!(batch_id = h.batch_id, error = ?e, "sending response failed (client gone?)");
                 }
-                notify_origin(&self.notifier, req.header().node_id());
+                self.ports.notify_origin(req.header().node_id());
             }
             Err(e) => {
-                error!(error = ?e, done, w, "cannot loan the response of a cancelled batch");
+                error!(error = ?e, done, len, "cannot loan the response of a cancelled batch");
                 self.send_eval_error(&req, &h, BatchStatus::Internal, compute_ns);
             }
         }
     }
 
-    /// Answers a job that will not be evaluated further (shutdown) with `status`.
-    fn reject_job(&self, state: &mut ServerState, job: Box<EvalJob>, status: BatchStatus) {
-        let EvalJob { req, resp, header, received, .. } = *job;
+    /// Answers a batch that will not be evaluated further (shutdown) with `status`.
+    fn reject(&mut self, job: IpcJob, status: BatchStatus) {
+        let Batch { port: IpcBatch { req, resp }, header, received, .. } = *job;
         drop(resp);
-        state.stats.record_failed_batch(status);
+        self.state.stats.record_failed_batch(status);
         self.send_eval_error(&req, &header, status, received.elapsed().as_nanos() as u64);
     }
 
-    fn serve_control(&self, state: &mut ServerState, req: ControlActive, shutting_down: bool) {
-        let h = *req.user_header();
-        let payload = req.payload();
-        let (status, body) = if h.protocol_version != PROTOCOL_VERSION {
-            let e = ErrorBody::new(
-                BatchStatus::ProtocolMismatch,
-                format!("protocol version {} (server: {PROTOCOL_VERSION})", h.protocol_version),
-            );
-            (BatchStatus::ProtocolMismatch, error_reply(&e))
-        } else if h.reserved0 != 0 {
-            let e =
-                ErrorBody::new(BatchStatus::Malformed, format!("reserved0 is {}, must be 0", h.reserved0));
-            (BatchStatus::Malformed, error_reply(&e))
-        } else if h.payload_len as usize != payload.len() {
-            let e = ErrorBody::new(
-                BatchStatus::Malformed,
-                format!("payload_len {} but {} bytes", h.payload_len, payload.len()),
-            );
-            (BatchStatus::Malformed, error_reply(&e))
-        } else if shutting_down {
-            let e = ErrorBody::new(BatchStatus::ShuttingDown, "server is shutting down");
-            (BatchStatus::ShuttingDown, error_reply(&e))
-        } else {
-            state.handle_control(payload)
-        };
+    fn serve_control(&mut self, req: ControlActive, shutting_down: bool) {
+        let state = &mut self.state;
+        let (header, body) =
+            control_reply(req.user_header(), req.payload(), shutting_down, |p| state.handle_control(p));
         match req.loan_slice_uninit(body.len()) {
             Ok(mut resp) => {
-                *resp.user_header_mut() = ControlHeader {
-                    protocol_version: PROTOCOL_VERSION,
-                    status: status.code(),
-                    request_id: h.request_id,
-                    payload_len: body.len() as u32,
-                    reserved0: 0,
-                };
+                *resp.user_header_mut() = header;
                 if let Err(e) = resp.write_from_slice(&body).send() {
                     warn!(error = ?e, "sending control response failed");
                 }
             }
             Err(e) => error!(error = ?e, "cannot loan control response"),
         }
-        notify_origin(&self.notifier, req.header().node_id());
+        self.ports.notify_origin(req.header().node_id());
     }
 
     /// Moves every pending request from the ports into the queue (up to its capacity).
-    fn collect(&self, state: &mut ServerState, sched: &mut Scheduler) {
+    fn collect(&mut self) {
         loop {
             let mut received = false;
-            if sched.queue.len() < QUEUE_CAPACITY {
-                match self.control.receive() {
+            if !self.queue.is_full() {
+                match self.ports.control.receive() {
                     Ok(Some(req)) => {
                         received = true;
-                        sched.queue.push_back(Queued { client: req.origin(), work: Work::Control(req) });
+                        self.queue.push(req.origin(), Work::Control(req));
                     }
                     Ok(None) => {}
                     Err(e) => warn!(error = ?e, "control receive failed"),
                 }
             }
-            if sched.queue.len() < QUEUE_CAPACITY {
-                match self.eval.receive() {
+            if !self.queue.is_full() {
+                match self.ports.eval.receive() {
                     Ok(Some(req)) => {
                         received = true;
                         let client = req.origin();
-                        if let Some(job) = self.admit(state, sched, req, false) {
-                            sched.queue.push_back(Queued { client, work: Work::Eval(job) });
+                        if let Some(job) = self.admit(req, false) {
+                            self.queue.push(client, Work::Eval(job));
                         }
                     }
                     Ok(None) => {}
@@ -696,58 +258,64 @@ impl Ports {
         }
     }
 
-    /// One scheduling step (module docs); false when there was nothing to do.
-    fn step(&self, state: &mut ServerState, sched: &mut Scheduler) -> bool {
-        self.collect(state, sched);
-        let Some(Queued { client, work }) = sched.queue.pop_front() else {
+    /// One scheduling step (`crate::scheduler`); false when there was nothing to do.
+    fn step(&mut self) -> bool {
+        self.collect();
+        let Some(queued) = self.queue.pop() else {
             return false;
         };
-        let unfinished = match work {
+        let unfinished = match queued.work {
             Work::Control(req) => {
-                self.serve_control(state, req, false);
+                self.serve_control(req, false);
                 None
             }
-            Work::Eval(job) => self.advance(state, job).map(|job| Queued { client, work: Work::Eval(job) }),
+            Work::Eval(job) => self.advance(job).map(Work::Eval),
         };
-        sched.rotate(client, unfinished);
+        self.queue.rotate(queued.client, unfinished);
         true
+    }
+
+    /// Cleans up dead nodes and restarts the [`TICK`] interval.
+    fn cleanup(&mut self) {
+        cleanup_dead_nodes(self.node);
+        self.last_cleanup = Instant::now();
     }
 
     /// Serves until the queue and the ports are empty; returns the shutdown reason if SIGINT or
     /// SIGTERM arrived (checked between steps). Cleans up dead nodes every [`TICK`] meanwhile.
-    fn serve(&self, node: &Node<Ipc>, state: &mut ServerState, sched: &mut Scheduler) -> Option<Shutdown> {
+    fn serve(&mut self) -> Option<Shutdown> {
         loop {
             if let Some(reason) = termination::requested() {
                 return Some(reason);
             }
-            if sched.last_cleanup.elapsed() >= TICK {
-                cleanup_dead_nodes(node);
-                sched.last_cleanup = Instant::now();
+            if self.last_cleanup.elapsed() >= TICK {
+                self.cleanup();
             }
-            if !self.step(state, sched) {
+            if !self.step() {
                 return None;
             }
         }
     }
 
     /// Answers everything queued or pending with `shutting_down`.
-    fn shut_down(&self, state: &mut ServerState, sched: &mut Scheduler) {
-        for Queued { work, .. } in sched.queue.drain(..) {
-            match work {
-                Work::Control(req) => self.serve_control(state, req, true),
-                Work::Eval(job) => self.reject_job(state, job, BatchStatus::ShuttingDown),
+    fn shut_down(&mut self) {
+        let queued: Vec<_> = self.queue.drain().collect();
+        for q in queued {
+            match q.work {
+                Work::Control(req) => self.serve_control(req, true),
+                Work::Eval(job) => self.reject(job, BatchStatus::ShuttingDown),
             }
         }
         loop {
             let mut received = false;
-            if let Ok(Some(req)) = self.control.receive() {
+            if let Ok(Some(req)) = self.ports.control.receive() {
                 received = true;
-                self.serve_control(state, req, true);
+                self.serve_control(req, true);
             }
-            if let Ok(Some(req)) = self.eval.receive() {
+            if let Ok(Some(req)) = self.ports.eval.receive() {
                 received = true;
                 // Always answered (shutting_down), never queued.
-                let _ = self.admit(state, sched, req, true);
+                let _ = self.admit(req, true);
             }
             if !received {
                 return;
@@ -756,56 +324,47 @@ impl Ports {
     }
 }
 
-fn cleanup_dead_nodes(node: &Node<Ipc>) {
-    let c = node.try_cleanup_dead_nodes();
-    if c.cleanups + c.failed_cleanups > 0 {
-        info!(cleanups = c.cleanups, failed = c.failed_cleanups, "cleaned up dead nodes");
-    }
-}
-
-/// Runs a server until SIGINT/SIGTERM (SPEC.md §9.1): sets up the services and ports, then
-/// serves requests on this thread (scheduling in the module docs), computing each chunk inside
-/// the rayon pool. Installs a process-wide SIGINT/SIGTERM handler; every other signal (SIGCONT
-/// after SIGSTOP, a debugger detach, …) only wakes the loop, which carries on.
+/// Runs a server until SIGINT/SIGTERM (docs/model.md §9.1): sets up the services and ports, then
+/// serves requests on this thread (scheduling in `crate::scheduler`), computing each chunk
+/// inside the rayon pool. Installs a process-wide SIGINT/SIGTERM handler; every other signal
+/// (SIGCONT after SIGSTOP, a debugger detach, …) only wakes the loop, which carries on.
 pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutdown, ServerError> {
-    let mut state = ServerState::new(config, factory)?;
+    let state = ServerState::new(config, factory)?;
     let cfg = state.config.clone();
-    let node_name = NodeName::new("prfit-server").map_err(|e| ServerError::Setup(format!("{e:?}")))?;
-    let ipc_config = prfit_schema::ipc::ipc_config().map_err(|e| ServerError::Setup(e.to_string()))?;
-    let node = NodeBuilder::new()
-        .name(&node_name)
-        .config(&ipc_config)
-        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-        .create::<Ipc>()
-        .map_err(|e| ServerError::Setup(format!("node: {e:?}")))?;
-    let ports = setup(&node, &cfg)?;
+    let node = create_node()?;
+    let ports = Ports::open(&node, &cfg)?;
 
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<Ipc>()
-        .map_err(|e| ServerError::Setup(format!("waitset: {e:?}")))?;
+        .map_err(ServerError::ipc("waitset"))?;
     let listener_guard =
-        waitset.attach_notification(&ports.listener).map_err(|e| ServerError::Setup(format!("{e:?}")))?;
-    let tick_guard = waitset.attach_interval(TICK).map_err(|e| ServerError::Setup(format!("{e:?}")))?;
+        waitset.attach_notification(&ports.listener).map_err(ServerError::ipc("waitset listener"))?;
+    let tick_guard = waitset.attach_interval(TICK).map_err(ServerError::ipc("waitset interval"))?;
 
     // iceoryx2 installs its signal handlers on first use; a zero wait makes that happen now (and
     // reports a SIGINT/SIGTERM that arrived during setup), so that ours replaces them.
     let early = node.wait(Duration::ZERO).err();
-    termination::install().map_err(|e| ServerError::Setup(format!("signal handler: {e}")))?;
+    termination::install().map_err(ServerError::SignalHandler)?;
 
     info!(service = %cfg.service, threads = state.threads(), max_batch_particles = cfg.max_batch_particles,
           chunk_particles = cfg.chunk_particles, max_client_particles = cfg.client_particle_limit(),
           max_clients_per_process = cfg.max_clients_per_process, pid = std::process::id(), "prfit-server ready");
 
-    let mut sched = Scheduler::new();
+    let mut io = Io {
+        node: &node,
+        ports: &ports,
+        state,
+        queue: Scheduler::new(QUEUE_CAPACITY),
+        last_cleanup: Instant::now(),
+    };
     let reason = if let Some(e) = early {
         info!(reason = ?e, "termination requested during setup");
         Shutdown::Terminate
     } else {
         let mut on_event = |id: WaitSetAttachmentId<Ipc>| {
             if id.has_event_from(&tick_guard) {
-                cleanup_dead_nodes(&node);
-                sched.last_cleanup = Instant::now();
+                io.cleanup();
             }
             if id.has_event_from(&listener_guard)
                 && let Err(e) = ports.listener.try_wait(|_| {})
@@ -813,11 +372,7 @@ pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutd
                 warn!(error = ?e, "draining request_ready failed");
             }
             // Stop once SIGINT/SIGTERM is recorded (sticky, read again below).
-            if ports.serve(&node, &mut state, &mut sched).is_some() {
-                CallbackProgression::Stop
-            } else {
-                CallbackProgression::Continue
-            }
+            if io.serve().is_some() { CallbackProgression::Stop } else { CallbackProgression::Continue }
         };
         loop {
             match waitset.wait_and_process_once(&mut on_event) {
@@ -831,7 +386,7 @@ pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutd
                         break reason;
                     }
                 }
-                Err(e) => return Err(ServerError::EventLoop(format!("{e:?}"))),
+                Err(e) => return Err(ServerError::EventLoop(e)),
             }
         }
     };
@@ -839,8 +394,8 @@ pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutd
     drop(tick_guard);
 
     info!(?reason, "shutting down: answering queued requests with shutting_down");
-    ports.shut_down(&mut state, &mut sched);
-    let s = state.stats.reply(state.registry.len());
+    io.shut_down();
+    let s = io.state.stats.reply(io.state.registry.len());
     info!(batches = s.batches, particles = s.particles, compute_s = s.compute_s, "prfit-server stopped");
     Ok(reason)
 }

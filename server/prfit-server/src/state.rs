@@ -1,5 +1,5 @@
 //! Transport-independent server state: configuration, model factory and cache, evaluation pool,
-//! statistics, and the control-command handler (SPEC.md §9.3).
+//! statistics, and the control-command handler (docs/model.md §9.3).
 
 use std::fmt;
 use std::sync::Arc;
@@ -11,9 +11,9 @@ use prfit_schema::control::{
 use prfit_schema::{BatchStatus, PROTOCOL_VERSION, format_model_id, model_id_of, parse_model_id};
 use tracing::{info, warn};
 
-use crate::batch::unix_now_ns;
 use crate::config::ServerConfig;
-use crate::model::{Evaluator, FactoryContext, ModelError, ModelFactory, NullModel};
+use crate::model::{FactoryContext, LoadError, ModelFactory, NullModel, ServedModel};
+use crate::protocol::unix_now_ns;
 use crate::registry::ModelRegistry;
 use crate::stats::ServerStats;
 
@@ -106,7 +106,7 @@ impl ServerState {
         }
     }
 
-    fn lookup(&mut self, model_id: &str) -> Result<(u64, Arc<dyn Evaluator>), ErrorBody> {
+    fn lookup(&mut self, model_id: &str) -> Result<(u64, Arc<dyn ServedModel>), ErrorBody> {
         let id = parse_model_id(model_id).ok_or_else(|| {
             ErrorBody::new(BatchStatus::BadCommand, format!("invalid model_id {model_id:?}"))
         })?;
@@ -163,10 +163,7 @@ impl ServerState {
                         format!("{} parameters for a model of dimension {}", params.len(), model.dimension()),
                     ));
                 }
-                let result = self
-                    .pool
-                    .install(|| model.evaluate_detail(&params))
-                    .map_err(|e| ErrorBody::new(BatchStatus::ModelError, e.to_string()))?;
+                let result = self.pool.install(|| model.evaluate_detail(&params));
                 ok_reply(&EvaluateDetailReply { model_id: format_model_id(id), result })
             }
             ControlRequest::Stats { reset } => {
@@ -182,9 +179,9 @@ impl ServerState {
     /// `load_model`: canonicalize, answer from the cache or compile and insert. `null:<d>` is
     /// refused unless `null_model` is on.
     pub fn load_model(&mut self, load: &LoadModel) -> Result<LoadModelReply, ErrorBody> {
-        let model_error = |e: ModelError| ErrorBody::new(BatchStatus::ModelError, e.to_string());
+        let model_error = |e: LoadError| ErrorBody::new(BatchStatus::ModelError, e.to_string());
         if !self.config.null_model && NullModel::is_null_structure(&load.structure) {
-            return Err(model_error(ModelError::NullModelDisabled));
+            return Err(model_error(LoadError::NullModelDisabled));
         }
         let description = self.factory.describe(load).map_err(model_error)?;
         let id = model_id_of(&description);

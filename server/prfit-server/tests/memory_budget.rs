@@ -1,4 +1,4 @@
-//! The memory budget of `load_model` (`max_model_bytes`, SPEC.md §9.3) on a real `prfit-server`:
+//! The memory budget of `load_model` (`max_model_bytes`, docs/model.md §9.3) on a real `prfit-server`:
 //! a task whose per-thread workspaces do not fit is refused with `model_error` naming the numbers,
 //! and the server keeps serving every client afterwards.
 

@@ -1,21 +1,26 @@
 //! End-to-end tests of the iceoryx2 transport: real `prfit-server` processes, real shared memory,
-//! the Rust client (SPEC.md §9). Every test uses its own service prefix so tests run in parallel;
-//! spawned servers are killed by a guard.
+//! the Rust client (docs/model.md §9). Every test uses its own service prefix so tests run in parallel;
+//! spawned servers are killed by a guard. Helper processes (a client killed mid-request, a stale
+//! service) are `examples/transport_helper.rs`, which `cargo test -p prfit-server` builds.
 
-use std::io::{BufRead, BufReader};
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::fmt::Debug;
+use std::io::{BufRead, BufReader, Lines};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use iceoryx2::prelude::{AllocationStrategy, Node, NodeBuilder, ServiceName, ZeroCopySend, ipc};
+use iceoryx2::service::port_factory::request_response;
 use prfit_client::{Client, ClientError};
-use prfit_schema::{BatchStatus, EvalRequestHeader, EvalResponseHeader, PROTOCOL_VERSION, RecordLayout};
-use prfit_server::batch::evaluate_particle;
-use prfit_server::{Evaluator, NullModel};
+use prfit_schema::{
+    BatchStatus, EvalRequestHeader, EvalResponseHeader, PROTOCOL_VERSION, RecordLayout, ServiceNames,
+};
+use prfit_server::batch::run_particle;
+use prfit_server::{NullModel, ServedModel};
 use serde_json::{Map, Value, json};
 
 const SERVER: &str = env!("CARGO_BIN_EXE_prfit-server");
-const HELPER_ENV: &str = "PRFIT_TEST_HELPER_SERVICE";
 
 /// Unique service prefix of one test.
 fn service(test: &str) -> String {
@@ -97,12 +102,7 @@ impl Drop for ServerGuard {
             let _ = self.wait_exit(Duration::from_secs(5));
         }
         self.kill();
-        if let Ok(node) = iceoryx2::prelude::NodeBuilder::new()
-            .config(&prfit_schema::ipc::ipc_config().unwrap())
-            .create::<iceoryx2::prelude::ipc::Service>()
-        {
-            let _ = node.try_cleanup_dead_nodes();
-        }
+        let _ = test_node().try_cleanup_dead_nodes();
         if std::thread::panicking() {
             eprintln!("---- server log {} ----\n{}", self.log.display(), self.log_text());
         }
@@ -113,6 +113,50 @@ impl Drop for ServerGuard {
     }
 }
 
+/// An iceoryx2 node with the configuration of server and clients.
+fn test_node() -> Node<ipc::Service> {
+    NodeBuilder::new().config(&prfit_schema::ipc::ipc_config().unwrap()).create::<ipc::Service>().unwrap()
+}
+
+/// Polls `receive` every 2 ms until it yields a value; fails after `wait`.
+fn poll<T>(wait: Duration, what: &str, mut receive: impl FnMut() -> Option<T>) -> T {
+    let t = Instant::now();
+    loop {
+        if let Some(v) = receive() {
+            return v;
+        }
+        assert!(t.elapsed() < wait, "no {what} within {wait:?}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// Opens the request-response service `name` the server created (slice payloads `Req`/`Resp`,
+/// user headers `ReqH`/`RespH`), as a bare client does.
+fn open_request_response<Req, ReqH, Resp, RespH>(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> request_response::PortFactory<ipc::Service, [Req], ReqH, [Resp], RespH>
+where
+    Req: Debug + ZeroCopySend,
+    ReqH: Debug + ZeroCopySend,
+    Resp: Debug + ZeroCopySend,
+    RespH: Debug + ZeroCopySend,
+{
+    node.service_builder(&ServiceName::new(name).unwrap())
+        .request_response::<[Req], [Resp]>()
+        .request_user_header::<ReqH>()
+        .response_user_header::<RespH>()
+        .open()
+        .unwrap()
+}
+
+/// Notifies the server of `names` that a request is waiting (as the Rust client does).
+fn notify_request_ready(node: &Node<ipc::Service>, names: &ServiceNames) {
+    let name = ServiceName::new(&names.request_ready).unwrap();
+    let ready = node.service_builder(&name).event().open().unwrap();
+    ready.notifier_builder().create().unwrap().notify().unwrap();
+}
+
 fn connect(service: &str, deadline: Duration) -> Client {
     Client::builder()
         .service(service)
@@ -120,6 +164,43 @@ fn connect(service: &str, deadline: Duration) -> Client {
         .connect_timeout(Duration::from_secs(30))
         .connect()
         .expect("connect")
+}
+
+/// A server (`--threads 2 --null-model`, optional configuration text) on the service of `test`
+/// and a client of it with `deadline`.
+fn served(test: &str, config: Option<&str>, deadline: Duration) -> (String, ServerGuard, Client) {
+    let svc = service(test);
+    let server = ServerGuard::spawn(&svc, config);
+    let client = connect(&svc, deadline);
+    (svc, server, client)
+}
+
+/// The helper process `examples/transport_helper.rs` with `args`, stdout piped; waits until it
+/// prints a line containing `ready`. Returns it and the rest of its output.
+fn spawn_helper(args: &[&str], ready: &str) -> (Child, Lines<BufReader<ChildStdout>>) {
+    let test_exe = std::env::current_exe().unwrap();
+    let profile = test_exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let exe = profile.join("examples").join(format!("transport_helper{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        exe.is_file(),
+        "{} missing: `cargo test -p prfit-server` builds it (or `cargo build -p prfit-server --examples`, \
+         same profile)",
+        exe.display()
+    );
+    let mut child =
+        Command::new(exe).args(args).stdout(Stdio::piped()).stderr(Stdio::null()).spawn().unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let seen = lines.by_ref().map_while(Result::ok).any(|l| l.contains(ready));
+    assert!(seen, "helper {args:?} did not print {ready:?}");
+    (child, lines)
+}
+
+/// Asserts that record `got` equals `want` bit for bit except `eval_us`.
+fn assert_record_bits(got: &[f64], want: &[f64], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}");
+    for k in (0..got.len()).filter(|&k| k != RecordLayout::EVAL_US) {
+        assert_eq!(got[k].to_bits(), want[k].to_bits(), "{what}, entry {k}: {} vs {}", got[k], want[k]);
+    }
 }
 
 /// Deterministic test parameters in [-1, 1) (64-bit LCG).
@@ -138,17 +219,9 @@ fn assert_matches_in_process(model: &NullModel, x: &[f64], records: &[f64]) {
     let (d, w) = (model.dimension(), model.record_info().width as usize);
     assert_eq!(records.len(), x.len() / d * w);
     let mut expected = vec![0.0; w];
-    for (row, rec) in x.chunks_exact(d).zip(records.chunks_exact(w)) {
-        evaluate_particle(model, row, &mut expected);
-        for k in (0..w).filter(|&k| k != RecordLayout::EVAL_US) {
-            assert_eq!(
-                rec[k].to_bits(),
-                expected[k].to_bits(),
-                "entry {k} differs: {} vs {}",
-                rec[k],
-                expected[k]
-            );
-        }
+    for (i, (row, rec)) in x.chunks_exact(d).zip(records.chunks_exact(w)).enumerate() {
+        run_particle(model, row, &mut expected);
+        assert_record_bits(rec, &expected, &format!("particle {i}"));
     }
 }
 
@@ -167,9 +240,7 @@ fn raw_eval(
 
 #[test]
 fn round_trip_null_model_is_bit_identical() {
-    let svc = service("roundtrip");
-    let _server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(20));
+    let (svc, _server, mut client) = served("roundtrip", None, Duration::from_secs(20));
 
     let pong = client.ping().unwrap();
     assert_eq!(pong.protocol_version, PROTOCOL_VERSION);
@@ -212,9 +283,7 @@ fn round_trip_null_model_is_bit_identical() {
     assert!(matches!(short, ClientError::InvalidArgument(_)), "{short:?}");
 
     let detail = client.evaluate_detail(h.model_id, &x[..17]).unwrap();
-    let mut rec = [0.0; 9];
-    model.evaluate(&x[..17], &mut rec);
-    assert_eq!(detail["fval"].as_f64().unwrap().to_bits(), rec[0].to_bits());
+    assert_eq!(detail["fval"].as_f64().unwrap().to_bits(), NullModel::record(&x[..17])[0].to_bits());
     assert_eq!(detail["stage"], "valid");
 
     let stats = client.stats(false).unwrap();
@@ -226,9 +295,8 @@ fn round_trip_null_model_is_bit_identical() {
 
 #[test]
 fn bad_requests_get_error_responses_and_the_server_keeps_serving() {
-    let svc = service("bad");
-    let _server = ServerGuard::spawn(&svc, Some("max_batch_particles = 100\n"));
-    let mut client = connect(&svc, Duration::from_secs(20));
+    let (_, _server, mut client) =
+        served("bad", Some("max_batch_particles = 100\n"), Duration::from_secs(20));
     let h = client.load_model("null:5", "hrc", Map::new()).unwrap();
     let model = NullModel::new(5, 0).unwrap();
     let good = params(4, 5, 9);
@@ -323,41 +391,10 @@ fn concurrent_clients_get_their_own_results() {
     }
 }
 
-/// Particles of the helper's batch ([`HELPER_PARTICLES_ENV`], default 8).
-const HELPER_PARTICLES_ENV: &str = "PRFIT_TEST_HELPER_PARTICLES";
-
-/// Helper process for [`killed_client_does_not_stop_the_server`]: connects, loads a slow model
-/// (150 ms per particle), prints `sending`, then blocks in a batch until it is killed. A no-op in
-/// normal test runs.
-#[test]
-fn helper_client_process() {
-    let Ok(svc) = std::env::var(HELPER_ENV) else {
-        return;
-    };
-    let n = std::env::var(HELPER_PARTICLES_ENV).ok().and_then(|v| v.parse().ok()).unwrap_or(8);
-    let mut client = connect(&svc, Duration::from_secs(60));
-    let mut opts = Map::new();
-    opts.insert("sleep_us".into(), json!(150_000));
-    let h = client.load_model("null:4", "hrc", opts).unwrap();
-    println!("sending");
-    let _ = client.evaluate(h.model_id, &params(n, 4, 5), n);
-    println!("unexpectedly finished");
-}
-
-/// Starts [`helper_client_process`] with a batch of `n` particles and kills it once the batch was
-/// sent.
+/// Starts the helper client with a batch of `n` particles (150 ms each) and kills it once the
+/// batch was sent.
 fn kill_helper_mid_request(svc: &str, n: usize) {
-    let mut helper = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "helper_client_process", "--nocapture", "--test-threads", "1"])
-        .env(HELPER_ENV, svc)
-        .env(HELPER_PARTICLES_ENV, n.to_string())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(helper.stdout.take().unwrap()).lines();
-    let seen = lines.by_ref().map_while(Result::ok).any(|l| l.contains("sending"));
-    assert!(seen, "helper did not reach the request");
+    let (mut helper, lines) = spawn_helper(&["client", svc, &n.to_string()], "sending");
     std::thread::sleep(Duration::from_millis(100));
     helper.kill().unwrap();
     helper.wait().unwrap();
@@ -367,9 +404,7 @@ fn kill_helper_mid_request(svc: &str, n: usize) {
 
 #[test]
 fn killed_client_does_not_stop_the_server() {
-    let svc = service("sigkill");
-    let _server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(30));
+    let (svc, _server, mut client) = served("sigkill", None, Duration::from_secs(30));
     let h = client.load_model("null:3", "hrc", Map::new()).unwrap();
     let model = NullModel::new(3, 0).unwrap();
     for round in 0..3 {
@@ -434,9 +469,7 @@ fn killed_server_fails_pending_call_and_restart_recovers() {
 
 #[test]
 fn sigterm_shuts_down_gracefully_and_second_instance_is_refused() {
-    let svc = service("sigterm");
-    let mut server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(10));
+    let (svc, mut server, mut client) = served("sigterm", None, Duration::from_secs(10));
     assert!(client.ping().is_ok());
 
     let mut second = ServerGuard::spawn(&svc, None);
@@ -453,9 +486,7 @@ fn sigterm_shuts_down_gracefully_and_second_instance_is_refused() {
 
 #[test]
 fn null_model_round_trip_latency_64x17() {
-    let svc = service("latency");
-    let _server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(20));
+    let (_, _server, mut client) = served("latency", None, Duration::from_secs(20));
     let h = client.load_model("null:17", "hrc", Map::new()).unwrap();
     let x = params(64, 17, 3);
     let mut out = vec![0.0; 64 * 9];
@@ -496,47 +527,11 @@ fn restart_after_crash_without_clients() {
     assert_eq!(client.evaluate(h.model_id, &[0.5, 0.5], 1).unwrap().record(0).unwrap().fval(), 0.5);
 }
 
-const STALE_ENV: &str = "PRFIT_TEST_STALE_HOLDER_SERVICE";
-
-/// Helper process for [`incompatible_stale_service_needs_force_recreate`]: creates
-/// `<prefix>/eval` with a QoS the server does not accept, prints `created`, and waits to be killed.
-/// A no-op in normal test runs.
-#[test]
-fn helper_stale_service_holder() {
-    use iceoryx2::prelude::*;
-    let Ok(svc) = std::env::var(STALE_ENV) else {
-        return;
-    };
-    let node = NodeBuilder::new()
-        .config(&prfit_schema::ipc::ipc_config().unwrap())
-        .create::<ipc::Service>()
-        .unwrap();
-    let name = ServiceName::new(&format!("{svc}/eval")).unwrap();
-    let _stale = node
-        .service_builder(&name)
-        .request_response::<[f64], [f64]>()
-        .request_user_header::<EvalRequestHeader>()
-        .response_user_header::<prfit_schema::EvalResponseHeader>()
-        .max_clients(3)
-        .enable_fire_and_forget_requests(true)
-        .create()
-        .unwrap();
-    println!("created");
-    std::thread::sleep(Duration::from_secs(60));
-}
-
 #[test]
 fn incompatible_stale_service_needs_force_recreate() {
     let svc = service("stale");
-    let mut holder = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "helper_stale_service_holder", "--nocapture", "--test-threads", "1"])
-        .env(STALE_ENV, &svc)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(holder.stdout.take().unwrap()).lines();
-    assert!(lines.by_ref().map_while(Result::ok).any(|l| l.contains("created")));
+    // Holds `<prefix>/eval` with a QoS the server does not accept.
+    let (mut holder, _) = spawn_helper(&["stale-service", &svc], "created");
 
     let mut refused = ServerGuard::spawn(&svc, None);
     let status = refused.wait_exit(Duration::from_secs(20)).expect("server gives up");
@@ -562,15 +557,13 @@ fn incompatible_stale_service_needs_force_recreate() {
 
 /// A real fitness model over the wire: `load_model("6-RUS:G6P4", "hrc")`, a batch with valid,
 /// out-of-bounds and non-finite particles, records equal to the in-process `evaluate_record` bit
-/// for bit except `eval_us` (SPEC.md §5.6, §9.3).
+/// for bit except `eval_us` (docs/model.md §5.6, §9.3).
 #[test]
 fn core_model_records_match_in_process() {
     use prfit_core::evaluation::{Model, Workspace, evaluate_record};
     use prfit_core::task::Task;
 
-    let svc = service("core-model");
-    let _server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(120));
+    let (_, _server, mut client) = served("core-model", None, Duration::from_secs(120));
     let h = client.load_model("6-RUS:G6P4", "hrc", Map::new()).unwrap();
     let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
     let (d, w) = (model.dimension(), model.record().width());
@@ -595,15 +588,7 @@ fn core_model_records_match_in_process() {
     let mut expected = vec![0.0; w];
     for (i, (row, rec)) in x.chunks_exact(d).zip(r.records.chunks_exact(w)).enumerate() {
         evaluate_record(&model, row, &mut ws, &mut expected);
-        for k in (0..w).filter(|&k| k != RecordLayout::EVAL_US) {
-            assert_eq!(
-                rec[k].to_bits(),
-                expected[k].to_bits(),
-                "particle {i}, entry {k}: {} vs {}",
-                rec[k],
-                expected[k]
-            );
-        }
+        assert_record_bits(rec, &expected, &format!("particle {i}"));
     }
     assert_eq!(r.record(n - 1).unwrap().stage(), Some("invalid_input"));
     let detail = client.evaluate_detail(h.model_id, &x[..d]).unwrap();
@@ -631,40 +616,22 @@ fn bare_eval(
     payload: &[f64],
     wait: Duration,
 ) -> (EvalResponseHeader, Vec<f64>) {
-    use iceoryx2::prelude::*;
-    let node = NodeBuilder::new()
-        .config(&prfit_schema::ipc::ipc_config().unwrap())
-        .create::<ipc::Service>()
-        .unwrap();
-    let names = prfit_schema::ServiceNames::new(svc);
-    let eval = node
-        .service_builder(&ServiceName::new(&names.eval).unwrap())
-        .request_response::<[f64], [f64]>()
-        .request_user_header::<EvalRequestHeader>()
-        .response_user_header::<EvalResponseHeader>()
-        .open()
-        .unwrap();
+    let node = test_node();
+    let names = ServiceNames::new(svc);
+    let eval = open_request_response::<f64, EvalRequestHeader, f64, EvalResponseHeader>(&node, &names.eval);
     let client = eval
         .client_builder()
         .initial_max_slice_len(payload.len().max(1))
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .create()
         .unwrap();
-    let ready =
-        node.service_builder(&ServiceName::new(&names.request_ready).unwrap()).event().open().unwrap();
-    let notifier = ready.notifier_builder().create().unwrap();
     let mut req = client.loan_slice_uninit(payload.len()).unwrap();
     *req.user_header_mut() = header;
     let pending = req.write_from_slice(payload).send().unwrap();
-    notifier.notify().unwrap();
-    let t = Instant::now();
-    loop {
-        if let Some(r) = pending.receive().unwrap() {
-            return (*r.user_header(), r.payload().to_vec());
-        }
-        assert!(t.elapsed() < wait, "no response within {wait:?}");
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    notify_request_ready(&node, &names);
+    poll(wait, "eval response", || {
+        pending.receive().unwrap().map(|r| (*r.user_header(), r.payload().to_vec()))
+    })
 }
 
 /// Count of `status` in the `stats` reply.
@@ -688,9 +655,7 @@ fn assert_batch_dropped(client: &mut Client, n: u64, limit: Duration) -> u64 {
 
 #[test]
 fn sigcont_and_sigstop_do_not_stop_the_server_but_sigterm_does() {
-    let svc = service("sigcont");
-    let mut server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(10));
+    let (_, mut server, mut client) = served("sigcont", None, Duration::from_secs(10));
     let h = client.load_model("null:4", "hrc", Map::new()).unwrap();
     let model = NullModel::new(4, 0).unwrap();
     let check = |client: &mut Client, seed: u64, what: &str| {
@@ -785,13 +750,11 @@ fn small_batch_is_not_stuck_behind_a_large_one() {
 
 #[test]
 fn deadline_during_compute_cancels_with_the_finished_prefix() {
-    let svc = service("cancel");
-    let _server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(30));
+    let (svc, _server, mut client) = served("cancel", None, Duration::from_secs(30));
     // 200 particles × 20 ms on 2 threads: 2 s in all, automatic chunks of 8 (probe), then 2.
     let h = client.load_model("null:3", "hrc", sleep_opts(20_000)).unwrap();
     let x = params(200, 3, 7);
-    let deadline = prfit_server::batch::unix_now_ns() + 300_000_000;
+    let deadline = prfit_server::protocol::unix_now_ns() + 300_000_000;
     let header = EvalRequestHeader::new(5, h.model_id, 200, 3, deadline);
     let (rh, records) = bare_eval(&svc, header, &x, Duration::from_secs(30));
     assert_eq!(BatchStatus::from_code(rh.batch_status), Ok(BatchStatus::Cancelled), "{rh:?}");
@@ -806,9 +769,7 @@ fn deadline_during_compute_cancels_with_the_finished_prefix() {
 
 #[test]
 fn batch_of_a_disconnected_client_is_dropped() {
-    let svc = service("disconnect");
-    let _server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(30));
+    let (_, _server, mut client) = served("disconnect", None, Duration::from_secs(30));
     // 200 particles × 20 ms on 2 threads: 2 s in all, in automatic chunks of 2 after the probe.
     let h = client.load_model("null:3", "hrc", sleep_opts(20_000)).unwrap();
     client.set_deadline(Duration::from_millis(300));
@@ -856,9 +817,7 @@ fn per_client_limits_answer_client_limit() {
 
 #[test]
 fn zero_particle_batch_is_ok_with_no_records() {
-    let svc = service("zero");
-    let _server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(20));
+    let (svc, _server, mut client) = served("zero", None, Duration::from_secs(20));
     let h = client.load_model("null:5", "hrc", Map::new()).unwrap();
     let (rh, records) =
         bare_eval(&svc, EvalRequestHeader::new(3, h.model_id, 0, 5, 0), &[], Duration::from_secs(20));
@@ -885,23 +844,12 @@ fn records_do_not_depend_on_the_chunk_size() {
 
 #[test]
 fn control_header_with_reserved0_names_it() {
-    use iceoryx2::prelude::*;
     use prfit_schema::ControlHeader;
-    let svc = service("reserved0");
-    let _server = ServerGuard::spawn(&svc, None);
-    connect(&svc, Duration::from_secs(20)).ping().unwrap();
-    let node = NodeBuilder::new()
-        .config(&prfit_schema::ipc::ipc_config().unwrap())
-        .create::<ipc::Service>()
-        .unwrap();
-    let names = prfit_schema::ServiceNames::new(&svc);
-    let control = node
-        .service_builder(&ServiceName::new(&names.control).unwrap())
-        .request_response::<[u8], [u8]>()
-        .request_user_header::<ControlHeader>()
-        .response_user_header::<ControlHeader>()
-        .open()
-        .unwrap();
+    let (svc, _server, mut client) = served("reserved0", None, Duration::from_secs(20));
+    client.ping().unwrap();
+    let node = test_node();
+    let names = ServiceNames::new(&svc);
+    let control = open_request_response::<u8, ControlHeader, u8, ControlHeader>(&node, &names.control);
     let client = control.client_builder().initial_max_slice_len(64).create().unwrap();
     let body = br#"{"cmd":"ping"}"#;
     let mut req = client.loan_slice_uninit(body.len()).unwrap();
@@ -913,17 +861,10 @@ fn control_header_with_reserved0_names_it() {
         reserved0: 1,
     };
     let pending = req.write_from_slice(body).send().unwrap();
-    let ready =
-        node.service_builder(&ServiceName::new(&names.request_ready).unwrap()).event().open().unwrap();
-    ready.notifier_builder().create().unwrap().notify().unwrap();
-    let t = Instant::now();
-    let (h, reply) = loop {
-        if let Some(r) = pending.receive().unwrap() {
-            break (*r.user_header(), r.payload().to_vec());
-        }
-        assert!(t.elapsed() < Duration::from_secs(20), "no control response");
-        std::thread::sleep(Duration::from_millis(2));
-    };
+    notify_request_ready(&node, &names);
+    let (h, reply) = poll(Duration::from_secs(20), "control response", || {
+        pending.receive().unwrap().map(|r| (*r.user_header(), r.payload().to_vec()))
+    });
     assert_eq!(h.status, BatchStatus::Malformed.code());
     let v: Value = serde_json::from_slice(&reply).unwrap();
     assert_eq!(v["error"]["message"], "reserved0 is 1, must be 0", "{v}");
@@ -931,9 +872,7 @@ fn control_header_with_reserved0_names_it() {
 
 #[test]
 fn batch_of_a_killed_client_is_dropped() {
-    let svc = service("killed-batch");
-    let _server = ServerGuard::spawn(&svc, None);
-    let mut client = connect(&svc, Duration::from_secs(30));
+    let (svc, _server, mut client) = served("killed-batch", None, Duration::from_secs(30));
     // 200 particles × 150 ms on 2 threads: 15 s if it were computed to the end.
     kill_helper_mid_request(&svc, 200);
     let done = assert_batch_dropped(&mut client, 200, Duration::from_secs(12));

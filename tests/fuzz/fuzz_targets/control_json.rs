@@ -1,4 +1,4 @@
-//! Control-command front door (SPEC.md §9.3, schema/README.md §5):
+//! Control-command front door (docs/model.md §9.3, schema/README.md §5):
 //! `prfit_server::state::ServerState::handle_control` on the production model factory
 //! ([`CoreFactory`]: `prfit-core` fitness models and the `null:<d>` dummy).
 //!

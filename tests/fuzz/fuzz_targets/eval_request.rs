@@ -1,12 +1,12 @@
-//! Eval-request front door (SPEC.md §9.3): `prfit_server::batch::validate_request` on an
+//! Eval-request front door (docs/model.md §9.3): `prfit_server::protocol::validate_request` on an
 //! arbitrary `EvalRequestHeader`, payload length, batch limit and clock, then — for an accepted
-//! request — `evaluate_batch` of an arbitrary `f64` payload on the models the registry holds
+//! request — `run_batch` of an arbitrary `f64` payload on the models the registry holds
 //! (`null:<d>` dummies and compiled `prfit-core` fitness models).
 //!
 //! Invariants: never panics (a model panic aborts here, whereas the server would mask it as a
 //! `numeric_error` record); an accepted request satisfies every checked rule; every record has the
 //! model's width, a known stage code and a finite `eval_us ≥ 0`; a row with a non-finite entry is
-//! `invalid_input` with fval 1e14; the parallel batch equals the serial `evaluate_particle`
+//! `invalid_input` with fval 1e14; the parallel batch equals the serial `run_particle`
 //! record for record, bit for bit except `eval_us`.
 #![no_main]
 
@@ -18,9 +18,10 @@ use prfit_schema::control::LoadModel;
 use prfit_schema::{
     EvalRequestHeader, FVAL_INVALID_INPUT, PROTOCOL_VERSION, Record, RecordLayout, model_id_of,
 };
-use prfit_server::batch::{ValidRequest, evaluate_batch, evaluate_particle, validate_request};
+use prfit_server::batch::{run_batch, run_particle};
+use prfit_server::protocol::{ValidRequest, validate_request};
 use prfit_server::registry::ModelRegistry;
-use prfit_server::{CoreFactory, Evaluator, FactoryContext, ModelFactory};
+use prfit_server::{CoreFactory, FactoryContext, ModelFactory, ServedModel};
 
 /// Models in the registry: transport dummies, then fitness models (HRC task).
 const STRUCTURES: [&str; 5] = ["null:1", "null:3", "null:17", "6-RUS:G6P4", "6-RRRS:G6P4"];
@@ -94,7 +95,7 @@ fn fit(v: f64, lower: f64, upper: f64) -> f64 {
     if v.is_finite() { lower + (upper - lower) * v.abs().fract() } else { v }
 }
 
-fn bounds(model: &dyn Evaluator) -> Vec<(f64, f64)> {
+fn bounds(model: &dyn ServedModel) -> Vec<(f64, f64)> {
     let params = model.layout_json()["parameters"].as_array().expect("layout parameters");
     params.iter().map(|p| (p["lower"].as_f64().unwrap(), p["upper"].as_f64().unwrap())).collect()
 }
@@ -122,7 +123,8 @@ fuzz_target!(|input: Input| {
     let cap = if core { MAX_CORE_PARTICLES } else { MAX_NULL_PARTICLES };
     let max_batch = usize::from(input.max_batch_particles) % (cap + 1);
 
-    let Ok(ValidRequest { model, .. }) = validate_request(&header, payload_len, max_batch, &mut fx.registry, input.now_unix_ns)
+    let Ok(ValidRequest { model, .. }) =
+        validate_request(&header, payload_len, max_batch, &mut fx.registry, input.now_unix_ns)
     else {
         return;
     };
@@ -147,7 +149,7 @@ fuzz_target!(|input: Input| {
     let w = info.width as usize;
     assert_eq!(layout.width(), w);
     let mut records = vec![f64::NAN; n * w];
-    evaluate_batch(&fx.pool, model.as_ref(), &payload, &mut records);
+    run_batch(&fx.pool, model.as_ref(), &payload, &mut records);
 
     let mut serial = vec![f64::NAN; w];
     for (i, row) in payload.chunks_exact(d).enumerate() {
@@ -160,7 +162,7 @@ fuzz_target!(|input: Input| {
             assert_eq!(record.fval(), FVAL_INVALID_INPUT);
         }
         // On a pool worker, like the batch: the model's per-worker scratch is reused.
-        fx.pool.install(|| evaluate_particle(model.as_ref(), row, &mut serial));
+        fx.pool.install(|| run_particle(model.as_ref(), row, &mut serial));
         let serial = Record::new(layout, &serial).expect("serial record width");
         for k in (0..w).filter(|&k| k != RecordLayout::EVAL_US) {
             assert_eq!(

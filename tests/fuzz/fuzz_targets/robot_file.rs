@@ -1,6 +1,6 @@
-//! Robot-file parser (INTERFACES.md §1, `prfit_core::robot::robot_file::parse_robot_file`) on
+//! Robot-file parser (docs/interfaces.md §1, `prfit_core::input::parse_robot_file`) on
 //! arbitrary UTF-8, followed by what `prfit robot` does with an accepted file: build the robot
-//! and analyse one pose (the Case A query of README.md, SPEC.md §8.1).
+//! and analyse one pose (the Case A query of README.md, docs/model.md §8.1).
 //!
 //! Invariants: never panics; a rejection that names a key path prints it as the message prefix.
 #![no_main]
@@ -8,7 +8,7 @@
 use libfuzzer_sys::fuzz_target;
 use prfit_core::analysis::{PoseQuery, analyze_pose};
 use prfit_core::robot::Robot;
-use prfit_core::robot::robot_file::parse_robot_file;
+use prfit_core::input::parse_robot_file;
 
 /// The pose, motion and IK start of the Case A check (m, rad; rad/s; rad/s²; rad).
 fn case_a_query() -> PoseQuery {

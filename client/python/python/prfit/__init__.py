@@ -1,4 +1,4 @@
-"""prfit: Python client of the prfit evaluation server (SPEC.md §9.5, INTERFACES.md §4).
+"""prfit: Python client of the prfit evaluation server (docs/model.md §9.5, docs/interfaces.md §4).
 
 The package is a wheel built from the workspace's Rust client (iceoryx2 shared memory)::
 

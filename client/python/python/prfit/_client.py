@@ -1,4 +1,4 @@
-"""Python client of the prfit evaluation service (SPEC.md §9.5, INTERFACES.md §4)."""
+"""Python client of the prfit evaluation service (docs/model.md §9.5, docs/interfaces.md §4)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from ._errors import DeadlineExceeded, InvalidInput
 
 __all__ = ["STAGE_NAMES", "BatchInfo", "Client", "Model", "Result", "as_rows", "stage_name"]
 
-#: Stage names by code (SPEC.md §5.2): ``STAGE_NAMES[code]``; code 0 is ``"valid"``.
+#: Stage names by code (docs/model.md §5.2): ``STAGE_NAMES[code]``; code 0 is ``"valid"``.
 STAGE_NAMES: tuple[str, ...] = tuple(_native.STAGE_NAMES)
 
 #: Fixed leading entries of every record: ``fval, stage_code, assembly_mode, eval_us``.
@@ -25,7 +25,7 @@ _FIXED = 4
 
 
 def stage_name(code: int) -> str:
-    """Name of a stage code (SPEC.md §5.2); ``"unknown(<code>)"`` outside the table."""
+    """Name of a stage code (docs/model.md §5.2); ``"unknown(<code>)"`` outside the table."""
     return STAGE_NAMES[code] if 0 <= code < len(STAGE_NAMES) else f"unknown({code})"
 
 
@@ -66,7 +66,7 @@ class Model:
     record_width: int
     #: Names of the record entries (``fval``, ``stage_code``, …, ``obj_norm:<o>``, ``g:<c>``).
     record_fields: tuple[str, ...]
-    #: ``prfit layout --json`` object (INTERFACES.md §3).
+    #: ``prfit layout --json`` object (docs/interfaces.md §3).
     layout: dict[str, Any] = field(repr=False)
     #: Model options of the request.
     options: Mapping[str, Any] = field(default_factory=dict, repr=False)
@@ -166,7 +166,7 @@ class Result:
 
     @cached_property
     def stage(self) -> np.ndarray:
-        """Stage code per particle (SPEC.md §5.2; 0 = valid), ``(n,)`` int64."""
+        """Stage code per particle (docs/model.md §5.2; 0 = valid), ``(n,)`` int64."""
         return self.records[:, 1].astype(np.int64)
 
     @property
@@ -217,11 +217,11 @@ class Result:
         return self.model.constraint_names
 
     def to_json(self) -> str:
-        """The particles as the JSON array of ``prfit eval --json`` (INTERFACES.md §3)."""
+        """The particles as the JSON array of ``prfit eval --json`` (docs/interfaces.md §3)."""
         return _native.records_json(self.model._record_json, self.records)
 
     def to_dicts(self) -> list[dict[str, Any]]:
-        """The particles as ``prfit eval --json`` objects (INTERFACES.md §3; ``null`` → ``None``)."""
+        """The particles as ``prfit eval --json`` objects (docs/interfaces.md §3; ``null`` → ``None``)."""
         return json.loads(self.to_json())
 
 
@@ -229,10 +229,10 @@ ModelLike = Union[str, Model]
 
 
 class Client:
-    """Connection to one ``prfit-server`` (SPEC.md §9.5).
+    """Connection to one ``prfit-server`` (docs/model.md §9.5).
 
     ``service`` is the service prefix (default: ``$PRFIT_SERVICE``, else ``prfit``); ``deadline``
-    bounds every call in seconds (SPEC.md §9.4); the constructor waits up to ``connect_timeout`` s
+    bounds every call in seconds (docs/model.md §9.4); the constructor waits up to ``connect_timeout`` s
     (default ``min(deadline, 30)``) for the server. Calls release the GIL while they wait. One
     client may be shared by threads (calls are serialized); use one client per thread to have
     requests in flight concurrently. Pickling a client reconnects by service name (for
@@ -360,7 +360,7 @@ class Client:
         return m if m is not None else self.load_model(structure_or_model, task)
 
     def layout(self, structure: str, task: str = "hrc", options: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        """``prfit layout --json`` object of ``structure`` on ``task`` (INTERFACES.md §3)."""
+        """``prfit layout --json`` object of ``structure`` on ``task`` (docs/interfaces.md §3)."""
         return self.load_model(structure, task, options).layout
 
     def unload_model(self, model: ModelLike, task: str = "hrc") -> bool:

@@ -6,7 +6,7 @@ Use the wrappers in :mod:`prfit` (``prfit.Client``); this module is their backen
 import numpy as np
 import numpy.typing as npt
 
-#: Stage names by code (SPEC.md §5.2).
+#: Stage names by code (docs/model.md §5.2).
 STAGE_NAMES: tuple[str, ...]
 #: Wire protocol version (schema/README.md §7).
 PROTOCOL_VERSION: int

@@ -1,11 +1,11 @@
-"""Optimizer adapters for prfit models: pymoo, pygmo and Optuna (SPEC.md §9.5).
+"""Optimizer adapters for prfit models: pymoo, pygmo and Optuna (docs/model.md §9.5).
 
 None of the optimizer libraries is a dependency of :mod:`prfit`; each adapter imports its library
 only when it needs it and raises an :class:`ImportError` naming the package to install.
 
 Every adapter minimizes the **normalized objectives** of the model (``Result.objectives``; invalid
 particles carry the penalty there) or the scalar ``fval``, within the parameter bounds of the
-model layout. Constraint values are the raw ``G`` of SPEC.md §5.4 (``≤ 0`` feasible, the
+model layout. Constraint values are the raw ``G`` of docs/model.md §5.4 (``≤ 0`` feasible, the
 convention of pymoo, pygmo and Optuna); ``constraints`` selects them: ``"all"`` (default),
 ``"hard"`` (the ones the layout marks hard), ``"none"``, or a list of names. ``G = NaN`` (not
 reached: a higher-priority check failed) is replaced by ``unreached`` (default ``1e6``, violated).
@@ -78,6 +78,10 @@ def constraint_matrix(result: Result, indices: np.ndarray, unreached: float = UN
     return np.where(np.isnan(g), unreached, g)
 
 
+#: The keyword arguments every adapter takes (their defaults are those of :class:`_Bound`).
+_OPTIONS = ("task", "constraints", "unreached", "objectives")
+
+
 class _Bound:
     """Model, selection and evaluation shared by the adapters."""
 
@@ -85,10 +89,10 @@ class _Bound:
         self,
         client: Client,
         model: str | Model,
-        task: str,
-        constraints: ConstraintSpec,
-        unreached: float,
-        objectives: str,
+        task: str = "hrc",
+        constraints: ConstraintSpec = "all",
+        unreached: float = UNREACHED,
+        objectives: str = "objectives",
     ):
         if objectives not in ("objectives", "fval"):
             raise ValueError(f"objectives must be 'objectives' or 'fval', got {objectives!r}")
@@ -126,23 +130,16 @@ def _pymoo_class() -> type:
         """Vectorized pymoo problem of a prfit model: one server batch per population.
 
         ``PymooProblem(client, model, task="hrc", constraints="all", unreached=1e6,
-        objectives="objectives", **problem_kwargs)``. ``out["F"]`` are the normalized objectives
+        objectives="objectives", **problem_kwargs)``: the other keyword arguments go to pymoo's
+        ``Problem``. ``out["F"]`` are the normalized objectives
         (or ``fval`` with ``objectives="fval"``), ``out["G"]`` the selected constraint values,
         ``out["fval"]``/``out["stage"]`` are stored on the population; the last
         :class:`prfit.Result` is kept in ``last_result``.
         """
 
-        def __init__(
-            self,
-            client: Client,
-            model: str | Model,
-            task: str = "hrc",
-            constraints: ConstraintSpec = "all",
-            unreached: float = UNREACHED,
-            objectives: str = "objectives",
-            **kwargs: Any,
-        ):
-            self._prfit = _Bound(client, model, task, constraints, unreached, objectives)
+        def __init__(self, client: Client, model: str | Model, **kwargs: Any):
+            options = {k: kwargs.pop(k) for k in _OPTIONS if k in kwargs}
+            self._prfit = _Bound(client, model, **options)
             self.last_result: Result | None = None
             m = self._prfit.model
             super().__init__(
@@ -199,18 +196,13 @@ class PygmoUDP:
     feasible); ``batch_fitness`` evaluates a whole population as one server batch. pygmo's
     multi-objective algorithms do not handle constraints: use ``constraints="none"`` there.
     Picklable (the client reconnects by service name), so it works on multiprocessing islands.
+
+    ``PygmoUDP(client, model, task="hrc", constraints="all", unreached=1e6,
+    objectives="objectives")``: the keyword arguments of :class:`PymooProblem`.
     """
 
-    def __init__(
-        self,
-        client: Client,
-        model: str | Model,
-        task: str = "hrc",
-        constraints: ConstraintSpec = "all",
-        unreached: float = UNREACHED,
-        objectives: str = "objectives",
-    ):
-        self._prfit = _Bound(client, model, task, constraints, unreached, objectives)
+    def __init__(self, client: Client, model: str | Model, **options: Any):
+        self._prfit = _Bound(client, model, **options)
 
     @property
     def prfit_model(self) -> Model:

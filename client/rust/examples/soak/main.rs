@@ -1,4 +1,4 @@
-//! Bounded soak of `prfit-server` (SPEC.md §9): one real server, N concurrent client processes,
+//! Bounded soak of `prfit-server` (docs/model.md §9): one real server, N concurrent client processes,
 //! chaos, and end-to-end checks.
 //!
 //! ```text

@@ -14,6 +14,7 @@ use prfit_core::evaluation::{Model, Workspace, evaluate_detail, evaluate_record}
 use prfit_core::math::SplitMix64;
 use prfit_core::report::{Names, ParticleJson};
 use prfit_core::task::Task;
+use prfit_server::NullModel;
 use serde_json::{Map, Value, json};
 
 /// The real model of the mix (built-in HRC task).
@@ -290,7 +291,7 @@ impl Workload {
         let width = self.null_info.width as usize;
         let mut want = vec![0.0; n * width];
         for (row, out) in x.chunks_exact(NULL_DIM).zip(want.chunks_exact_mut(width)) {
-            null_record(row, out);
+            out.copy_from_slice(&NullModel::record(row));
         }
         batch(client, rec, kind, id, &x, n, &want)
     }
@@ -338,8 +339,7 @@ impl Workload {
     ) -> Result<(), Outcome> {
         let (id, row, want) = if self.chance(0.5) {
             let row: Vec<f64> = (0..NULL_DIM).map(|_| self.rng.uniform(-1.0, 1.0)).collect();
-            let mut record = vec![0.0; self.null_info.width as usize];
-            null_record(&row, &mut record);
+            let record = NullModel::record(&row);
             let mut want = record_json(&self.null_info, &record);
             if let Value::Object(m) = &mut want {
                 m.insert("detail".to_owned(), Value::Null);
@@ -428,18 +428,6 @@ fn load_checked(
 /// `Err(Mismatch(what))` unless `ok`.
 fn expect(ok: bool, what: &str) -> Result<(), Outcome> {
     if ok { Ok(()) } else { Err(Outcome::Mismatch(format!("unexpected {what}"))) }
-}
-
-/// The `null:<d>` record of `row` (schema/README.md §5), `eval_us` = 0.
-fn null_record(row: &[f64], out: &mut [f64]) {
-    let (mut sum_sq, mut sum_abs, mut max_abs, mut max) = (0.0_f64, 0.0_f64, 0.0_f64, f64::NEG_INFINITY);
-    for &x in row {
-        sum_sq += x * x;
-        sum_abs += x.abs();
-        max_abs = max_abs.max(x.abs());
-        max = max.max(x);
-    }
-    out.copy_from_slice(&[sum_sq, 0.0, 0.0, 0.0, sum_sq, sum_abs, sum_sq.sqrt(), max_abs, max - 1.0]);
 }
 
 /// Compares records bit for bit except `eval_us`; the mismatch names the differing records.

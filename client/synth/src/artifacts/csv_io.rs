@@ -1,4 +1,4 @@
-//! `pareto.csv` and `structures/<NAME>/pareto.csv` (INTERFACES.md §5).
+//! `pareto.csv` and `structures/<NAME>/pareto.csv` (docs/interfaces.md §5).
 //!
 //! Floats are written with Rust's shortest round-trip `Display` (bit-exact on reading; `-0`,
 //! `inf` and `-inf` included); NaN and missing parameters are empty fields.

@@ -1,4 +1,4 @@
-//! The results folder of `prfit synth` (INTERFACES.md §5, SPEC.md §5.8): `summary.json`,
+//! The results folder of `prfit synth` (docs/interfaces.md §5, docs/model.md §5.8): `summary.json`,
 //! `pareto.csv`, `structures/<NAME>/pareto.csv`, `particles.parquet` and `report.html`, plus the
 //! Parquet twins of the Pareto tables. The figures themselves are drawn by [`crate::figures`]; the
 //! report only references them.
@@ -64,7 +64,7 @@ pub enum ArtifactError {
         #[source]
         source: serde_json::Error,
     },
-    /// A file read back does not have the layout of INTERFACES.md §5.
+    /// A file read back does not have the layout of docs/interfaces.md §5.
     #[error("{}: {message}", path.display())]
     Format {
         /// The file.
@@ -87,7 +87,7 @@ impl ArtifactError {
     }
 }
 
-/// Writes every artifact of INTERFACES.md §5 except the figures into `dir` (created if needed):
+/// Writes every artifact of docs/interfaces.md §5 except the figures into `dir` (created if needed):
 /// `summary.json`, `pareto.csv`/`.parquet` (combined non-dominated set),
 /// `structures/<NAME>/pareto.csv`/`.parquet` (each structure's Pareto set), `particles.parquet`
 /// (every evaluated particle) and `report.html` (referencing `figures/<stem>.svg` of `figures`).

@@ -1,4 +1,4 @@
-//! `particles.parquet` and the Parquet twins of the Pareto tables (INTERFACES.md §5), written
+//! `particles.parquet` and the Parquet twins of the Pareto tables (docs/interfaces.md §5), written
 //! with the low-level Parquet API: a schema message, one row group per
 //! [`ROW_GROUP_ROWS`](super::ROW_GROUP_ROWS) rows, SNAPPY pages, definition levels for the
 //! optional columns (NaN and missing parameters are NULL).

@@ -1,61 +1,14 @@
-//! `report.html` (INTERFACES.md §5): a self-contained summary report. Inline CSS; the only
+//! `report.html` (docs/interfaces.md §5): a self-contained summary report. Inline CSS; the only
 //! external references are the figures `figures/<stem>.svg`. Every string is HTML-escaped and
 //! the output depends on the result only.
 
 use std::fmt::Write as _;
 
+use prfit_core::task::Objective;
+
 use super::summary::{Best, best_values, stage_histogram};
 use crate::data::{Figure, ObjectiveMeta, SelectedDesign, StructureRun, SynthResult};
 use crate::markup::escape;
-
-/// Explanations of the objectives (SPEC.md §5.3): name, title, description.
-const OBJECTIVES: [(&str, &str, &str); 14] = [
-    (
-        "f1",
-        "Detection torque",
-        "Largest actuator torque caused by a 140 N contact force, minimized over the contact points on \
-         the links and the end effector inside the interaction space and over the force directions: the \
-         least detectable contact (paper Alg. 1). Larger is better: every collision is detected early. \
-         Normalized 1e3·sat(10 Nm/τ_det).",
-    ),
-    (
-        "f2",
-        "Clamping angle",
-        "Smallest angle between consecutive link segments at a passive joint inside the interaction space \
-         (π = straight). Larger is better: less risk of clamping a hand. Normalized 1e3(π − θ_min)/π.",
-    ),
-    (
-        "f3",
-        "Clamping distance",
-        "Smallest clearance between link capsules of different legs inside the interaction space. Larger \
-         is better: no gap that traps a body part. Normalized 1e2·sat(0.1 m/d) for d > 0.",
-    ),
-    (
-        "f4",
-        "Effective mass",
-        "Largest translational reflected mass at the end effector over the trajectory (worst direction). \
-         Smaller is better: lower impact force. Normalized 1e3·sat(m/10 kg).",
-    ),
-    (
-        "f5",
-        "Maximum actuator torque",
-        "Largest actuator torque over the trajectory (gravity, payload, inertia). Smaller is better. \
-         Normalized 1e3·sat(τ/100 Nm).",
-    ),
-    (
-        "f6",
-        "Maximum actuator speed",
-        "Largest actuator speed over the trajectory. Smaller is better. Normalized 1e3·sat(q̇/2 rad/s).",
-    ),
-    ("mass", "Moved mass", "Mass of the moving parts. Normalized 1e3·sat(m/100 kg)."),
-    ("condition", "Condition number", "Largest condition number of the Jacobian over the trajectory."),
-    ("positionerror", "Position error", "Largest end-effector position error from joint errors."),
-    ("colldist", "Collision distance", "Smallest distance over all collision pairs (normalized as f3)."),
-    ("jointrange", "Joint range", "Span of the critical joint relative to its allowed range."),
-    ("materialstress", "Material stress", "Largest link stress relative to the admissible stress."),
-    ("energy", "Energy", "Positive actuator energy over the trajectory. Normalized 1e3·sat(E/100 J)."),
-    ("power", "Power", "6·τ_max·q̇_max. Normalized 1e3·sat(P/100 W)."),
-];
 
 const STYLE: &str = "body{font-family:system-ui,sans-serif;margin:2em auto;max-width:75em;color:#222;\
 line-height:1.4}h1,h2,h3{color:#134}table{border-collapse:collapse;margin:.5em 0 1.5em}\
@@ -316,7 +269,7 @@ fn figures_section(h: &mut String, figures: &[Figure]) {
 
 /// Title of a known objective (empty if unknown).
 fn title_of(name: &str) -> &'static str {
-    OBJECTIVES.iter().find(|o| o.0 == name).map_or("", |o| o.1)
+    name.parse::<Objective>().map_or("", |o| o.text().title)
 }
 
 fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta]) {
@@ -326,19 +279,20 @@ fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta])
                 optimized objectives of valid designs.</p>\n<dl>\n",
     );
     // f1..f6 always, the reference objectives if reported.
-    for (i, (name, title, text)) in OBJECTIVES.into_iter().enumerate() {
-        let meta = metas.iter().find(|m| m.name == name);
-        if meta.is_none() && i >= 6 {
+    for o in Objective::ALL {
+        let meta = metas.iter().find(|m| m.name == o.name());
+        if meta.is_none() && !o.is_paper_objective() {
             continue;
         }
-        let unit = meta.map_or_else(|| default_unit(name).to_owned(), |m| m.unit.clone());
+        let unit = meta.map_or_else(|| o.unit().to_owned(), |m| m.unit.clone());
+        let text = o.text();
         let _ = writeln!(
             h,
             "<dt>{} — {} [{}]</dt><dd>{}</dd>",
-            escape(name),
-            escape(title),
+            escape(o.name()),
+            escape(text.title),
             escape(&unit),
-            escape(text)
+            escape(&text.explanation())
         );
     }
     for m in metas.iter().filter(|m| title_of(&m.name).is_empty()) {
@@ -364,17 +318,5 @@ fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta])
     if !soft.is_empty() {
         let items: Vec<String> = soft.iter().map(|s| format!("<li>{}</li>", escape(s))).collect();
         let _ = writeln!(h, "<p>Soft limits of this run:</p>\n<ul>{}</ul>", items.concat());
-    }
-}
-
-/// SI unit of a built-in objective (SPEC.md §5.3), for objectives the run does not report.
-fn default_unit(name: &str) -> &'static str {
-    match name {
-        "f1" | "f5" => "Nm",
-        "f2" => "rad",
-        "f3" => "m",
-        "f4" => "kg",
-        "f6" => "rad/s",
-        _ => "",
     }
 }

@@ -1,4 +1,4 @@
-//! `summary.json` (INTERFACES.md §5): run settings and per-structure statistics, in a fixed key
+//! `summary.json` (docs/interfaces.md §5): run settings and per-structure statistics, in a fixed key
 //! order (struct field order; maps keep record order).
 
 use std::path::Path;

@@ -1,5 +1,5 @@
 //! Typed rows of the Pareto tables and of `particles.parquet`, and their column layout
-//! (INTERFACES.md §5).
+//! (docs/interfaces.md §5).
 
 use crate::data::{Particle, StructureRun, SynthResult};
 
@@ -9,7 +9,7 @@ use crate::data::{Particle, StructureRun, SynthResult};
 pub struct ObjectiveValue {
     /// Objective name (`f1`, ...).
     pub name: String,
-    /// Physical value (SI units, SPEC.md §5.3), column `<name>_phys`.
+    /// Physical value (SI units, docs/model.md §5.3), column `<name>_phys`.
     pub phys: Option<f64>,
     /// Normalized value, column `<name>_norm`.
     pub norm: Option<f64>,
@@ -24,7 +24,7 @@ pub struct ParetoRow {
     pub params: Vec<Option<f64>>,
     /// Objectives in [`ParetoTable::objectives`] order.
     pub objectives: Vec<ObjectiveValue>,
-    /// Every soft-limit G ≤ 0 (SPEC.md §5.8).
+    /// Every soft-limit G ≤ 0 (docs/model.md §5.8).
     pub soft_ok: bool,
 }
 
@@ -83,13 +83,13 @@ pub struct ParticleRow {
     pub iteration: i32,
     /// Normalized parameters `p1..pN` (`None` beyond the structure's parameter count).
     pub params: Vec<Option<f64>>,
-    /// Scalar fitness (SPEC.md §5.2).
+    /// Scalar fitness (docs/model.md §5.2).
     pub fval: f64,
-    /// Stage name (SPEC.md §5.2).
+    /// Stage name (docs/model.md §5.2).
     pub stage: String,
-    /// Stage code (SPEC.md §5.2).
+    /// Stage code (docs/model.md §5.2).
     pub stage_code: i32,
-    /// Chosen assembly mode, if any (SPEC.md §2.3).
+    /// Chosen assembly mode, if any (docs/model.md §2.3).
     pub assembly_mode: Option<i32>,
     /// Objectives in file column order.
     pub objectives: Vec<ObjectiveValue>,

@@ -1,4 +1,4 @@
-//! The diagrams of `prfit synth` (INTERFACES.md §5, SPEC.md §5.8), each written as
+//! The diagrams of `prfit synth` (docs/interfaces.md §5, docs/model.md §5.8), each written as
 //! `figures/<stem>.svg` and a PNG rendering `figures/<stem>.png`:
 //!
 //! * [`pareto`] — two-objective Pareto diagrams per structure (paper Fig. 4);
@@ -60,7 +60,7 @@ struct Drawn {
 /// objectives are reported), then per design of `designs` its radar chart `radar_<label>` and
 /// robot sketch `robot_<label>`. Designs that do not exist in `result` are skipped; a design
 /// whose sketch cannot be computed gets a figure stating why. System fonts are loaded once;
-/// without fonts the PNG files lack text (INTERFACES.md §5, SPEC.md §5.8).
+/// without fonts the PNG files lack text (docs/interfaces.md §5, docs/model.md §5.8).
 pub fn write_figures(
     result: &SynthResult,
     designs: &[SelectedDesign],

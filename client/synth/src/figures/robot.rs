@@ -41,7 +41,7 @@ pub(super) struct RobotSketch {
 }
 
 impl RobotSketch {
-    /// Re-evaluates `params` of `structure` on the built-in HRC task (SPEC.md §4.4) and places
+    /// Re-evaluates `params` of `structure` on the built-in HRC task (docs/model.md §4.4) and places
     /// the robot at the first sample of its chosen mode (the trajectory start): leg frames by
     /// forward kinematics of the sample's joint angles, the platform from the sample's
     /// end-effector pose; both mapped to the world by `T_W_0`.
@@ -283,7 +283,7 @@ pub(super) mod tests {
             let d = (s.legs[i][6] - s.platform[i]).norm();
             assert!(d < 1e-9, "leg {i}: |O6 - B| = {d}");
         }
-        // The trajectory starts at key pose P1 (world, SPEC.md §4.4).
+        // The trajectory starts at key pose P1 (world, docs/model.md §4.4).
         let p1 = prfit_core::task::hrc::HRC_KEY_POSES_DEG[0].1;
         let d = (s.ee - Vector3::new(p1[0], p1[1], p1[2])).norm();
         assert!(d < 1e-9, "E off P1 by {d} m");

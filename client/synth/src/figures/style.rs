@@ -3,6 +3,8 @@
 
 use std::f64::consts::PI;
 
+use prfit_core::task::Objective;
+
 use crate::data::ObjectiveMeta;
 
 /// Colour-blind-safe palette (Okabe–Ito, yellow replaced by two dark tones), indexed by
@@ -18,7 +20,7 @@ const PALETTE: [(u8, u8, u8); 8] = [
     (0x88, 0x22, 0x55),
 ];
 
-/// Opacity of the markers of soft-limit violators (SPEC.md §5.8: “plotted transparently”).
+/// Opacity of the markers of soft-limit violators (docs/model.md §5.8: “plotted transparently”).
 /// No other element of a Pareto diagram uses this value.
 pub(super) const SOFT_VIOLATION_OPACITY: f64 = 0.3;
 
@@ -109,32 +111,17 @@ pub(super) struct ObjectiveDisplay {
 }
 
 impl ObjectiveDisplay {
-    /// Display form of a reported objective (SPEC.md §5.3): lengths in mm (position error in
+    /// Display form of a reported objective (docs/model.md §5.3): lengths in mm (position error in
     /// µm), angles in deg, the material stress in % of the limit, everything else in SI.
     pub(super) fn new(meta: &ObjectiveMeta) -> Self {
-        let deg = 180.0 / PI;
-        let (description, unit, factor) = match meta.name.as_str() {
-            "f1" => ("detection torque", "Nm", 1.0),
-            "f2" => ("clamping angle", "deg", deg),
-            "f3" => ("clamping distance", "mm", 1e3),
-            "f4" => ("effective mass", "kg", 1.0),
-            "f5" => ("max. actuator torque", "Nm", 1.0),
-            "f6" => ("max. actuator speed", "rad/s", 1.0),
-            "mass" => ("moved mass", "kg", 1.0),
-            "condition" => ("condition number", "", 1.0),
-            "positionerror" => ("position error", "µm", 1e6),
-            "colldist" => ("collision distance", "mm", 1e3),
-            "jointrange" => ("joint range", "deg", deg),
-            "materialstress" => ("material stress", "%", 100.0),
-            "energy" => ("energy", "J", 1.0),
-            "power" => ("power", "W", 1.0),
-            _ => match meta.unit.as_str() {
-                "m" => ("", "mm", 1e3),
-                "rad" => ("", "deg", deg),
-                _ => ("", "", 1.0),
-            },
+        let known = meta.name.parse::<Objective>().ok();
+        let description = known.map_or("", |o| o.text().label);
+        let (unit, factor) = match known {
+            Some(Objective::PositionError) => ("µm", 1e6),
+            Some(Objective::MaterialStress) => ("%", 100.0),
+            Some(o) => display_unit(o.unit()),
+            None => display_unit(&meta.unit),
         };
-        let unit = if description.is_empty() && factor == 1.0 { leak_free_unit(&meta.unit) } else { unit };
         Self { name: meta.name.clone(), description, unit, factor, maximize: meta.maximize }
     }
 
@@ -170,17 +157,16 @@ impl ObjectiveDisplay {
     }
 }
 
-/// The units of the SI catalogue that may appear unchanged; anything else is shown without unit.
-fn leak_free_unit(unit: &str) -> &'static str {
+/// The units of the SI catalogue that figures show unchanged.
+const UNITS_AS_IS: [&str; 7] = ["Nm", "kg", "rad/s", "J", "W", "s", "N"];
+
+/// Display unit and factor SI → display of an SI unit: lengths in mm, angles in deg, the
+/// [`UNITS_AS_IS`] as they are; anything else is shown without unit.
+fn display_unit(unit: &str) -> (&'static str, f64) {
     match unit {
-        "Nm" => "Nm",
-        "kg" => "kg",
-        "rad/s" => "rad/s",
-        "J" => "J",
-        "W" => "W",
-        "s" => "s",
-        "N" => "N",
-        _ => "",
+        "m" => ("mm", 1e3),
+        "rad" => ("deg", 180.0 / PI),
+        _ => (UNITS_AS_IS.into_iter().find(|&u| u == unit).unwrap_or(""), 1.0),
     }
 }
 

@@ -1,4 +1,4 @@
-//! The adaptive hypercube grid over the repository's objective space (SPEC.md §5.8, Coello
+//! The adaptive hypercube grid over the repository's objective space (docs/model.md §5.8, Coello
 //! Coello et al. 2004): leaders come from sparse hypercubes, deletions from crowded ones.
 
 use prfit_core::math::SplitMix64;
@@ -62,7 +62,7 @@ impl Grid {
     }
 
     /// A leader: hypercube by roulette wheel with weight `10 / members`, then a uniformly random
-    /// member of it (SPEC.md §5.8). `None` for an empty grid.
+    /// member of it (docs/model.md §5.8). `None` for an empty grid.
     pub(super) fn select_leader(&self, rng: &mut SplitMix64) -> Option<usize> {
         let weight = |c: usize| LEADER_QUALITY / self.cube(c).len() as f64;
         let total: f64 = (0..self.n_cubes()).map(weight).sum();

@@ -1,4 +1,4 @@
-//! Multi-objective particle swarm optimization of `prfit synth` (SPEC.md §5.8): the MOPSO of
+//! Multi-objective particle swarm optimization of `prfit synth` (docs/model.md §5.8): the MOPSO of
 //! Coello Coello, Pulido and Lechuga (2004) with an external repository and an adaptive grid.
 //!
 //! The optimizer is driven ask/tell: [`Mopso::positions`] are the positions to evaluate next
@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use grid::Grid;
 use repository::Repository;
 
-/// Parameters of the swarm (SPEC.md §5.8); [`Default`] gives the reference values.
+/// Parameters of the swarm (docs/model.md §5.8); [`Default`] gives the reference values.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MopsoSettings {
     /// Swarm size, also the repository capacity (`--particles`).
@@ -33,7 +33,7 @@ pub struct MopsoSettings {
     pub max_velocity_fraction: f64,
     /// Uniform mutation rate `u` of the reference scheme (see [`Mopso::tell`]): the fraction
     /// of the swarm's second third re-drawn uniformly in the bounds every iteration;
-    /// `None` = `1/d` (SPEC.md §5.8).
+    /// `None` = `1/d` (docs/model.md §5.8).
     pub mutation_rate: Option<f64>,
     /// Planned iterations `T` (`--iterations`): the swarm's last third is re-drawn with the
     /// decaying fraction `(1 − t/T)^(5d)`; 0 disables that part.
@@ -42,7 +42,7 @@ pub struct MopsoSettings {
 
 impl Default for MopsoSettings {
     /// 50 particles, `w = 0.4`, `c1 = c2 = 2`, 20 grid divisions, velocity ≤ 5 % of the range,
-    /// mutation rate `1/d` (SPEC.md §5.8).
+    /// mutation rate `1/d` (docs/model.md §5.8).
     fn default() -> Self {
         Self {
             particles: 50,
@@ -119,12 +119,12 @@ pub enum MopsoError {
     InconsistentState(&'static str),
 }
 
-/// One multi-objective particle swarm (SPEC.md §5.8): `n` particles in the box
+/// One multi-objective particle swarm (docs/model.md §5.8): `n` particles in the box
 /// `[lower, upper] ⊂ ℝᵈ`, `m` objectives to minimize, a repository of at most `n`
 /// non-dominated positions. The value is the complete optimizer state (checkpoints); a
 /// deserialized state is validated.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "MopsoState")]
+#[serde(remote = "Self")]
 pub struct Mopso {
     settings: MopsoSettings,
     lower: Vec<f64>,
@@ -143,47 +143,25 @@ pub struct Mopso {
     repository: Repository,
 }
 
-/// The serialized form of [`Mopso`], validated by `TryFrom` on deserialization.
-#[derive(Deserialize)]
-struct MopsoState {
-    settings: MopsoSettings,
-    lower: Vec<f64>,
-    upper: Vec<f64>,
-    n_objectives: usize,
-    iteration: u32,
-    rng_state: u64,
-    positions: Vec<f64>,
-    velocities: Vec<f64>,
-    pbest_positions: Vec<f64>,
-    pbest_fitness: Vec<f64>,
-    repository: Repository,
+// The derives with `remote = "Self"` generate the inherent `Mopso::serialize` and
+// `Mopso::deserialize`; the trait impls wrap them, validating a deserialized state.
+impl Serialize for Mopso {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        Mopso::serialize(self, serializer)
+    }
 }
 
-impl TryFrom<MopsoState> for Mopso {
-    type Error = MopsoError;
-
-    fn try_from(s: MopsoState) -> Result<Self, MopsoError> {
-        let mopso = Self {
-            settings: s.settings,
-            lower: s.lower,
-            upper: s.upper,
-            n_objectives: s.n_objectives,
-            iteration: s.iteration,
-            rng_state: s.rng_state,
-            positions: s.positions,
-            velocities: s.velocities,
-            pbest_positions: s.pbest_positions,
-            pbest_fitness: s.pbest_fitness,
-            repository: s.repository,
-        };
-        mopso.check_state()?;
+impl<'de> Deserialize<'de> for Mopso {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let mopso = Mopso::deserialize(deserializer)?;
+        mopso.check_state().map_err(serde::de::Error::custom)?;
         Ok(mopso)
     }
 }
 
 impl Mopso {
     /// A swarm with positions uniform in `[lower, upper]` and zero velocities; the random
-    /// stream is `SplitMix64::new(seed)` (SPEC.md §5.8). `lower_j = upper_j` fixes parameter j.
+    /// stream is `SplitMix64::new(seed)` (docs/model.md §5.8). `lower_j = upper_j` fixes parameter j.
     pub fn new(
         settings: MopsoSettings,
         lower: &[f64],
@@ -269,7 +247,7 @@ impl Mopso {
 
     /// Takes the fitness (`n × m` row-major, minimized, finite) of [`Mopso::positions`],
     /// updates the personal bests and the repository, then moves the swarm to new positions
-    /// (SPEC.md §5.8). On error the state is unchanged.
+    /// (docs/model.md §5.8). On error the state is unchanged.
     pub fn tell(&mut self, fitness: &[f64]) -> Result<(), MopsoError> {
         let (n, d, m) = (self.n_particles(), self.dimension(), self.n_objectives);
         if fitness.len() != n * m {
@@ -313,7 +291,7 @@ impl Mopso {
 
     /// One move of every particle: leader from the grid, velocity update limited to the
     /// velocity bound, step, mutation, clamping to the box with the velocity reversed on a
-    /// clamped coordinate (SPEC.md §5.8).
+    /// clamped coordinate (docs/model.md §5.8).
     ///
     /// Mutation as the reference MOPSO: the swarm is split into thirds; the first is never
     /// mutated, of the second `round(u · size)` particles (`u` = mutation rate) and of the third

@@ -1,4 +1,4 @@
-//! The external repository (archive) of non-dominated positions (SPEC.md §5.8).
+//! The external repository (archive) of non-dominated positions (docs/model.md §5.8).
 
 use prfit_core::math::SplitMix64;
 use prfit_core::pareto::dominates;

@@ -1,4 +1,4 @@
-//! Collision bodies (SPEC.md §6.1): configuration, body descriptions and the per-sample point
+//! Collision bodies (docs/model.md §6.1): configuration, body descriptions and the per-sample point
 //! set they are spanned by.
 //!
 //! Every body is a capsule between two points of [`CollisionPoints`] (a sphere is a capsule of
@@ -10,22 +10,22 @@ use crate::kinematics::LegFrames;
 use crate::math::Pose;
 use crate::robot::Robot;
 
-/// Default leg-link capsule radius `r_c` = collision diameter / 2 (m, SPEC.md §6.1).
+/// Default leg-link capsule radius `r_c` = collision diameter / 2 (m, docs/model.md §6.1).
 pub const DEFAULT_LINK_RADIUS: f64 = 0.020;
-/// Radius of the base and platform ring/star capsules and of the TCP capsule (m, SPEC.md §6.1).
+/// Radius of the base and platform ring/star capsules and of the TCP capsule (m, docs/model.md §6.1).
 pub const AUX_CAPSULE_RADIUS: f64 = 0.010;
-/// Cover added to the tube radius for the enlarged capsules of the §7 re-check (m, SPEC.md §6.1).
+/// Cover added to the tube radius for the enlarged capsules of the §7 re-check (m, docs/model.md §6.1).
 pub const ENLARGED_LINK_COVER: f64 = 0.010;
-/// Length by which f3 shortens each leg's last segment at the platform end (m, SPEC.md §5.3).
+/// Length by which f3 shortens each leg's last segment at the platform end (m, docs/model.md §5.3).
 pub const F3_PLATFORM_CLEARANCE: f64 = 0.075;
 
-/// Radius of the platform sphere at P: `max(0.75·r_p − 0.04 m, 0)` (m, SPEC.md §6.1).
+/// Radius of the platform sphere at P: `max(0.75·r_p − 0.04 m, 0)` (m, docs/model.md §6.1).
 #[inline]
 pub fn platform_sphere_radius(platform_radius: f64) -> f64 {
     (0.75 * platform_radius - 0.04).max(0.0)
 }
 
-/// Which bodies exist and the leg-link radius (SPEC.md §6.1). Defaults as in the table.
+/// Which bodies exist and the leg-link radius (docs/model.md §6.1). Defaults as in the table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CollisionConfig {
     /// Leg-link capsule radius `r_c` (m).
@@ -65,13 +65,13 @@ impl CollisionConfig {
     }
 
     /// The same bodies with the enlarged link radius `max(r_c, D/2 + 10 mm)` of the §7
-    /// self-collision re-check for tube outer diameter `D` (m, SPEC.md §6.1, §7.2).
+    /// self-collision re-check for tube outer diameter `D` (m, docs/model.md §6.1, §7.2).
     pub fn enlarged(&self, outer_diameter: f64) -> Self {
         Self { link_radius: self.link_radius.max(0.5 * outer_diameter + ENLARGED_LINK_COVER), ..*self }
     }
 }
 
-/// What a body is (SPEC.md §6.1); `leg` is 0-based (leg i + 1), `body` the MDH body k = 1..5.
+/// What a body is (docs/model.md §6.1); `leg` is 0-based (leg i + 1), `body` the MDH body k = 1..5.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BodyKind {
     /// Capsule on segment `O_k → O_{k+1}` of a leg.
@@ -107,7 +107,7 @@ pub enum BodyKind {
     Tcp,
 }
 
-/// The rigid part a body belongs to; pairs are formed between groups (SPEC.md §6.2).
+/// The rigid part a body belongs to; pairs are formed between groups (docs/model.md §6.2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BodyGroup {
     /// A link of leg `0..5`.
@@ -226,13 +226,14 @@ impl CollisionPoints {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::test_robots::{CASE_A_Q, case_a, case_a_pose, frames_of};
+    use crate::fixtures::case_a::{CASE_A_POSE, CASE_A_Q, case_a};
+    use crate::fixtures::robots::frames_of;
 
     #[test]
     fn points_of_a_closed_configuration() {
         let robot = case_a();
         let frames = frames_of(&robot, &CASE_A_Q);
-        let t_0_p = robot.platform_pose(&Pose::from_xyz_euler(&case_a_pose()));
+        let t_0_p = robot.platform_pose(&Pose::from_xyz_euler(&CASE_A_POSE));
         let mut pts = CollisionPoints::default();
         pts.set(&robot, &frames, &t_0_p);
         for i in 0..6 {

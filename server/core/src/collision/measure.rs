@@ -1,4 +1,4 @@
-//! Per-configuration evaluation of a [`CollisionModel`] (SPEC.md §6.3, §5.3 f3) and the
+//! Per-configuration evaluation of a [`CollisionModel`] (docs/model.md §6.3, §5.3 f3) and the
 //! accumulators used over samples. Nothing here allocates: scratch is on the stack (≤ 2 KiB) or
 //! in caller buffers.
 
@@ -9,14 +9,14 @@ use super::pairs::{CollisionModel, MAX_BODIES, MAX_LEG_LINKS, Pair};
 use super::segment::{SegmentClosest, closest_points_segment_segment, distance_segment_segment};
 
 /// Pairs with a distance range below this over a trajectory are "constant" and dropped from the
-/// distance objectives (m, SPEC.md §5.3, §6.2).
+/// distance objectives (m, docs/model.md §5.3, §6.2).
 pub const CONSTANT_PAIR_TOLERANCE: f64 = 1e-10;
 
 /// Safety margin of the bounding-sphere pre-test (m): it only skips pairs that provably neither
 /// collide nor lower the minimum distance, with room for rounding.
 const PRETEST_MARGIN: f64 = 1e-9;
 
-/// Self-collision result of one configuration (SPEC.md §6.3).
+/// Self-collision result of one configuration (docs/model.md §6.3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CollisionSample {
     /// `Σ d/(−(r₁ + r₂))` over the colliding pairs (`d < 0`), dimensionless.
@@ -32,6 +32,25 @@ pub struct CollisionSample {
 }
 
 impl CollisionSample {
+    /// The sample before any pair: nothing colliding, `min_distance = +∞`, finite.
+    pub const EMPTY: Self =
+        Self { penetration: 0.0, colliding: 0, min_distance: f64::INFINITY, min_pair: None, finite: true };
+
+    /// Adds pair `k` (index into [`CollisionModel::pairs`], pairs added in ascending order) with
+    /// distance `d` (m) and radius sum `radius_sum` (m).
+    #[inline]
+    pub fn add_pair(&mut self, k: usize, d: f64, radius_sum: f64) {
+        if d < 0.0 {
+            self.penetration += d / -radius_sum;
+            self.colliding += 1;
+        }
+        if d < self.min_distance {
+            self.min_distance = d;
+            self.min_pair = Some(k);
+        }
+        self.finite &= !d.is_nan();
+    }
+
     /// Whether some pair collides.
     #[inline]
     pub fn collides(&self) -> bool {
@@ -39,7 +58,7 @@ impl CollisionSample {
     }
 }
 
-/// f3 data of one inter-leg pair in one configuration (SPEC.md §5.3): closest axis points of the
+/// f3 data of one inter-leg pair in one configuration (docs/model.md §5.3): closest axis points of the
 /// two link capsules (each leg's last segment shortened at the platform end) and
 /// `d = ‖c1 − c2‖ − 2r_c`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -53,7 +72,7 @@ pub struct F3Distance {
 }
 
 impl CollisionModel {
-    /// Closest axis points of pair `pair` in configuration `points` (SPEC.md §6.3).
+    /// Closest axis points of pair `pair` in configuration `points` (docs/model.md §6.3).
     #[inline]
     pub fn pair_closest(&self, pair: &Pair, points: &CollisionPoints) -> SegmentClosest {
         let (p1, q1) = self.bodies[pair.first as usize].axis(points);
@@ -61,7 +80,7 @@ impl CollisionModel {
         closest_points_segment_segment(p1, q1, p2, q2)
     }
 
-    /// Distance `d = dist(axis₁, axis₂) − (r₁ + r₂)` of pair `pair` (m, SPEC.md §6.3); spheres
+    /// Distance `d = dist(axis₁, axis₂) − (r₁ + r₂)` of pair `pair` (m, docs/model.md §6.3); spheres
     /// are zero-length axes, so capsule–sphere is point–segment and sphere–sphere centre–centre.
     #[inline]
     pub fn pair_distance(&self, pair: &Pair, points: &CollisionPoints) -> f64 {
@@ -70,7 +89,7 @@ impl CollisionModel {
         distance_segment_segment(p1, q1, p2, q2) - pair.radius_sum
     }
 
-    /// (a) Self-collision of one configuration (SPEC.md §6.3): penetration sum for the measure,
+    /// (a) Self-collision of one configuration (docs/model.md §6.3): penetration sum for the measure,
     /// colliding count and minimum distance over all pairs. A bounding-sphere pre-test skips
     /// pairs that can neither collide nor lower the minimum; the result is identical to
     /// evaluating every pair in order.
@@ -82,13 +101,7 @@ impl CollisionModel {
             centre[k] = (p + q) * 0.5;
             half[k] = 0.5 * (q - p).norm();
         }
-        let mut out = CollisionSample {
-            penetration: 0.0,
-            colliding: 0,
-            min_distance: f64::INFINITY,
-            min_pair: None,
-            finite: true,
-        };
+        let mut out = CollisionSample::EMPTY;
         for (k, pair) in self.pairs.iter().enumerate() {
             let (i, j) = (pair.first as usize, pair.second as usize);
             // d ≥ |c_i − c_j| − h_i − h_j − (r_i + r_j): skip if that bound exceeds max(d_min, 0).
@@ -96,16 +109,7 @@ impl CollisionModel {
             if (centre[i] - centre[j]).norm_squared() > reach * reach {
                 continue;
             }
-            let d = self.pair_distance(pair, points);
-            if d < 0.0 {
-                out.penetration += d / -pair.radius_sum;
-                out.colliding += 1;
-            }
-            if d < out.min_distance {
-                out.min_distance = d;
-                out.min_pair = Some(k);
-            }
-            out.finite &= !d.is_nan();
+            out.add_pair(k, self.pair_distance(pair, points), pair.radius_sum);
         }
         out
     }
@@ -123,7 +127,7 @@ impl CollisionModel {
         n
     }
 
-    /// (c) f3 kernel of one configuration (SPEC.md §5.3): for every inter-leg pair (order of
+    /// (c) f3 kernel of one configuration (docs/model.md §5.3): for every inter-leg pair (order of
     /// [`Self::inter_leg_pairs`]) the closest axis points and `d = ‖c1 − c2‖ − 2r_c`, each leg's
     /// last segment shortened by `min(75 mm, L)` at the platform end. The caller applies the
     /// interaction-space filter to `c1`, `c2`. Returns the number written
@@ -153,14 +157,14 @@ impl CollisionModel {
     }
 }
 
-/// `c = Σ penetration / (N_samples · N_pairs)` (SPEC.md §6.3); 0 without samples or pairs.
+/// `c = Σ penetration / (N_samples · N_pairs)` (docs/model.md §6.3); 0 without samples or pairs.
 #[inline]
 pub fn collision_measure(penetration_sum: f64, n_samples: usize, n_pairs: usize) -> f64 {
     if n_samples == 0 || n_pairs == 0 { 0.0 } else { penetration_sum / (n_samples as f64 * n_pairs as f64) }
 }
 
 /// Accumulates [`CollisionSample`]s over the checked samples (IK points or trajectory samples,
-/// SPEC.md §6.3).
+/// docs/model.md §6.3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CollisionMeasure {
     /// Sum of the samples' penetration sums.
@@ -209,7 +213,7 @@ impl CollisionMeasure {
         self.finite &= sample.finite;
     }
 
-    /// The measure `c` for a model with `n_pairs` pairs (SPEC.md §6.3).
+    /// The measure `c` for a model with `n_pairs` pairs (docs/model.md §6.3).
     #[inline]
     pub fn value(&self, n_pairs: usize) -> f64 {
         collision_measure(self.penetration_sum, self.samples, n_pairs)
@@ -223,7 +227,7 @@ impl CollisionMeasure {
 }
 
 /// Range of one pair's distance over a trajectory (m), for dropping constant pairs
-/// (SPEC.md §5.3, §6.2).
+/// (docs/model.md §5.3, §6.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DistanceRange {
     /// Smallest distance seen (`+∞` if none).
@@ -272,7 +276,7 @@ impl DistanceRange {
     }
 }
 
-/// Minimum over pairs with constant pairs dropped (SPEC.md §5.3): `items` yields per pair its
+/// Minimum over pairs with constant pairs dropped (docs/model.md §5.3): `items` yields per pair its
 /// distance range and the value to minimize (e.g. `range.min` for `colldist`, or the minimum over
 /// interaction-space samples for f3, `+∞` if never counted). Returns the smallest finite value of
 /// a varying pair; if there is none, the smallest finite value of a constant pair; `None` if no
@@ -294,7 +298,8 @@ mod tests {
     use super::*;
     use crate::collision::Body;
     use crate::collision::{BodyKind, CollisionConfig, PairKind};
-    use crate::kinematics::test_robots::{assemble, case_a, chain_robot, frames_of};
+    use crate::fixtures::case_a::case_a;
+    use crate::fixtures::robots::{assemble, chain_robot, frames_of};
     use crate::math::{Pose, SplitMix64};
     use parry3d_f64::na;
     use parry3d_f64::query;
@@ -322,22 +327,9 @@ mod tests {
     fn brute_force(m: &CollisionModel, pts: &CollisionPoints) -> CollisionSample {
         let mut d = vec![0.0; m.n_pairs()];
         assert_eq!(m.pair_distances(pts, &mut d), m.n_pairs());
-        let mut out = CollisionSample {
-            penetration: 0.0,
-            colliding: 0,
-            min_distance: f64::INFINITY,
-            min_pair: None,
-            finite: true,
-        };
+        let mut out = CollisionSample::EMPTY;
         for (k, (&dk, p)) in d.iter().zip(m.pairs()).enumerate() {
-            if dk < 0.0 {
-                out.penetration += dk / -p.radius_sum;
-                out.colliding += 1;
-            }
-            if dk < out.min_distance {
-                out.min_distance = dk;
-                out.min_pair = Some(k);
-            }
+            out.add_pair(k, dk, p.radius_sum);
         }
         out
     }

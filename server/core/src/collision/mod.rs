@@ -1,4 +1,4 @@
-//! Self-collision model (SPEC.md §6) and the clamping-distance kernel of f3 (SPEC.md §5.3).
+//! Self-collision model (docs/model.md §6) and the clamping-distance kernel of f3 (docs/model.md §5.3).
 //!
 //! * [`segment`] — exact f64 segment–segment and point–segment closest points (the hot path).
 //! * [`bodies`] — body configuration ([`CollisionConfig`]), body descriptions and the fixed-size

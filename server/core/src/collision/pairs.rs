@@ -1,7 +1,7 @@
-//! The compiled collision model of one robot: body list and pair list (SPEC.md §6.1, §6.2).
+//! The compiled collision model of one robot: body list and pair list (docs/model.md §6.1, §6.2).
 //!
 //! **Built per robot, in place.** Which leg capsules exist and which of them share a joint point
-//! depends on the particle's MDH lengths (`L_k < 1e-9` m merges points, SPEC.md §1.2), the TCP
+//! depends on the particle's MDH lengths (`L_k < 1e-9` m merges points, docs/model.md §1.2), the TCP
 //! on `r_P_E` and the sphere radius on `r_p`, so one list per structure would need per-particle
 //! masks anyway. [`CollisionModel::rebuild`] instead refills preallocated vectors (capacity for
 //! the largest possible model, no reallocation), a few microseconds per particle without heap
@@ -19,10 +19,10 @@ pub const MAX_LEG_LINKS: usize = 30;
 pub const MAX_BODIES: usize = MAX_LEG_LINKS + 12 + 12 + 2;
 /// Largest number of inter-leg (and f3) pairs: 15 leg pairs × 5 × 5 capsules.
 pub const MAX_INTER_LEG_PAIRS: usize = 15 * 25;
-/// Upper bound of the pair count (rules 1–5 of SPEC.md §6.2 on the largest model).
+/// Upper bound of the pair count (rules 1–5 of docs/model.md §6.2 on the largest model).
 pub const MAX_PAIRS: usize = 6 * 6 + MAX_INTER_LEG_PAIRS + 6 * 4 * 12 + 6 * 5 * 14 + 14 * 12;
 
-/// Which rule of SPEC.md §6.2 created a pair.
+/// Which rule of docs/model.md §6.2 created a pair.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PairKind {
     /// (1) Capsules of the same leg sharing no joint point.
@@ -37,7 +37,7 @@ pub enum PairKind {
     PlatformBase,
 }
 
-/// One checked body pair (SPEC.md §6.2).
+/// One checked body pair (docs/model.md §6.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pair {
     /// Index of the first body in [`CollisionModel::bodies`].
@@ -50,13 +50,13 @@ pub struct Pair {
     pub kind: PairKind,
 }
 
-/// Joint-point identities for "shares an endpoint" (SPEC.md §6.2): distinct point m of leg i
+/// Joint-point identities for "shares an endpoint" (docs/model.md §6.2): distinct point m of leg i
 /// is `8i + m` (`A_i` = m 0, `B_i` = the last one); then base origin, P and E.
 const NODE_BASE: u16 = 48;
 const NODE_P: u16 = 49;
 const NODE_E: u16 = 50;
 
-/// Body list and pair list of one robot (SPEC.md §6.1, §6.2); see the module documentation.
+/// Body list and pair list of one robot (docs/model.md §6.1, §6.2); see the module documentation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CollisionModel {
     /// Leg capsules first (leg-major, bodies k ascending), then base ring, base star, platform
@@ -71,7 +71,7 @@ pub struct CollisionModel {
     /// Range of the inter-leg pairs in `pairs`.
     pub(super) inter_leg: std::ops::Range<usize>,
     /// Per leg capsule: whether it is its leg's last one (shortened at the platform end for f3,
-    /// SPEC.md §5.3).
+    /// docs/model.md §5.3).
     pub(super) last_link: [bool; MAX_LEG_LINKS],
     /// Leg-link radius `r_c` (m).
     pub(super) link_radius: f64,
@@ -109,7 +109,7 @@ impl CollisionModel {
         m
     }
 
-    /// Refills the model for `robot` and `config` without reallocating (SPEC.md §6.1, §6.2).
+    /// Refills the model for `robot` and `config` without reallocating (docs/model.md §6.1, §6.2).
     pub fn rebuild(&mut self, robot: &Robot, config: &CollisionConfig) {
         self.bodies.clear();
         self.nodes.clear();
@@ -284,12 +284,12 @@ impl CollisionModel {
         &self.bodies
     }
 
-    /// All checked pairs, in rule order (SPEC.md §6.2).
+    /// All checked pairs, in rule order (docs/model.md §6.2).
     pub fn pairs(&self) -> &[Pair] {
         &self.pairs
     }
 
-    /// `N_pairs` of the collision measure (SPEC.md §6.3).
+    /// `N_pairs` of the collision measure (docs/model.md §6.3).
     pub fn n_pairs(&self) -> usize {
         self.pairs.len()
     }
@@ -299,7 +299,7 @@ impl CollisionModel {
         self.n_leg_links
     }
 
-    /// The inter-leg pairs (rule 2), which are also the f3 pairs (SPEC.md §5.3), in the order of
+    /// The inter-leg pairs (rule 2), which are also the f3 pairs (docs/model.md §5.3), in the order of
     /// [`Self::f3_distances`].
     pub fn inter_leg_pairs(&self) -> &[Pair] {
         &self.pairs[self.inter_leg.clone()]
@@ -319,7 +319,8 @@ impl CollisionModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::test_robots::{case_a, chain_robot};
+    use crate::fixtures::case_a::case_a;
+    use crate::fixtures::robots::chain_robot;
 
     fn count(m: &CollisionModel, kind: PairKind) -> usize {
         m.pairs().iter().filter(|p| p.kind == kind).count()

@@ -1,5 +1,5 @@
 //! Exact f64 closest points between segments and between a point and a segment
-//! (SPEC.md §6.3, §6.4). This is the per-pair hot path: no allocation, no panics, no NaN for
+//! (docs/model.md §6.3, §6.4). This is the per-pair hot path: no allocation, no panics, no NaN for
 //! finite input.
 //!
 //! A segment is `X(s) = p + s·(q − p)`, `s ∈ [0, 1]`; a zero-length segment is a point.
@@ -16,7 +16,7 @@
 
 use nalgebra::Vector3;
 
-/// Closest points of two segments `p1 → q1` and `p2 → q2` (SPEC.md §6.4).
+/// Closest points of two segments `p1 → q1` and `p2 → q2` (docs/model.md §6.4).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SegmentClosest {
     /// Parameter of the closest point on segment 1, `c1 = p1 + s·(q1 − p1)`, `s ∈ [0, 1]`.
@@ -64,7 +64,7 @@ fn closest_parameters(d1: &Vector3<f64>, d2: &Vector3<f64>, r: &Vector3<f64>) ->
     }
 }
 
-/// Closest points of segments `p1 → q1` and `p2 → q2` with their parameters (SPEC.md §6.4).
+/// Closest points of segments `p1 → q1` and `p2 → q2` with their parameters (docs/model.md §6.4).
 /// Handles parallel, collinear, crossing and zero-length segments exactly; for parallel
 /// overlapping segments (non-unique closest points) one valid pair is returned.
 #[inline]
@@ -83,7 +83,7 @@ pub fn closest_points_segment_segment(
     SegmentClosest { s, t, c1, c2, distance: (c1 - c2).norm() }
 }
 
-/// Distance between segments `p1 → q1` and `p2 → q2` (m, SPEC.md §6.3); bitwise equal to
+/// Distance between segments `p1 → q1` and `p2 → q2` (m, docs/model.md §6.3); bitwise equal to
 /// [`closest_points_segment_segment`]`.distance`.
 #[inline]
 pub fn distance_segment_segment(
@@ -96,7 +96,7 @@ pub fn distance_segment_segment(
 }
 
 /// Parameter `t ∈ [0, 1]` and point `p + t·(q − p)` of segment `p → q` closest to `x`
-/// (SPEC.md §6.3, capsule–sphere).
+/// (docs/model.md §6.3, capsule–sphere).
 #[inline]
 pub fn closest_point_on_segment(x: &Vector3<f64>, p: &Vector3<f64>, q: &Vector3<f64>) -> (f64, Vector3<f64>) {
     let d = q - p;
@@ -105,7 +105,7 @@ pub fn closest_point_on_segment(x: &Vector3<f64>, p: &Vector3<f64>, q: &Vector3<
     (t, p + d * t)
 }
 
-/// Distance from point `x` to segment `p → q` (m, SPEC.md §6.3).
+/// Distance from point `x` to segment `p → q` (m, docs/model.md §6.3).
 #[inline]
 pub fn distance_point_segment(x: &Vector3<f64>, p: &Vector3<f64>, q: &Vector3<f64>) -> f64 {
     (x - closest_point_on_segment(x, p, q).1).norm()

@@ -1,4 +1,4 @@
-//! Joint-space mass matrix of one leg by the composite rigid body algorithm (SPEC.md §3.2).
+//! Joint-space mass matrix of one leg by the composite rigid body algorithm (docs/model.md §3.2).
 
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
@@ -8,7 +8,7 @@ use crate::math::Pose;
 use crate::robot::LegDh;
 
 /// `M_leg(q)` (6×6, symmetric, kg·m²) of one fixed-base leg, so that the inertial part of
-/// the joint torques is `M_leg q̈` (SPEC.md §3.2).
+/// the joint torques is `M_leg q̈` (docs/model.md §3.2).
 ///
 /// Composite bodies `k..6` are accumulated in frame k; the wrench needed to accelerate the
 /// composite about joint i (`ω̇ = e_z`, `a_O = 0`), `f = e_z × h_c`, `n = I_c e_z`, is carried

@@ -1,10 +1,10 @@
-//! Inertial model of links, platform and payload (SPEC.md §3.4).
+//! Inertial model of links, platform and payload (docs/model.md §3.4).
 //!
 //! Every body is described about the origin of its own frame by [`BodyInertia`]
 //! (mass, first moment, inertia tensor). All three are linear in the material and
 //! section data, and so is everything derived from them; link tubes enter only
 //! through the two line densities of [`TubeCoefficients`], which makes a change of
-//! section (SPEC.md §7) a linear combination of precomputed parts.
+//! section (docs/model.md §7) a linear combination of precomputed parts.
 
 use std::ops::{Add, AddAssign, Mul};
 
@@ -24,7 +24,7 @@ pub struct TubeSection {
 }
 
 impl TubeSection {
-    /// The SPEC.md §3.4 default: 80 mm and 5 mm divided by NLEG/2 = 3.
+    /// The docs/model.md §3.4 default: 80 mm and 5 mm divided by NLEG/2 = 3.
     pub const DEFAULT: TubeSection = TubeSection { outer_diameter: 0.08 / 3.0, wall_thickness: 0.005 / 3.0 };
 
     /// Outer radius `R_o = D/2` (m).
@@ -39,14 +39,14 @@ impl TubeSection {
         (self.outer_radius() - self.wall_thickness).max(0.0)
     }
 
-    /// Cross-section area `A = π(R_o² − R_i²)` (m², SPEC.md §3.5).
+    /// Cross-section area `A = π(R_o² − R_i²)` (m², docs/model.md §3.5).
     #[inline]
     pub fn area(&self) -> f64 {
         let (ro, ri) = (self.outer_radius(), self.inner_radius());
         std::f64::consts::PI * (ro * ro - ri * ri)
     }
 
-    /// Bending section modulus `W = π(R_o⁴ − R_i⁴)/(4R_o)` (m³, SPEC.md §3.5).
+    /// Bending section modulus `W = π(R_o⁴ − R_i⁴)/(4R_o)` (m³, docs/model.md §3.5).
     #[inline]
     pub fn section_modulus(&self) -> f64 {
         let (ro, ri) = (self.outer_radius(), self.inner_radius());
@@ -62,7 +62,7 @@ impl TubeSection {
     }
 }
 
-/// The two section quantities that tube inertias are linear in (SPEC.md §7.3).
+/// The two section quantities that tube inertias are linear in (docs/model.md §7.3).
 ///
 /// A tube of length `L` has `m = λL`, axial moment `κL/2` and transverse moment
 /// `κL/4 + λL³/12` about its centre, with `λ = ρA` and `κ = ρA(R_o² + R_i²)`.
@@ -95,7 +95,7 @@ impl Payload {
     pub const HRC: Payload = Payload { mass: 2.0, sphere_radius: 0.06 };
 }
 
-/// Material and geometry from which all inertial parameters follow (SPEC.md §3.4).
+/// Material and geometry from which all inertial parameters follow (docs/model.md §3.4).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InertialModel {
     /// Link tube section.
@@ -124,14 +124,14 @@ impl Default for InertialModel {
 }
 
 impl InertialModel {
-    /// Line densities of the link tubes (SPEC.md §3.4).
+    /// Line densities of the link tubes (docs/model.md §3.4).
     #[inline]
     pub fn tube(&self) -> TubeCoefficients {
         self.section.coefficients(self.density)
     }
 }
 
-/// Rigid-body inertia about the origin O of the body's frame, in that frame (SPEC.md §3.2).
+/// Rigid-body inertia about the origin O of the body's frame, in that frame (docs/model.md §3.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BodyInertia {
     /// Mass `m` (kg).
@@ -187,7 +187,7 @@ impl BodyInertia {
         }
     }
 
-    /// Inertia components `[xx, yy, zz, xy, xz, yz]` of `I_O` (kg·m², SPEC.md §8.3 order).
+    /// Inertia components `[xx, yy, zz, xy, xz, yz]` of `I_O` (kg·m², docs/model.md §8.3 order).
     pub fn inertia_components(&self) -> [f64; 6] {
         let i = &self.i_o;
         [i[(0, 0)], i[(1, 1)], i[(2, 2)], i[(0, 1)], i[(0, 2)], i[(1, 2)]]
@@ -212,13 +212,13 @@ impl AddAssign for BodyInertia {
 impl Mul<f64> for BodyInertia {
     type Output = BodyInertia;
 
-    /// All inertial parameters scaled (linear combination of parts, SPEC.md §7.3).
+    /// All inertial parameters scaled (linear combination of parts, docs/model.md §7.3).
     fn mul(self, s: f64) -> BodyInertia {
         BodyInertia { mass: self.mass * s, h: self.h * s, i_o: self.i_o * s }
     }
 }
 
-/// Thin-walled or solid tube from the frame origin to `r` (m), SPEC.md §3.4:
+/// Thin-walled or solid tube from the frame origin to `r` (m), docs/model.md §3.4:
 /// `m = λL`, CoM `c = r/2`, `I_O = R_S I_C R_Sᵀ + m(‖c‖²I − ccᵀ)` with the tube along x of `R_S`.
 ///
 /// `I_C` is axisymmetric, so `R_S I_C R_Sᵀ` only depends on the axis `u = r/L`; the result equals
@@ -239,7 +239,7 @@ pub fn tube_inertia(r: &Vector3<f64>, tube: &TubeCoefficients) -> BodyInertia {
     }
 }
 
-/// Link bodies 1..6 of one leg, each in its own MDH frame (index k − 1 for body k, SPEC.md §3.4):
+/// Link bodies 1..6 of one leg, each in its own MDH frame (index k − 1 for body k, docs/model.md §3.4):
 /// a tube along the segment `r_k` for segment bodies, zero for body 6 and segment-less bodies.
 /// The `d1` segment belongs to the fixed base and carries no mass.
 pub fn leg_inertia(dh: &LegDh, tube: &TubeCoefficients) -> [BodyInertia; 6] {
@@ -250,7 +250,7 @@ pub fn leg_inertia(dh: &LegDh, tube: &TubeCoefficients) -> [BodyInertia; 6] {
     bodies
 }
 
-/// Platform with payload about P in the platform frame (SPEC.md §3.4): disc of radius
+/// Platform with payload about P in the platform frame (docs/model.md §3.4): disc of radius
 /// `radius` (m) and the model's thickness, `m = ρπr²t`, `I = diag(¼, ¼, ½)·m r²` (no thickness
 /// term); a tube P → E of line densities `tube` if `r_P_E ≠ 0`; the payload sphere at E with
 /// `I = (2/5)m r² I₃`, rotated by `R_P_E` and shifted to P.
@@ -274,7 +274,7 @@ pub fn platform_inertia(
     disc + tube_inertia(&t_p_e.pos, tube) + payload
 }
 
-/// Inertial parameters of a whole robot (SPEC.md §3.4).
+/// Inertial parameters of a whole robot (docs/model.md §3.4).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RobotInertia {
     /// Per leg i, bodies 1..6 in their MDH frames (index k − 1); legs differ when mirrored.
@@ -284,14 +284,14 @@ pub struct RobotInertia {
 }
 
 impl RobotInertia {
-    /// The inertial model of `robot` with the links of `model.section` (SPEC.md §3.4).
+    /// The inertial model of `robot` with the links of `model.section` (docs/model.md §3.4).
     pub fn new(robot: &Robot, model: &InertialModel) -> Self {
         Self::with_tube(robot, model, &model.tube())
     }
 
     /// As [`RobotInertia::new`] but with the link tubes (legs and P → E) given by `tube`;
     /// the disc and the payload come from `model`. The result is affine in `tube`, so
-    /// `with_tube(c) = with_tube(0) + c_λ·(with_tube(e_λ) − with_tube(0)) + c_κ·(…)` (SPEC.md §7.3).
+    /// `with_tube(c) = with_tube(0) + c_λ·(with_tube(e_λ) − with_tube(0)) + c_κ·(…)` (docs/model.md §7.3).
     pub fn with_tube(robot: &Robot, model: &InertialModel, tube: &TubeCoefficients) -> Self {
         RobotInertia {
             legs: robot.legs.map(|dh| leg_inertia(&dh, tube)),
@@ -317,27 +317,10 @@ impl RobotInertia {
 
 #[cfg(test)]
 mod tests {
-    use std::f64::consts::FRAC_PI_2;
-
     use super::*;
+    use crate::fixtures::case_a::case_a;
     use crate::math::{rot_x, rot_y, rot_z};
-    use crate::robot::{CouplingParams, GRAVITY_WORLD, LegChain, Mounting, RobotDescription};
-
-    /// The Case A robot of SPEC.md §8.1.
-    fn case_a_robot() -> Robot {
-        Robot::new(&RobotDescription {
-            structure: "6-RUS:G6P4".parse().unwrap(),
-            leg: LegChain::Rus.mdh(&[0.240, 0.564, FRAC_PI_2, FRAC_PI_2, 0.0, 0.0, 0.0]),
-            base: CouplingParams { radius: 0.360, pair_distance: 0.1032, angle: 0.0 },
-            platform: CouplingParams { radius: 0.05196, pair_distance: 0.1032, angle: 0.0 },
-            mounting: Mounting::Floor,
-            base_position: Vector3::zeros(),
-            base_rotation: Vector3::zeros(),
-            ee_position: Vector3::zeros(),
-            ee_rotation: Vector3::zeros(),
-            gravity: GRAVITY_WORLD,
-        })
-    }
+    use crate::robot::LegChain;
 
     fn assert_body(b: &BodyInertia, m: f64, h: [f64; 3], i: [f64; 6]) {
         // Printed to 9 significant digits: relative 1e-6 (exact zeros to 1e-15).
@@ -354,7 +337,7 @@ mod tests {
 
     #[test]
     fn case_a_inertial_parameters() {
-        let robot = case_a_robot();
+        let robot = case_a();
         let inertia = RobotInertia::new(&robot, &InertialModel::default());
         for leg in &inertia.legs {
             assert_body(
@@ -386,7 +369,7 @@ mod tests {
 
     #[test]
     fn tube_matches_segment_frame_formula() {
-        // Generic segment: compare with the literal R_S form of SPEC.md §3.4.
+        // Generic segment: compare with the literal R_S form of docs/model.md §3.4.
         let dh = LegChain::Rrrs.mdh(&[0.2, 0.3, 0.25, 0.7, 1.1, 0.4, 0.05, 0.03, -0.04, 0.1]);
         let section = TubeSection { outer_diameter: 0.03, wall_thickness: 0.004 };
         let rho = 2700.0;

@@ -1,4 +1,4 @@
-//! Dynamics (SPEC.md §3): inertial model, leg inverse dynamics, platform
+//! Dynamics (docs/model.md §3): inertial model, leg inverse dynamics, platform
 //! dynamics in Euler coordinates, subsystem projection and material stress.
 //!
 //! Composition per sample (legs i = 1..6, all inputs from the kinematics):
@@ -18,9 +18,6 @@ pub mod platform;
 pub mod projection;
 pub mod rnea;
 pub mod stress;
-
-#[cfg(test)]
-mod power_balance;
 
 pub use crba::leg_mass_matrix;
 pub use inertia::{
@@ -42,7 +39,7 @@ pub use stress::{
 /// Failure of a dynamics computation on numerically singular or non-finite input.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum DynamicsError {
-    /// `|cos φ2| < 1e-3`: the Euler-rate map `T(φ)` is singular (SPEC.md §1.1).
+    /// `|cos φ2| < 1e-3`: the Euler-rate map `T(φ)` is singular (docs/model.md §1.1).
     #[error("Euler-angle singularity: |cos φ2| < 1e-3")]
     EulerSingularity,
     /// The actuation Jacobian `J_qa_x,P` is singular.
@@ -82,23 +79,26 @@ mod tests {
     use nalgebra::{Matrix6, Vector6};
 
     use super::*;
-    use crate::kinematics::test_robots::{CASE_A_Q, case_a, case_a_pose, frames_of, polish};
+    use crate::fixtures::case_a::{
+        CASE_A_MOTION, CASE_A_POSE, CASE_A_Q, EFFECTIVE_MASS, F_X, F_X_STATIC, M_X, TAU, TAU_STATIC, case_a,
+    };
+    use crate::fixtures::robots::{frames_of, polish};
     use crate::kinematics::{PkmJacobians, leg_joint_motion};
     use crate::math::Pose;
 
-    /// SPEC.md §8.3 tolerance `|a − e| ≤ 1e-6·max(1, |e|)`.
+    /// docs/model.md §8.3 tolerance `|a − e| ≤ 1e-6·max(1, |e|)`.
     fn assert_close(actual: &[f64], expected: &[f64], what: &str) {
         for (k, (a, e)) in actual.iter().zip(expected).enumerate() {
             assert!((a - e).abs() <= 1e-6 * e.abs().max(1.0), "{what}[{k}]: {a} vs {e}");
         }
     }
 
-    /// Case A (SPEC.md §8.3): the composed dynamics pipeline at the reference pose, dynamic
+    /// Case A (docs/model.md §8.3): the composed dynamics pipeline at the reference pose, dynamic
     /// and static, including the §3.5 consistency test of every leg.
     #[test]
     fn case_a_platform_wrench_and_actuator_torques() {
         let robot = case_a();
-        let x = case_a_pose(); // T_P_E = I: platform and end-effector coordinates coincide.
+        let x = CASE_A_POSE; // T_P_E = I: platform and end-effector coordinates coincide.
         let mut q = CASE_A_Q;
         polish(&robot, &Pose::from_xyz_euler(&x), &mut q);
         let frames = frames_of(&robot, &q);
@@ -106,19 +106,7 @@ mod tests {
         let j_p = jac.platform_blocks(&robot, &x);
         let model = InertialModel::default();
         let inertia = RobotInertia::new(&robot, &model);
-        let dynamic = ([0.1, -0.05, 0.2, 0.3, -0.2, 0.1], [1.0, 0.5, -2.0, 2.0, 1.0, -1.5]);
-        let expected = [
-            (
-                dynamic,
-                [3.59644683, 1.85866462, 32.9014249, 0.036373441, -0.0673269564, -0.000310720985],
-                [-2.69745329, -2.8520017, 1.44533647, -5.71246334, -5.87749563, 2.18120924],
-            ),
-            (
-                ([0.0; 6], [0.0; 6]),
-                [-0.472290188, -0.0449995775, 40.9302535, 0.0264171382, -0.110443898, 0.0138735576],
-                [-3.61179637, -3.86950672, 2.42513983, -7.59345518, -7.25076211, 3.65884129],
-            ),
-        ];
+        let expected = [(CASE_A_MOTION, F_X, TAU), (([0.0; 6], [0.0; 6]), F_X_STATIC, TAU_STATIC)];
         for ((xd, xdd), f_x_ref, tau_a_ref) in expected {
             let mut states = [LegState::default(); 6];
             let mut tau_leg = [Vector6::zeros(); 6];
@@ -138,7 +126,7 @@ mod tests {
             assert_close(tau_a.as_slice(), &tau_a_ref, "tau_a");
             let m_x = cartesian_mass_matrix(&j_p, &m_leg, &platform_mass_matrix(&inertia.platform, &x), &x)
                 .unwrap();
-            assert_close(&[effective_mass(&m_x)], &[4.0333374], "m_eff");
+            assert_close(&[effective_mass(&m_x)], &[EFFECTIVE_MASS], "m_eff");
             for (r, row) in M_X.iter().enumerate() {
                 let actual: [f64; 6] = std::array::from_fn(|c| m_x[(r, c)]);
                 assert_close(&actual, row, "M_x row");
@@ -162,14 +150,4 @@ mod tests {
             }
         }
     }
-
-    /// `M_x` of SPEC.md §8.3 (not symmetric).
-    const M_X: [[f64; 6]; 6] = [
-        [4.03194615, -0.00448561612, -0.00318081036, 0.00284035139, 0.0147149016, -0.00367998263],
-        [-0.00448561612, 3.94536361, 0.0189579618, -0.00737511211, -0.00345050962, 0.00650684473],
-        [-0.00318081036, 0.0189579618, 4.01445568, 0.00246026783, -0.0106389031, 0.00289945711],
-        [0.00284035139, -0.00737511211, 0.00246026783, 0.00662875962, 3.80418059e-05, -0.00150989179],
-        [0.0150532611, -0.0043196034, -0.0110638574, 0.000100733472, 0.00647172066, -0.00156194328],
-        [-0.000631544936, 0.00462699524, 0.001479252, -0.000352213877, 0.00106941788, 0.00841960769],
-    ];
 }

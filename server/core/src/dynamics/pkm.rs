@@ -1,4 +1,4 @@
-//! Inverse dynamics and mass matrix of the closed robot at one sample (SPEC.md §3.1): the six
+//! Inverse dynamics and mass matrix of the closed robot at one sample (docs/model.md §3.1): the six
 //! open legs and the free platform, projected onto the platform coordinates `x_P`.
 
 use nalgebra::{Matrix6, Vector6};
@@ -29,7 +29,7 @@ pub struct PkmDynamics {
 
 /// `τ_a`, `F_x` and the leg torques for the legs' joint states `legs` (consistent with the
 /// platform motion `platform`, i.e. `q̇ = J_P ẋ_P`) and the platform Jacobian blocks `j_p`
-/// (SPEC.md §3.1–§3.3).
+/// (docs/model.md §3.1–§3.3).
 pub fn pkm_inverse_dynamics(
     robot: &Robot,
     inertia: &RobotInertia,
@@ -54,7 +54,7 @@ pub fn pkm_inverse_dynamics(
 }
 
 /// Platform mass matrix `M_x = H⁻ᵀ(Σ J_P,iᵀ M_leg,i J_P,i + M_plf)` at joint angles `q` and
-/// platform pose `x_p` (SPEC.md §3.1; not symmetric).
+/// platform pose `x_p` (docs/model.md §3.1; not symmetric).
 pub fn pkm_mass_matrix(
     robot: &Robot,
     inertia: &RobotInertia,

@@ -1,4 +1,4 @@
-//! Dynamics of the free platform in Euler coordinates `x_P = [r_0_P; φ_P]` (SPEC.md §3.3).
+//! Dynamics of the free platform in Euler coordinates `x_P = [r_0_P; φ_P]` (docs/model.md §3.3).
 //!
 //! The platform body (with payload) is given about P in the platform frame; all results
 //! are generalized forces dual to `ẋ_P = [v_P; φ̇_P]`, in frame 0.
@@ -10,7 +10,7 @@ use crate::math::{euler_xyz_dot_matrix, euler_xyz_matrix, rot_xyz, skew};
 
 /// Generalized platform force `τ_plf = [F; TᵀM]` (N; N·m per rad) for the platform pose
 /// vector `x_P = [r_0_P; φ_P]`, `ẋ_P`, `ẍ_P` (m, rad; Euler rates) under gravity `g_0`
-/// (base frame, m/s², SPEC.md §3.3):
+/// (base frame, m/s², docs/model.md §3.3):
 /// `F = m(a − g_0) + ω̇ × h + ω × (ω × h)`, `M = I_O ω̇ + ω × (I_O ω) + h × (a − g_0)`, with
 /// `h = R(m r_S)`, `I_O = R I_P Rᵀ` about P, `ω = Tφ̇`, `ω̇ = Tφ̈ + Ṫφ̇`, `a = r̈_0_P`.
 pub fn platform_inverse_dynamics(
@@ -35,7 +35,7 @@ pub fn platform_inverse_dynamics(
     Vector6::new(f[0], f[1], f[2], m[0], m[1], m[2])
 }
 
-/// Platform mass matrix in Euler coordinates at the pose vector `x_P` (SPEC.md §3.3),
+/// Platform mass matrix in Euler coordinates at the pose vector `x_P` (docs/model.md §3.3),
 /// `M_plf = [[mI₃, −[h]×T], [Tᵀ[h]×, TᵀI_O T]]`, so `τ_plf(ẍ) − τ_plf(0) = M_plf ẍ`.
 pub fn platform_mass_matrix(body: &BodyInertia, x: &[f64; 6]) -> Matrix6<f64> {
     let phi = Vector3::new(x[3], x[4], x[5]);

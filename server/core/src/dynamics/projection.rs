@@ -1,5 +1,5 @@
 //! Projection of the open-leg and platform subsystems onto the platform coordinates
-//! (SPEC.md §3.1).
+//! (docs/model.md §3.1).
 //!
 //! Inputs per leg i are the platform Jacobian block `J_P,i` (6×6, `q̇_i = J_P,i ẋ_P`), the
 //! free-leg joint torques `τ_leg,i` and mass matrix `M_leg,i`; the platform contributes
@@ -10,11 +10,11 @@ use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector3, Vector6};
 use super::{DynamicsError, solve6};
 use crate::math::euler_xyz_matrix;
 
-/// Smallest admissible `|cos φ2|` of an Euler-angle pose (SPEC.md §1.1).
+/// Smallest admissible `|cos φ2|` of an Euler-angle pose (docs/model.md §1.1).
 const MIN_COS_PHI2: f64 = 1e-3;
 
 /// `T(φ)⁻ᵀ` of the pose vector `x = [r; φ]`, the lower block of `H(φ)⁻ᵀ = blkdiag(I₃, T⁻ᵀ)`
-/// (SPEC.md §1.1).
+/// (docs/model.md §1.1).
 fn euler_rate_map_inv_t(x: &[f64; 6]) -> Result<Matrix3<f64>, DynamicsError> {
     let phi = Vector3::new(x[3], x[4], x[5]);
     let c2 = phi[1].cos();
@@ -31,13 +31,13 @@ fn apply_h_inv_t(x: &[f64; 6], v: &Vector6<f64>) -> Result<Vector6<f64>, Dynamic
     Ok(Vector6::new(v[0], v[1], v[2], m[0], m[1], m[2]))
 }
 
-/// `J_qa_x,P` (6×6): row i is the joint-1 row of `J_P,i`, mapping `ẋ_P` to `q̇_a` (SPEC.md §2.5).
+/// `J_qa_x,P` (6×6): row i is the joint-1 row of `J_P,i`, mapping `ẋ_P` to `q̇_a` (docs/model.md §2.5).
 pub fn actuation_jacobian(j_p: &[Matrix6<f64>; 6]) -> Matrix6<f64> {
     Matrix6::from_fn(|i, c| j_p[i][(0, c)])
 }
 
 /// Generalized force in platform coordinates `τ_x = Σ_i J_P,iᵀ τ_leg,i + τ_plf`
-/// (= `R1ᵀ τ_sub`; N and N·m per rad, dual to `ẋ_P`, SPEC.md §3.1).
+/// (= `R1ᵀ τ_sub`; N and N·m per rad, dual to `ẋ_P`, docs/model.md §3.1).
 pub fn generalized_platform_force(
     j_p: &[Matrix6<f64>; 6],
     tau_leg: &[Vector6<f64>; 6],
@@ -46,13 +46,13 @@ pub fn generalized_platform_force(
     j_p.iter().zip(tau_leg).fold(*tau_plf, |acc, (j, t)| acc + j.tr_mul(t))
 }
 
-/// Platform wrench `F_x = H(φ_P)⁻ᵀ τ_x` (force N; moment about P, N·m; frame 0, SPEC.md §3.1)
+/// Platform wrench `F_x = H(φ_P)⁻ᵀ τ_x` (force N; moment about P, N·m; frame 0, docs/model.md §3.1)
 /// at the platform pose vector `x_P = [r_0_P; φ_P]`.
 pub fn platform_wrench(tau_x: &Vector6<f64>, x_p: &[f64; 6]) -> Result<Vector6<f64>, DynamicsError> {
     apply_h_inv_t(x_p, tau_x)
 }
 
-/// Actuator torques `τ_a = J_qa_x,P⁻ᵀ τ_x` (N·m, SPEC.md §3.1), by a partial-pivot LU solve
+/// Actuator torques `τ_a = J_qa_x,P⁻ᵀ τ_x` (N·m, docs/model.md §3.1), by a partial-pivot LU solve
 /// of `J_qa_x,Pᵀ τ_a = τ_x`; singular or non-finite input is an error.
 pub fn actuator_torques(
     j_p: &[Matrix6<f64>; 6],
@@ -61,7 +61,7 @@ pub fn actuator_torques(
     solve6(&actuation_jacobian(j_p).transpose(), tau_x, DynamicsError::SingularActuation)
 }
 
-/// Reduced mass matrix `R1ᵀ M_full R1 = Σ_i J_P,iᵀ M_leg,i J_P,i + M_plf` (symmetric, SPEC.md §3.1).
+/// Reduced mass matrix `R1ᵀ M_full R1 = Σ_i J_P,iᵀ M_leg,i J_P,i + M_plf` (symmetric, docs/model.md §3.1).
 pub fn reduced_mass_matrix(
     j_p: &[Matrix6<f64>; 6],
     m_leg: &[Matrix6<f64>; 6],
@@ -71,7 +71,7 @@ pub fn reduced_mass_matrix(
 }
 
 /// Cartesian mass matrix `M_x = H(φ_P)⁻ᵀ R1ᵀ M_full R1` at the platform pose vector `x_P`
-/// (SPEC.md §3.1). It maps `[a_P; φ̈_P]` to Cartesian wrench components and is not symmetric.
+/// (docs/model.md §3.1). It maps `[a_P; φ̈_P]` to Cartesian wrench components and is not symmetric.
 pub fn cartesian_mass_matrix(
     j_p: &[Matrix6<f64>; 6],
     m_leg: &[Matrix6<f64>; 6],
@@ -85,7 +85,7 @@ pub fn cartesian_mass_matrix(
     Ok(m)
 }
 
-/// Effective mass `λ_max(sym(M_x[1:3, 1:3]))` (kg, f4 of SPEC.md §5.3): the largest eigenvalue
+/// Effective mass `λ_max(sym(M_x[1:3, 1:3]))` (kg, f4 of docs/model.md §5.3): the largest eigenvalue
 /// of the symmetrized translational block. NaN if the block is not finite.
 pub fn effective_mass(m_x: &Matrix6<f64>) -> f64 {
     let a = m_x.fixed_view::<3, 3>(0, 0);

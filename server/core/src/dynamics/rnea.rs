@@ -1,4 +1,4 @@
-//! Fixed-base recursive Newton–Euler inverse dynamics of one leg (SPEC.md §3.2).
+//! Fixed-base recursive Newton–Euler inverse dynamics of one leg (docs/model.md §3.2).
 //!
 //! The recursion runs in the MDH body frames: velocities, accelerations and the
 //! body wrenches of body k are expressed in frame k, so each joint torque is the
@@ -105,7 +105,7 @@ impl LegState {
 }
 
 /// MDH step of joint j = 1..6 (index `j − 1`): `R_{j−1,j} = Rx(α_j)Rz(q_j)` and the origin
-/// `O_j` in frame j − 1, `[a_j, −d_j sin α_j, d_j cos α_j]` (m, SPEC.md §1.2).
+/// `O_j` in frame j − 1, `[a_j, −d_j sin α_j, d_j cos α_j]` (m, docs/model.md §1.2).
 #[inline]
 pub(crate) fn mdh_step(dh: &LegDh, index: usize, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
     let (sa, ca) = dh.alpha[index].sin_cos();
@@ -115,7 +115,7 @@ pub(crate) fn mdh_step(dh: &LegDh, index: usize, q: f64) -> (Matrix3<f64>, Vecto
     (rot, Vector3::new(dh.a[index], -d * sa, d * ca))
 }
 
-/// Joint torques of one free leg (SPEC.md §3.2): no load at the leg end.
+/// Joint torques of one free leg (docs/model.md §3.2): no load at the leg end.
 ///
 /// `bodies[k − 1]` is body k in frame k; `gravity` is `g_i` in the leg base frame (m/s²).
 #[inline]
@@ -129,7 +129,7 @@ pub fn leg_inverse_dynamics(
     leg_rnea(dh, bodies, state, gravity, &Wrench::ZERO, &mut cuts)
 }
 
-/// Recursive Newton–Euler of one leg with a load at its end (SPEC.md §3.2, §3.5).
+/// Recursive Newton–Euler of one leg with a load at its end (docs/model.md §3.2, §3.5).
 ///
 /// * `tip`: the child wrench of body 6 — the wrench the leg end exerts on what it carries
 ///   (force; moment about `O_6`; leg base frame). An external wrench `w` acting on body 6

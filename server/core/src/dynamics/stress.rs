@@ -1,5 +1,5 @@
 //! Internal forces of a leg in the closed robot and the material stress of its link
-//! tubes (SPEC.md §3.5).
+//! tubes (docs/model.md §3.5).
 //!
 //! Per leg and sample: the coupling wrench of the platform on the leg end follows from
 //! the free-leg torques and the actuator torque, a Newton–Euler pass with that load
@@ -13,11 +13,11 @@ use super::rnea::{LegState, Wrench, leg_rnea};
 use super::{DynamicsError, solve6};
 use crate::robot::LegDh;
 
-/// Relative tolerance of the cut-wrench consistency test (SPEC.md §3.5).
+/// Relative tolerance of the cut-wrench consistency test (docs/model.md §3.5).
 pub const CUT_CONSISTENCY_TOL: f64 = 1e-9;
 
 /// Coupling wrench of the platform on the leg end, `w_i = Φ_q,i⁻ᵀ(τ_leg,i − e₁ τ_a,i)`
-/// (force N; moment about `O_6`, N·m; frame 0, SPEC.md §3.5). `phi_q` is the leg's 6×6
+/// (force N; moment about `O_6`, N·m; frame 0, docs/model.md §3.5). `phi_q` is the leg's 6×6
 /// `Φ_q,i` in frame 0 (§2.1), `tau_leg` its free-leg torques, `tau_a` its actuator torque.
 pub fn coupling_wrench(
     phi_q: &Matrix6<f64>,
@@ -31,7 +31,7 @@ pub fn coupling_wrench(
 
 /// Cut wrenches of a leg loaded by the coupling wrench `w` (frame 0, from [`coupling_wrench`]):
 /// a Newton–Euler pass with child wrench `−w` on body 6, rotated into the leg base frame by
-/// `rot_0_a = R_0_Ai` (SPEC.md §3.5). `cuts[k − 1] = (f_k, n_k)` of body k − 1 on body k at
+/// `rot_0_a = R_0_Ai` (docs/model.md §3.5). `cuts[k − 1] = (f_k, n_k)` of body k − 1 on body k at
 /// `O_k` in frame k. Returns the joint torques, `≈ [τ_a, 0, …, 0]` for consistent inputs.
 pub fn leg_cut_wrenches(
     dh: &LegDh,
@@ -46,7 +46,7 @@ pub fn leg_cut_wrenches(
     leg_rnea(dh, bodies, state, gravity, &tip, cuts)
 }
 
-/// Relative residual of the cut-wrench consistency test (SPEC.md §3.5):
+/// Relative residual of the cut-wrench consistency test (docs/model.md §3.5):
 /// `max(|n_1·z_1 − τ_a|, max_{j≥2} |n_j·z_j|) / max(|τ_a|, max_k ‖n_k‖)`; 0 for an unloaded leg,
 /// NaN propagates.
 pub fn cut_consistency_residual(cuts: &[Wrench; 6], tau_a: f64) -> f64 {
@@ -56,13 +56,13 @@ pub fn cut_consistency_residual(cuts: &[Wrench; 6], tau_a: f64) -> f64 {
 }
 
 /// Whether the cut wrenches match the actuation: `n_j·z_j = 0` (j ≥ 2) and `n_1·z_1 = τ_a`
-/// within [`CUT_CONSISTENCY_TOL`] (SPEC.md §3.5). False for NaN.
+/// within [`CUT_CONSISTENCY_TOL`] (docs/model.md §3.5). False for NaN.
 pub fn cuts_consistent(cuts: &[Wrench; 6], tau_a: f64) -> bool {
     cut_consistency_residual(cuts, tau_a) <= CUT_CONSISTENCY_TOL
 }
 
 /// Largest equivalent stress `σ = ‖f‖/A + ‖n‖/W` (Pa) over the segment bodies k of one leg,
-/// each evaluated at both ends `(f_k, n_k)` and `(f_{k+1}, n_{k+1})` (SPEC.md §3.5); 0 if the leg
+/// each evaluated at both ends `(f_k, n_k)` and `(f_{k+1}, n_{k+1})` (docs/model.md §3.5); 0 if the leg
 /// has no segment, NaN propagates.
 pub fn leg_max_stress(dh: &LegDh, cuts: &[Wrench; 6], section: &TubeSection) -> f64 {
     let (inv_a, inv_w) = (1.0 / section.area(), 1.0 / section.section_modulus());
@@ -78,7 +78,7 @@ pub fn leg_max_stress(dh: &LegDh, cuts: &[Wrench; 6], section: &TubeSection) -> 
     max
 }
 
-/// Material-stress ratio of one leg, `max σ / R_e` (SPEC.md §3.5); `f_ms` is its maximum over
+/// Material-stress ratio of one leg, `max σ / R_e` (docs/model.md §3.5); `f_ms` is its maximum over
 /// legs and samples.
 pub fn leg_stress_ratio(dh: &LegDh, cuts: &[Wrench; 6], section: &TubeSection, yield_strength: f64) -> f64 {
     leg_max_stress(dh, cuts, section) / yield_strength
@@ -94,7 +94,7 @@ mod tests {
     use crate::math::{SplitMix64, rot_xyz};
     use crate::robot::LegChain;
 
-    /// `Φ_q,i = blkdiag(R_0_Ai, R_0_Ai)·J` (SPEC.md §2.1).
+    /// `Φ_q,i = blkdiag(R_0_Ai, R_0_Ai)·J` (docs/model.md §2.1).
     fn phi_q(dh: &LegDh, q: &[f64; 6], rot_0_a: &Matrix3<f64>) -> Matrix6<f64> {
         let mut fr = LegFrames::default();
         leg_fk(dh, q, &mut fr);

@@ -1,5 +1,5 @@
 //! Batch evaluation: many particles of one model across the threads of a rayon pool
-//! (SPEC.md §5.6, §9.1, §10.2 rules 1 and 5).
+//! (docs/model.md §5.6, §9.1, §10.2 rules 1 and 5).
 //!
 //! Particles are independent work items scheduled by rayon's work stealing (their costs differ
 //! by four orders of magnitude between an input abort and a valid particle). Every worker reuses
@@ -14,8 +14,9 @@ use rayon::ThreadPool;
 use rayon::prelude::*;
 
 use super::model::Model;
-use super::pipeline::{Workspace, evaluate};
+use super::pipeline::evaluate;
 use super::result::Evaluation;
+use super::workspace::Workspace;
 
 /// Buffer lengths that do not describe a batch of the model (a caller bug or a malformed
 /// request; the particles' values are never the cause).
@@ -42,7 +43,7 @@ pub enum BatchError {
 }
 
 /// Number of particles of a batch with `params_len` parameter values and `out_len` record values
-/// for `model`, or why the lengths do not fit (`n × d` and `n × width`, SPEC.md §9.3).
+/// for `model`, or why the lengths do not fit (`n × d` and `n × width`, docs/model.md §9.3).
 pub fn batch_len(model: &Model, params_len: usize, out_len: usize) -> Result<usize, BatchError> {
     let d = model.dimension();
     if d == 0 || !params_len.is_multiple_of(d) {
@@ -56,7 +57,7 @@ pub fn batch_len(model: &Model, params_len: usize, out_len: usize) -> Result<usi
     Ok(n)
 }
 
-/// Evaluates one particle `p` with the scratch `ws` and writes its flat record (SPEC.md §9.3)
+/// Evaluates one particle `p` with the scratch `ws` and writes its flat record (docs/model.md §9.3)
 /// into `out` (length [`super::RecordLayout::width`]), with `eval_us` = wall time of
 /// [`evaluate`] in µs. Returns the evaluation.
 ///
@@ -71,11 +72,11 @@ pub fn evaluate_record(model: &Model, p: &[f64], ws: &mut Workspace, out: &mut [
 }
 
 /// Evaluates the particles `params` (`n × d` normalized vectors, row-major) in the **current**
-/// rayon pool and writes their records into `out` (`n × width`, row-major, SPEC.md §9.3).
+/// rayon pool and writes their records into `out` (`n × width`, row-major, docs/model.md §9.3).
 /// Returns `n`.
 ///
 /// Invalid particles (NaN, ±∞, bound excursions) get `invalid_input` records; they never fail
-/// the batch. Records do not depend on the pool size or the batch order (SPEC.md §5.6).
+/// the batch. Records do not depend on the pool size or the batch order (docs/model.md §5.6).
 pub fn evaluate_batch(model: &Model, params: &[f64], out: &mut [f64]) -> Result<usize, BatchError> {
     let n = batch_len(model, params.len(), out.len())?;
     if n == 0 {
@@ -106,6 +107,7 @@ mod tests {
     use super::*;
     use crate::evaluation::model::RECORD_HEAD;
     use crate::evaluation::stage::{Penalty, Stage};
+    use crate::evaluation::testing::VALID;
     use crate::math::SplitMix64;
     use crate::robot::LegChain;
     use crate::robot::catalog::Catalog;
@@ -171,7 +173,7 @@ mod tests {
         p
     }
 
-    /// Whether `p` must be rejected as `invalid_input` (SPEC.md §1.7), decided independently of
+    /// Whether `p` must be rejected as `invalid_input` (docs/model.md §1.7), decided independently of
     /// the layout code: a non-finite entry or an excursion beyond `1e-9·(ub − lb)`.
     fn must_be_invalid(model: &Model, p: &[f64]) -> bool {
         model.layout().parameters().iter().zip(p).any(|(info, &v)| {
@@ -187,30 +189,14 @@ mod tests {
         (0..n).flat_map(|i| sample(model, kinds[i % kinds.len()], &mut rng)).collect()
     }
 
-    /// A valid particle of `6-RUS:G6P4` for the HRC task: it runs every stage of the pipeline.
-    const VALID_6_RUS_G6P4: [f64; 13] = [
-        2.0,
-        -0.14763897029005435,
-        0.7843450979042172,
-        0.4764699811701135,
-        1.4951963993724071,
-        -6.752381585019285e-5,
-        -0.018043323149775928,
-        2.497009336911781,
-        0.6292392017143973,
-        0.2585416263270408,
-        0.12200309477665226,
-        0.26924231886858563,
-        1.1564132846374535,
-    ];
-
     #[test]
     fn shuffled_batches_on_one_and_two_threads_are_bitwise_identical() {
         let m = model("6-RUS:G6P4");
         let (d, w) = (m.dimension(), m.record().width());
         let n = 48;
         let mut params = mixed_batch(&m, n, 0x5eed);
-        params[..d].copy_from_slice(&VALID_6_RUS_G6P4);
+        // A valid particle runs every stage of the pipeline.
+        params[..d].copy_from_slice(&VALID[0]);
 
         let mut serial = vec![0.0; n * w];
         let mut ws = Workspace::new(&m);
@@ -282,7 +268,7 @@ mod tests {
 
     /// Robustness: 10 000 seeded vectors per leg chain, inside and around the bounds, with NaN and
     /// ±∞ sprinkled in, never panic; every record is well formed; exactly the vectors that violate
-    /// SPEC.md §1.7 are `invalid_input` with fval 1e14.
+    /// docs/model.md §1.7 are `invalid_input` with fval 1e14.
     #[test]
     fn random_vectors_never_panic() {
         const N: usize = 10_000;

@@ -1,4 +1,4 @@
-//! Clamping angle f2 (SPEC.md §5.3): the smallest angle at a passive joint point between the two
+//! Clamping angle f2 (docs/model.md §5.3): the smallest angle at a passive joint point between the two
 //! link segments meeting there (π = straight, 0 = folded), over legs and samples.
 //!
 //! The clamping distance f3 is a collision-module measure; its normalization is
@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 
 use crate::robot::LegDh;
 
-/// f2 when no eligible joint point lies in the interaction space (rad, SPEC.md §5.3).
+/// f2 when no eligible joint point lies in the interaction space (rad, docs/model.md §5.3).
 pub const F2_NO_POINT: f64 = PI;
 
 /// Joint angle `θ = acos(clamp(−l1·l2/(‖l1‖‖l2‖), −1, 1))` (rad) at `point` with `l1 = point − prev`,
@@ -24,7 +24,7 @@ pub fn clamping_angle(prev: &Vector3<f64>, point: &Vector3<f64>, next: &Vector3<
 
 /// The f2 joint points of one leg: every distinct joint point except `A_i` (actuated joint) and
 /// `B_i` (platform coupling), as frame indices `[previous, point, next]` of consecutive distinct
-/// points (SPEC.md §1.2, §5.3). Generic legs: RUS O2; RRRS O2, O3; RURU, RUUR O2, O4; RRUU O2, O3.
+/// points (docs/model.md §1.2, §5.3). Generic legs: RUS O2; RRRS O2, O3; RURU, RUUR O2, O4; RRUU O2, O3.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ClampingJoints {
     triples: [[usize; 3]; 5],

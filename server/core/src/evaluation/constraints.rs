@@ -1,4 +1,4 @@
-//! Raw constraint values G (SPEC.md §5.4): one dimensionless value per task limit, ≤ 0 feasible,
+//! Raw constraint values G (docs/model.md §5.4): one dimensionless value per task limit, ≤ 0 feasible,
 //! NaN (`null` on the wire) where the evaluation ended before the quantity was computed.
 //!
 //! The names and their order are [`Constraint`]'s; [`ConstraintValues`] holds one value per name.
@@ -6,7 +6,7 @@
 use super::stage::Penalty;
 use crate::task::Constraint;
 
-/// G of a quantity that was not reached; to be treated as violated (SPEC.md §5.4).
+/// G of a quantity that was not reached; to be treated as violated (docs/model.md §5.4).
 pub const UNREACHED: f64 = f64::NAN;
 
 /// Scale of the self-collision value `−d_min/0.02 m` (m).
@@ -68,7 +68,7 @@ pub fn hierarchy(penalty: &Penalty) -> f64 {
     if penalty.stage().is_valid() { -1.0 } else { 1.0 + (penalty.value() / 1e3).log10() }
 }
 
-/// One G per [`Constraint`] (indexed by the enum, SPEC.md §5.4 order), [`UNREACHED`] until set.
+/// One G per [`Constraint`] (indexed by the enum, docs/model.md §5.4 order), [`UNREACHED`] until set.
 #[derive(Clone, Copy, Debug)]
 pub struct ConstraintValues {
     values: [f64; Constraint::ALL.len()],

@@ -1,10 +1,10 @@
-//! Link-strength design optimization (SPEC.md §7): the deterministic section search of
+//! Link-strength design optimization (docs/model.md §7): the deterministic section search of
 //! §7.2 and the affine section decomposition of §7.3.
 //!
 //! The search only sees two caller callbacks, so it is independent of how the dynamics
 //! and the collision re-check are evaluated:
 //! * `stress_ratio(section)` = `f_ms/f_lim` with the dynamics re-evaluated for the link
-//!   masses of `section` (SPEC.md §3.5; e.g. from a [`SectionAffine`] decomposition);
+//!   masses of `section` (docs/model.md §3.5; e.g. from a [`SectionAffine`] decomposition);
 //! * `collision_measure(section)` = the §6 measure `c` with the link capsules enlarged to
 //!   `max(r_c, D/2 + 10 mm)` over the IK points and the trajectory; `c = 0` means free.
 //!
@@ -14,23 +14,23 @@ use std::ops::{Add, Mul};
 
 use crate::dynamics::{TubeCoefficients, TubeSection};
 
-/// Upper bound of the outer diameter `D` (m, SPEC.md §7.1).
+/// Upper bound of the outer diameter `D` (m, docs/model.md §7.1).
 pub const MAX_OUTER_DIAMETER: f64 = 0.080;
 
-/// Spacing of the diameter grid `D_j = D₀ + j·1 mm` (m, SPEC.md §7.2).
+/// Spacing of the diameter grid `D_j = D₀ + j·1 mm` (m, docs/model.md §7.2).
 pub const DIAMETER_STEP: f64 = 0.001;
 
-/// Resolution of the wall-thickness bisection (m, 0.01 mm, SPEC.md §7.2).
+/// Resolution of the wall-thickness bisection (m, 0.01 mm, docs/model.md §7.2).
 pub const THICKNESS_RESOLUTION: f64 = 1e-5;
 
-/// Capacity of the diameter grid: `D₀ ≥ 0` with the SPEC.md constants gives ≤ 81 points;
+/// Capacity of the diameter grid: `D₀ ≥ 0` with the docs/model.md §7 constants gives ≤ 81 points;
 /// points beyond are not searched.
 pub const MAX_GRID_POINTS: usize = 81;
 
-/// Largest admissible stress ratio `f_ms/f_lim` (SPEC.md §7.1: `f_ms ≤ f_lim`).
+/// Largest admissible stress ratio `f_ms/f_lim` (docs/model.md §7.1: `f_ms ≤ f_lim`).
 pub const MAX_STRESS_RATIO: f64 = 1.0;
 
-/// Settings of the section search (SPEC.md §7.2).
+/// Settings of the section search (docs/model.md §7.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DesignSearch {
     /// The model's default section: `D₀` is the smallest diameter, `e₀` the smallest wall.
@@ -44,7 +44,7 @@ pub struct DesignSearch {
 }
 
 impl Default for DesignSearch {
-    /// The SPEC.md §7 search from [`TubeSection::DEFAULT`].
+    /// The docs/model.md §7 search from [`TubeSection::DEFAULT`].
     fn default() -> Self {
         Self::new(TubeSection::DEFAULT)
     }
@@ -59,7 +59,7 @@ pub struct DesignEvaluations {
     pub collision: usize,
 }
 
-/// Result of the section search (SPEC.md §7.2 step 3, §5.2 codes 2, 4, 5).
+/// Result of the section search (docs/model.md §7.2 step 3, §5.2 codes 2, 4, 5).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DesignOutcome {
     /// The lightest feasible section that passes the self-collision re-check.
@@ -97,7 +97,7 @@ struct Candidate {
 }
 
 impl DesignSearch {
-    /// The SPEC.md §7.2 search starting from `initial` (the model's `D₀`, `e₀`).
+    /// The docs/model.md §7.2 search starting from `initial` (the model's `D₀`, `e₀`).
     pub const fn new(initial: TubeSection) -> Self {
         DesignSearch {
             initial,
@@ -122,7 +122,7 @@ impl DesignSearch {
         self.initial.outer_diameter + j as f64 * self.diameter_step
     }
 
-    /// Runs the search (SPEC.md §7.2):
+    /// Runs the search (docs/model.md §7.2):
     /// 1. per grid diameter `D_j`: `stress_ratio` at the solid rod `e = D_j/2`; above 1 →
     ///    `D_j` infeasible. Otherwise at `e₀` (feasible → `e₀`), else bisection on
     ///    `[e₀, D_j/2]` until the bracket is ≤ 0.01 mm; the result is the feasible end of the
@@ -133,7 +133,7 @@ impl DesignSearch {
     /// 3. none feasible → [`DesignOutcome::YieldStrength`]; all collide →
     ///    [`DesignOutcome::SelfCollision`]; any NaN → [`DesignOutcome::Error`] at once.
     ///
-    /// Deterministic and allocation-free. With the SPEC constants from the default section
+    /// Deterministic and allocation-free. With the docs/model.md §7 constants from the default section
     /// it costs ≤ 54·13 stress calls.
     pub fn run<S, C>(&self, mut stress_ratio: S, mut collision_measure: C) -> DesignOutcome
     where
@@ -238,7 +238,7 @@ pub const UNIT_MASS_PER_LENGTH: TubeCoefficients =
 pub const UNIT_RADIAL_PER_LENGTH: TubeCoefficients =
     TubeCoefficients { mass_per_length: 0.0, radial_per_length: 1.0 };
 
-/// A quantity affine in the tube line densities (SPEC.md §7.3):
+/// A quantity affine in the tube line densities (docs/model.md §7.3):
 /// `x(λ, κ) = x₀ + λ·x_λ + κ·x_κ` with `λ = ρA`, `κ = ρA(R_o² + R_i²)`
 /// ([`TubeSection::coefficients`]).
 ///
@@ -469,7 +469,7 @@ mod tests {
         assert_eq!(calls.get(), 108);
     }
 
-    /// SPEC.md §7.3: the RNEA torques of a leg are affine in (λ, κ) — here even linear, as
+    /// docs/model.md §7.3: the RNEA torques of a leg are affine in (λ, κ) — here even linear, as
     /// a leg without tube material is massless.
     #[test]
     fn leg_torques_are_affine_in_section_coefficients() {

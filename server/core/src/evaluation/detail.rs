@@ -1,14 +1,14 @@
-//! Per-sample detail of the chosen assembly mode (SPEC.md §5.7; INTERFACES.md §3 `--detail`),
+//! Per-sample detail of the chosen assembly mode (docs/model.md §5.7; docs/interfaces.md §3 `--detail`),
 //! recomputed on request by [`super::evaluate_detail`] instead of being stored for every mode.
 
-use super::pipeline::{ModeRecord, Particle};
-use super::post::sample_dynamics;
+use super::particle::{ModeRecord, Particle};
+use super::samples::{sample_dynamics, sample_frames};
 use super::stage::Stage;
-use super::trajectory::{follow, sample_motion, store_points};
+use super::trajectory::{follow, store_points};
 use super::workspace::Workspace;
-use crate::dynamics::{LegState, RobotInertia};
+use crate::dynamics::RobotInertia;
 use crate::kinematics::assembly::AssemblyMode;
-use crate::kinematics::{LegFrames, PkmJacobians, leg_fk};
+use crate::kinematics::{LegFrames, PkmJacobians};
 
 /// One sample of the chosen mode.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -16,7 +16,7 @@ pub struct DetailSample {
     /// Time `t = k·Ts` of the trajectory sample (s); NaN for a points-only task, whose samples
     /// are the IK points at rest.
     pub t: f64,
-    /// End-effector pose vector `x = [r_0_E; φ]` of SPEC.md §0.2: E position in frame 0 (m) and
+    /// End-effector pose vector `x = [r_0_E; φ]` of docs/model.md §0.2: E position in frame 0 (m) and
     /// the XYZ Euler angles of `R_0_E` (rad).
     pub x: [f64; 6],
     /// Joint angles `[leg][joint]` (rad, unwrapped).
@@ -64,19 +64,68 @@ pub(super) fn mode_detail(
     let mut frames = [LegFrames::default(); 6];
     let mut samples = Vec::with_capacity(ws.samples.len);
     for k in 0..ws.samples.len {
-        let ee = sample_motion(pt, ws, k);
-        let q = ws.samples.q[k];
-        for i in 0..6 {
-            leg_fk(&pt.robot.legs[i], &q[i], &mut frames[i]);
-        }
-        let states: [LegState; 6] =
-            std::array::from_fn(|i| LegState { q: q[i], qd: ws.samples.qd[k][i], qdd: ws.samples.qdd[k][i] });
+        let ee = sample_frames(pt, ws, k, &mut frames);
+        let states = ws.samples.states(k);
         let tau = PkmJacobians::new(&pt.robot, &ee.x, &frames)
             .ok()
             .and_then(|jac| sample_dynamics(pt, &inertia, &jac, &ee, &states))
             .map_or([f64::NAN; 6], |d| std::array::from_fn(|j| d.tau_a[j]));
         let t = times.map_or(f64::NAN, |s| s[k].t);
-        samples.push(DetailSample { t, x: ee.x, q, tau });
+        samples.push(DetailSample { t, x: ee.x, q: ws.samples.q[k], tau });
     }
     Detail { samples }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluation::stage::{NumericErrorGroup, Penalty};
+    use crate::evaluation::testing::{VALID, chosen_mode, hrc_model, mode_after_trajectory};
+
+    fn record(penalty: Penalty) -> ModeRecord {
+        ModeRecord { index: 0, penalty, values: crate::evaluation::particle::ModeValues::new() }
+    }
+
+    #[test]
+    fn only_modes_past_the_reference_points_have_samples() {
+        let past = [
+            Penalty::valid(1.0),
+            Penalty::traj_ik_failed(3, 10),
+            Penalty::numeric_error(NumericErrorGroup::Trajectory),
+            Penalty::numeric_error(NumericErrorGroup::PostTrajectory),
+        ];
+        for p in past {
+            assert!(reached_trajectory(&record(p)), "{}", p.stage());
+        }
+        let before = [
+            Penalty::ref_condition(1, 4),
+            Penalty::ref_ik_all_singular(),
+            Penalty::numeric_error(NumericErrorGroup::ReferencePoints),
+        ];
+        for p in before {
+            assert!(!reached_trajectory(&record(p)), "{}", p.stage());
+        }
+    }
+
+    /// One detail row per trajectory sample, at `t = k·Ts`, with the stored joint angles and
+    /// finite torques; a mode that stopped before the trajectory has none.
+    #[test]
+    fn detail_rows_follow_the_samples() {
+        let model = hrc_model();
+        let index = chosen_mode(&model, &VALID[0]);
+        let mut m = mode_after_trajectory(&model, &VALID[0], index).expect("mode passes groups 3-4");
+        let q = m.ws.samples.q.clone();
+        let valid = record(Penalty::valid(1.0));
+        let detail = mode_detail(&m.pt, &mut m.ws, &m.mode, &valid);
+        let n = model.task().trajectory().unwrap().len();
+        assert_eq!(detail.samples.len(), n);
+        let ts = m.pt.ts();
+        for (k, s) in detail.samples.iter().enumerate() {
+            assert!((s.t - k as f64 * ts).abs() < 1e-9, "{} at {k}", s.t);
+            assert_eq!(s.q, q[k]);
+            assert!(s.tau.iter().all(|t| t.is_finite()));
+        }
+        let stopped = record(Penalty::ref_condition(1, 4));
+        assert!(mode_detail(&m.pt, &mut m.ws, &m.mode, &stopped).samples.is_empty());
+    }
 }

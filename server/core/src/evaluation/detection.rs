@@ -1,4 +1,4 @@
-//! Detection torque f1 (SPEC.md §5.3, paper Alg. 1): the smallest largest actuator torque a contact
+//! Detection torque f1 (docs/model.md §5.3, paper Alg. 1): the smallest largest actuator torque a contact
 //! force of magnitude `|f|` can cause, over force directions, contact points and samples.
 //!
 //! Per contact point the kinetostatic map is a 6×3 matrix `B` (`τ = B f`, `τ` the six actuator
@@ -22,23 +22,23 @@ use crate::task::F1Mode;
 /// Angular step of the radial force directions of a segment point (rad, 15°).
 pub const RADIAL_STEP: f64 = PI / 12.0;
 
-/// Radial directions of a segment point, m = 0..23 (SPEC.md §5.3).
+/// Radial directions of a segment point, m = 0..23 (docs/model.md §5.3).
 pub const N_RADIAL_DIRECTIONS: usize = 24;
 
 /// Radial directions actually evaluated: m = 12..23 are the negatives of m = 0..11 and `|τ|` is
 /// sign-invariant.
 pub const N_RADIAL_EVALUATED: usize = N_RADIAL_DIRECTIONS / 2;
 
-/// Force directions on the upper hemisphere for the platform point (SPEC.md §5.3).
+/// Force directions on the upper hemisphere for the platform point (docs/model.md §5.3).
 pub const N_HEMISPHERE_DIRECTIONS: usize = 200;
 
-/// Contact points of a segment as fractions of its length from the proximal end (SPEC.md §5.3).
+/// Contact points of a segment as fractions of its length from the proximal end (docs/model.md §5.3).
 pub const SEGMENT_CONTACT_FRACTIONS: [f64; 3] = [1.0 / 6.0, 0.5, 5.0 / 6.0];
 
-/// A row subset spans a vertex of the exact polytope only if `|det| > 1e-12·Π‖b‖` (SPEC.md §5.3).
+/// A row subset spans a vertex of the exact polytope only if `|det| > 1e-12·Π‖b‖` (docs/model.md §5.3).
 pub const VERTEX_DET_TOLERANCE: f64 = 1e-12;
 
-/// A vertex candidate `u` is feasible if `max_j |b_j·u| ≤ 1 + 1e-12` (SPEC.md §5.3).
+/// A vertex candidate `u` is feasible if `max_j |b_j·u| ≤ 1 + 1e-12` (docs/model.md §5.3).
 pub const VERTEX_FEASIBILITY_TOLERANCE: f64 = 1e-12;
 
 /// Force directions and evaluation mode of f1, built once per model and shared read-only.
@@ -120,7 +120,7 @@ impl DetectionKernel {
 }
 
 /// Hemisphere direction m = 0..199: `z_m = (m + ½)/200`, `ρ_m = √(1 − z_m²)`, `θ_m = m·π(3 − √5)`,
-/// `u_m = (ρ_m cos θ_m, ρ_m sin θ_m, z_m)` (SPEC.md §5.3).
+/// `u_m = (ρ_m cos θ_m, ρ_m sin θ_m, z_m)` (docs/model.md §5.3).
 pub fn hemisphere_direction(m: usize) -> Vector3<f64> {
     let z = (m as f64 + 0.5) / N_HEMISPHERE_DIRECTIONS as f64;
     let rho = (1.0 - z * z).sqrt();
@@ -129,7 +129,7 @@ pub fn hemisphere_direction(m: usize) -> Vector3<f64> {
     Vector3::new(rho * c, rho * s, z)
 }
 
-/// The radial basis `(e1, e2)` of a segment (SPEC.md §5.3): `s` = unit segment direction, `e_ref`
+/// The radial basis `(e1, e2)` of a segment (docs/model.md §5.3): `s` = unit segment direction, `e_ref`
 /// = world axis with the smallest `|s·e|` (ties: lowest index), `e1 = normalize(s × e_ref)`,
 /// `e2 = s × e1`.
 pub fn segment_basis(segment: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
@@ -187,7 +187,7 @@ impl VertexSearch {
 }
 
 /// Exact minimum over the unit circle of `|f|·max_j |m_j·u|`, `m_j` = rows of `m` (6×2): vertex
-/// enumeration over the 15 row pairs × 2 sign patterns (SPEC.md §5.3); 0 if rank-deficient, NaN if
+/// enumeration over the 15 row pairs × 2 sign patterns (docs/model.md §5.3); 0 if rank-deficient, NaN if
 /// `m` is not finite.
 pub fn exact_min_2d(m: &Matrix6x2<f64>, force: f64) -> f64 {
     if !all_finite(m.as_slice()) {
@@ -216,7 +216,7 @@ pub fn exact_min_2d(m: &Matrix6x2<f64>, force: f64) -> f64 {
 }
 
 /// Exact minimum over the unit sphere of `|f|·max_j |b_j·u|`, `b_j` = rows of `b` (6×3): vertex
-/// enumeration over the 20 row triples × 4 sign patterns (SPEC.md §5.3); 0 if rank-deficient, NaN
+/// enumeration over the 20 row triples × 4 sign patterns (docs/model.md §5.3); 0 if rank-deficient, NaN
 /// if `b` is not finite.
 pub fn exact_min_3d(b: &Matrix6x3<f64>, force: f64) -> f64 {
     if !all_finite(b.as_slice()) {
@@ -256,7 +256,7 @@ pub fn segment_contact_points(frames: &LegFrames, body: usize) -> [Vector3<f64>;
 }
 
 /// Translational contact Jacobian `J_C,t` (3×6) of a point `c` on body `body` = k = 1..6: column j =
-/// `z_j × (c − O_j)` for the joints j ≤ k upstream of the body, else 0 (SPEC.md §5.3). `c` and the
+/// `z_j × (c − O_j)` for the joints j ≤ k upstream of the body, else 0 (docs/model.md §5.3). `c` and the
 /// result are in the frame of `frames` (leg base frame `A_i` for [`crate::kinematics::leg_fk()`]).
 pub fn contact_jacobian(frames: &LegFrames, body: usize, c: &Vector3<f64>) -> Matrix3x6<f64> {
     debug_assert!((1..=6).contains(&body));
@@ -268,14 +268,14 @@ pub fn contact_jacobian(frames: &LegFrames, body: usize, c: &Vector3<f64>) -> Ma
 }
 
 /// `B_C = J_qi_qaᵀ J_C,tᵀ` (6×3) of a leg contact: actuator torques from a contact force, in the
-/// frame of `j_ct` (SPEC.md §5.3). `j_qi_qa` = actuator rates → joint rates of the leg
+/// frame of `j_ct` (docs/model.md §5.3). `j_qi_qa` = actuator rates → joint rates of the leg
 /// ([`crate::kinematics::PkmJacobians::j_qi_qa`]).
 pub fn leg_contact_matrix(j_qi_qa: &Matrix6<f64>, j_ct: &Matrix3x6<f64>) -> Matrix6x3<f64> {
     (j_ct * j_qi_qa).transpose()
 }
 
 /// `B_E = J_x_qa[1:3, :]ᵀ` (6×3) of the platform point E (`τ = J_qa_x⁻ᵀ[f; 0]`), force in frame 0
-/// (SPEC.md §5.3).
+/// (docs/model.md §5.3).
 pub fn platform_contact_matrix(j_x_qa: &Matrix6<f64>) -> Matrix6x3<f64> {
     j_x_qa.fixed_view::<3, 6>(0, 0).transpose()
 }

@@ -1,4 +1,4 @@
-//! Fitness evaluation (SPEC.md §5): a compiled [`Model`] (structure × task), the pipeline
+//! Fitness evaluation (docs/model.md §5): a compiled [`Model`] (structure × task), the pipeline
 //! [`evaluate`] with its per-thread [`Workspace`], the [`Evaluation`] result, and the pieces the
 //! pipeline composes.
 //!
@@ -15,8 +15,24 @@
 //! * [`clamping`] — f2 clamping-angle kernel (§5.3).
 //! * [`detail`] — per-sample detail of the chosen mode (§5.7).
 //!
-//! The pipeline's groups live in `reference` (group 3), `trajectory` (group 4) and `post`
-//! (group 5); its scratch in `workspace`.
+//! # Layers
+//!
+//! The files import one way only, each from the layers before it (bottom → top):
+//!
+//! 1. vocabulary and kernels: `stage`, `objectives`, `constraints`, `selection`, `clamping`,
+//!    `detection`, `design`; `model` and `result` (the record layout);
+//! 2. per-particle types: `particle` (`Particle`, `ModeValues`, `ModeRecord`);
+//! 3. scratch: `workspace` (`Workspace` with its stores and the reference-point tables);
+//! 4. shared steps over one configuration or stored sample: `geometry` (installation space,
+//!    obstacles, the geometric verdict), `samples` (motion, frames and dynamics of a sample);
+//! 5. stage groups, free functions over (particle, workspace, mode): `parameters` (group 2),
+//!    `reference` (group 3), `trajectory` (group 4), and group 5 in `objective_values` (§5.3),
+//!    `link_design` (§7) and `post_trajectory` (checks 10 … 1, over the two before it);
+//! 6. `output` (§5.4, §5.7: the reported evaluation of a mode) and `detail` (the chosen mode's
+//!    samples, over group 4);
+//! 7. orchestration: `pipeline` (`evaluate`, `evaluate_detail`), then `batch`.
+//!
+//! NaN folds (`max`/`min` that ignore or propagate NaN) are in [`crate::math::fold`].
 
 pub mod batch;
 pub mod clamping;
@@ -24,14 +40,23 @@ pub mod constraints;
 pub mod design;
 pub mod detail;
 pub mod detection;
+mod geometry;
+mod link_design;
 pub mod model;
+mod objective_values;
 pub mod objectives;
+mod output;
+mod parameters;
+mod particle;
 pub mod pipeline;
-mod post;
+mod post_trajectory;
 mod reference;
 pub mod result;
+mod samples;
 pub mod selection;
 pub mod stage;
+#[cfg(test)]
+pub(crate) mod testing;
 mod trajectory;
 mod workspace;
 
@@ -42,6 +67,8 @@ pub use detail::{Detail, DetailSample};
 pub use detection::DetectionKernel;
 pub use model::{Model, ModelError, RecordLayout};
 pub use objectives::{MAX_NORMALIZED, normalize, normalize_f1};
-pub use pipeline::{Workspace, evaluate, evaluate_detail};
+pub use parameters::{CONIC_AXIS_MARGIN, MIN_MIRROR_RATIO};
+pub use pipeline::{evaluate, evaluate_detail};
 pub use result::Evaluation;
 pub use stage::{Band, NumericErrorGroup, Penalty, Stage};
+pub use workspace::Workspace;

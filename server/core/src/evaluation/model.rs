@@ -1,27 +1,23 @@
-//! A compiled model: one structure for one task (SPEC.md §0.2 glossary, §10.2 rule 1).
+//! A compiled model: one structure for one task (docs/model.md §0.2 glossary, §10.2 rule 1).
 //!
-//! Compiling resolves the structure in the catalog, checks its admission (§1.6), builds the
-//! parameter layout (§1.7) and the output record layout (§5.7, §9.3). A `Model` is immutable
+//! Compiling resolves the structure in the catalog, checks its admission (§1.6: the catalog's
+//! rules, then the numeric rank check for a row of unknown rank), builds the parameter layout
+//! (§1.7) and the output record layout (§5.7, §9.3). A `Model` is immutable
 //! and shared by all threads; per-thread scratch lives in a [`super::Workspace`].
 
 use std::fmt;
 
-use super::Workspace;
-use crate::math::Fnv1a64;
-use crate::memory::MemoryNeed;
+use crate::kinematics::rank_check::{RANK_RATIO_LIMIT, RankCheckReport, numeric_rank_check};
 use crate::robot::Structure;
-use crate::robot::catalog::{Catalog, CatalogEntry, CatalogError};
+use crate::robot::catalog::{Admission, Catalog, CatalogEntry, CatalogError};
 use crate::robot::params::{LayoutError, ParameterLayout};
 use crate::task::{Constraint, ConstraintInfo, Objective, Task};
 
-/// Trailing physical values of every record after the constraint values: the link section chosen
-/// by the design optimization of SPEC.md §7 (m; `null` when it did not run).
-pub const RECORD_EXTRAS: [&str; 2] = ["link_outer_diameter", "link_wall_thickness"];
+/// Head fields and trailing extras of every record (docs/model.md §5.7, §9.3), defined with the wire
+/// layout in `prfit-vocab`.
+pub use prfit_vocab::{RECORD_EXTRAS, RECORD_HEAD};
 
-/// Leading fields of every record: `fval`, `stage_code`, `assembly_mode`, `eval_us` (SPEC.md §9.3).
-pub const RECORD_HEAD: [&str; 4] = ["fval", "stage_code", "assembly_mode", "eval_us"];
-
-/// Names and order of the per-particle output values (SPEC.md §5.7, §9.3):
+/// Names and order of the per-particle output values (docs/model.md §5.7, §9.3):
 /// `[fval, stage_code, assembly_mode, eval_us, obj_norm[n_obj], obj_phys[n_obj], g[n_con], extras[2]]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordLayout {
@@ -30,7 +26,7 @@ pub struct RecordLayout {
     /// Which reported objectives enter the aggregate and the mode selection, with their weights
     /// (`0` = reported only).
     pub weights: Vec<f64>,
-    /// Reported constraints with their limits and hard flags (SPEC.md §5.4).
+    /// Reported constraints with their limits and hard flags (docs/model.md §5.4).
     pub constraints: Vec<ConstraintInfo>,
 }
 
@@ -60,9 +56,17 @@ impl RecordLayout {
         self.constraints.len()
     }
 
+    /// The flat wire layout of these records: the counts and the [`RECORD_EXTRAS`], with the
+    /// offset of every block (docs/model.md §9.3).
+    pub fn wire(&self) -> prfit_vocab::RecordLayout {
+        // At most 14 objectives and `Constraint::ALL.len()` constraints: the casts are exact.
+        prfit_vocab::RecordLayout::new(self.n_objectives() as u32, self.n_constraints() as u32)
+            .with_extras(RECORD_EXTRAS.len() as u32)
+    }
+
     /// Values per particle.
     pub fn width(&self) -> usize {
-        RECORD_HEAD.len() + 2 * self.n_objectives() + self.n_constraints() + RECORD_EXTRAS.len()
+        self.wire().width()
     }
 
     /// Position of a constraint in the record's constraint block, if reported.
@@ -74,15 +78,29 @@ impl RecordLayout {
 /// Why a model could not be compiled.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ModelError {
-    /// Unknown or inadmissible structure (SPEC.md §1.6).
+    /// Unknown or inadmissible structure (docs/model.md §1.6).
     #[error(transparent)]
     Structure(#[from] CatalogError),
     /// The parameter settings of the task do not fit the structure.
     #[error(transparent)]
     Layout(#[from] LayoutError),
-    /// The numeric rank check rejected the structure (SPEC.md §1.6).
-    #[error("structure {0} is rank-deficient (numeric rank check)")]
-    RankDeficient(String),
+    /// The numeric rank check rejected a catalog row of unknown rank (docs/model.md §1.6).
+    #[error(
+        "structure {structure} ({catalog_name}) is rank-deficient (numeric rank check, §1.6): \
+         σ_min/σ_max(J_qa_x) < {RANK_RATIO_LIMIT:e} in all {} converged designs ({} drawn, best {:.1e}) at \
+         the task's first IK point",
+        report.converged,
+        report.draws,
+        report.best_ratio
+    )]
+    RankDeficient {
+        /// Short name.
+        structure: String,
+        /// Catalog name.
+        catalog_name: String,
+        /// The check's verdict and statistics.
+        report: RankCheckReport,
+    },
 }
 
 /// One structure compiled for one task.
@@ -93,6 +111,7 @@ pub struct Model {
     task: Task,
     layout: ParameterLayout,
     record: RecordLayout,
+    rank_check: Option<RankCheckReport>,
     id: u64,
 }
 
@@ -104,11 +123,39 @@ impl Model {
         let catalog = Catalog::builtin();
         let (entry, structure) = catalog.resolve_structure(structure)?;
         let entry = entry.clone();
-        entry.admission()?;
+        let rank_check = Self::admit(&entry, &task)?;
         let layout = ParameterLayout::new(structure, &entry.fixed_alphas, task.parameters())?;
         let record = RecordLayout::new(&task);
         let id = model_id(&structure, task_source);
-        Ok(Model { structure, entry, task, layout, record, id })
+        Ok(Model { structure, entry, task, layout, record, rank_check, id })
+    }
+
+    /// Admission of the catalog row `entry` for `task` (docs/model.md §1.6), as [`Model::compile`]
+    /// applies it: the catalog's rules ([`CatalogEntry::admission`]), then, for a row of
+    /// unknown rank, the [`numeric_rank_check`] under the task's parameter settings at its first
+    /// IK point (its first reference point if it has any). `Ok(None)` for a row of known full rank,
+    /// `Ok(Some(report))` when the check admitted the row ([`RankCheckReport::warning`]: too
+    /// few designs converged to decide).
+    ///
+    /// Deterministic (the check's designs are seeded from the catalog name). The check costs
+    /// tens of milliseconds and runs on every call for a row of unknown rank (only
+    /// `6-RURU:G5P1` in the built-in catalog); rows of known rank cost nothing beyond the catalog
+    /// rules.
+    pub fn admit(entry: &CatalogEntry, task: &Task) -> Result<Option<RankCheckReport>, ModelError> {
+        if entry.admission()? == Admission::Admitted {
+            return Ok(None);
+        }
+        // A valid task always has an IK point.
+        let x = task.ik_points().first().copied().unwrap_or_default();
+        let report = numeric_rank_check(entry, task.parameters(), &x)?;
+        if !report.admitted() {
+            return Err(ModelError::RankDeficient {
+                structure: entry.structure.to_string(),
+                catalog_name: entry.name.clone(),
+                report,
+            });
+        }
+        Ok(Some(report))
     }
 
     /// The structure (with the mirror option).
@@ -121,12 +168,18 @@ impl Model {
         &self.entry
     }
 
+    /// The numeric rank check that admitted the structure (docs/model.md §1.6), `None` for a catalog
+    /// row of known full rank.
+    pub fn rank_check(&self) -> Option<&RankCheckReport> {
+        self.rank_check.as_ref()
+    }
+
     /// The task.
     pub fn task(&self) -> &Task {
         &self.task
     }
 
-    /// The normalized parameter vector layout (SPEC.md §1.7).
+    /// The normalized parameter vector layout (docs/model.md §1.7).
     pub fn layout(&self) -> &ParameterLayout {
         &self.layout
     }
@@ -141,32 +194,15 @@ impl Model {
         &self.record
     }
 
-    /// Memory this model needs for `threads` evaluation threads (SPEC.md §10.2 rule 1): one
-    /// [`super::Workspace`] per thread ([`super::Workspace::bytes_for`]) plus the model with its
-    /// task. Check it with [`crate::memory::MemoryBudget::check`] before evaluating.
-    pub fn memory_need(&self, threads: usize) -> MemoryNeed {
-        MemoryNeed {
-            threads,
-            samples: self.task.trajectory().map_or(0, |t| t.len()),
-            ik_points: self.task.ik_points().len(),
-            workspace_bytes: Workspace::bytes_for(&self.task),
-            model_bytes: size_of::<Model>() as u64 + self.task.heap_bytes(),
-        }
-    }
-
-    /// FNV-1a-64 of the canonical model description, stable across restarts (SPEC.md §9.3).
+    /// FNV-1a-64 of the canonical model description, stable across restarts (docs/model.md §9.3).
     pub fn id(&self) -> u64 {
         self.id
     }
 }
 
-/// FNV-1a-64 of `"<short name>\n<task source>"`.
+/// FNV-1a-64 of `"<short name>\n<task source>"` ([`prfit_vocab::model_id`]).
 fn model_id(structure: &Structure, task_source: &str) -> u64 {
-    Fnv1a64::new()
-        .write(structure.short_name().as_bytes())
-        .write(b"\n")
-        .write(task_source.as_bytes())
-        .finish()
+    prfit_vocab::model_id(&structure.short_name(), task_source)
 }
 
 impl fmt::Display for Model {
@@ -178,77 +214,79 @@ impl fmt::Display for Model {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::memory::MemoryBudget;
-    use crate::task::{HRC_TASK_TOML, parse_task_file};
-
-    /// `6-RUS:G6P4` on the HRC task sampled every `ts` seconds.
-    fn hrc_model(ts: &str) -> Model {
-        let text = HRC_TASK_TOML.replacen("ts = 0.01\n", &format!("ts = {ts}\n"), 1);
-        assert!(HRC_TASK_TOML.contains("ts = 0.01\n"));
-        Model::compile("6-RUS:G6P4", parse_task_file(&text).unwrap(), &text).unwrap()
-    }
+    use crate::kinematics::rank_check::{RANK_CHECK_SAMPLES, RankVerdict};
 
     #[test]
-    fn budget_grows_linearly_in_samples_and_threads() {
-        let needs: Vec<MemoryNeed> =
-            ["0.01", "0.005", "0.001"].iter().map(|ts| hrc_model(ts).memory_need(1)).collect();
-        let (m, w): (Vec<i128>, Vec<i128>) =
-            needs.iter().map(|n| (n.samples as i128, n.workspace_bytes as i128)).unzip();
-        assert_eq!(m[0], 561, "SPEC.md §4.4 sample count");
-        assert!(m[0] < m[1] && m[1] < m[2]);
-        // w(M) = a + b·M once M exceeds the IK point count: equal slopes between the three tasks.
-        assert_eq!((w[1] - w[0]) * (m[2] - m[1]), (w[2] - w[1]) * (m[1] - m[0]));
-        let per_sample = (w[1] - w[0]) / (m[1] - m[0]);
-        assert!(per_sample > 5_000, "{per_sample} bytes per sample");
-        let model = hrc_model("0.01");
-        let one = model.memory_need(1);
-        for threads in [2, 3, 8] {
-            let need = model.memory_need(threads);
-            assert_eq!(need.total() - one.total(), (threads as u64 - 1) * one.workspace_bytes);
-        }
-        assert!(one.model_bytes > 561 * 100 && one.model_bytes < one.workspace_bytes);
-    }
-
-    #[test]
-    fn small_task_fits_and_huge_task_is_refused_with_the_numbers() {
-        let small = hrc_model("0.01").memory_need(2);
-        MemoryBudget::new(64 << 20).check(small).unwrap();
-        let huge = hrc_model("1e-5").memory_need(2);
-        assert!(huge.samples > 500_000, "{huge:?}");
-        let e = MemoryBudget::new(1 << 30).check(huge).unwrap_err();
-        assert_eq!(e.need, huge);
-        let text = e.to_string();
-        for part in
-            [format!("{} trajectory samples", huge.samples), "2 threads".into(), "limit 1.1 GB".into()]
-        {
-            assert!(text.contains(&part), "{part:?} missing in {text}");
+    fn compile_refuses_the_rank_deficient_row_of_unknown_rank() {
+        for name in ["6-RURU:G5P1", "P6RRRRRR5V2G5P1A1"] {
+            let e = Model::compile(name, Task::hrc(), "hrc").unwrap_err();
+            let ModelError::RankDeficient { structure, catalog_name, report } = &e else { panic!("{e:?}") };
+            assert_eq!((structure.as_str(), catalog_name.as_str()), ("6-RURU:G5P1", "P6RRRRRR5V2G5P1A1"));
+            assert_eq!((report.verdict, report.converged), (RankVerdict::Deficient, RANK_CHECK_SAMPLES));
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with(
+                    "structure 6-RURU:G5P1 (P6RRRRRR5V2G5P1A1) is rank-deficient (numeric rank check"
+                ) && msg.contains(&format!("all {RANK_CHECK_SAMPLES} converged designs")),
+                "{msg}"
+            );
         }
     }
 
     #[test]
-    fn workspace_buffers_match_the_formula() {
-        // The sample-sized stores dominate: their capacities are what the formula charges.
-        let model = hrc_model("0.001");
-        let ws = Workspace::new(&model);
-        let need = model.memory_need(1);
-        let n = need.samples;
-        assert_eq!((ws.samples.q.capacity(), ws.design.cuts.capacity(), ws.trajectory.capacity()), (n, n, n));
-        assert_eq!(
-            ws.ref_geometry.pair_distance.capacity(),
-            need.ik_points * crate::collision::MAX_PAIRS * 4
-        );
-        let sample_bytes = 3 * bytes_of_slice(&ws.samples.q)
-            + bytes_of_slice(&ws.design.cuts)
-            + bytes_of_slice(&ws.design.tau)
-            + bytes_of_slice(&ws.design.mass)
-            + bytes_of_slice(&ws.trajectory);
-        assert!(
-            sample_bytes < need.workspace_bytes && need.workspace_bytes < sample_bytes + (4 << 20),
-            "{need:?}"
-        );
+    fn compile_admits_rows_of_known_rank_without_the_check() {
+        for name in ["6-RURU:G5P5", "6-RUS:G6P4:mirror"] {
+            let model = Model::compile(name, Task::hrc(), "hrc").unwrap();
+            assert_eq!(model.rank_check(), None, "{name}");
+            assert_eq!(Model::admit(model.catalog_entry(), model.task()), Ok(None));
+        }
+        // Catalog rules first: a structurally deficient row never reaches the numeric check.
+        let e = Model::compile("6-RURU:G5P4", Task::hrc(), "hrc").unwrap_err();
+        assert!(matches!(e, ModelError::Structure(CatalogError::RankDeficient { .. })), "{e:?}");
+    }
+}
+
+#[cfg(test)]
+mod layout_tests {
+    use super::*;
+    use crate::evaluation::testing::{VALID, custom_model, hrc_model};
+    use crate::task::ObjectiveSettings;
+
+    /// Record width `4 + 2·n_obj + n_con + 2` with the reported objectives f1..f6 first, then the
+    /// enabled reference objectives in task order, weights 0 for the reported-only ones.
+    #[test]
+    fn record_and_parameter_layout_widths() {
+        let model = hrc_model();
+        assert_eq!(model.dimension(), VALID[0].len());
+        let record = model.record();
+        assert_eq!(record.objectives, Objective::PAPER);
+        assert_eq!(record.weights, [1.0; 6]);
+        let n_con = record.n_constraints();
+        assert_eq!(n_con, model.task().constraints().len());
+        assert_eq!(record.width(), 4 + 2 * 6 + n_con + 2);
+        let mass = custom_model(|d| {
+            d.objectives = ObjectiveSettings {
+                list: vec![Objective::Mass, Objective::F2],
+                weights: vec![2.0, 3.0],
+                ..ObjectiveSettings::with_equal_weights(vec![])
+            }
+        });
+        let r = mass.record();
+        assert_eq!(r.n_objectives(), 7);
+        assert_eq!(r.objectives[6], Objective::Mass);
+        assert_eq!(r.weights, [0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
+        assert_eq!(r.width(), 4 + 2 * 7 + r.n_constraints() + 2);
+        assert_eq!(RECORD_HEAD.len() + RECORD_EXTRAS.len(), 6);
     }
 
-    fn bytes_of_slice<T>(v: &Vec<T>) -> u64 {
-        crate::memory::bytes_of::<T>(v.capacity())
+    #[test]
+    fn model_id_follows_structure_and_task_source() {
+        let a = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+        let b = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc ").unwrap();
+        let c = Model::compile("6-RUS:G6P4:mirror", Task::hrc(), "hrc").unwrap();
+        assert_eq!(a.id(), hrc_model().id());
+        assert!(a.id() != b.id() && a.id() != c.id());
+        assert!(a.to_string().contains(&format!("{:016x}", a.id())));
+        assert!(matches!(Model::compile("6-XYZ:G6P4", Task::hrc(), "hrc"), Err(ModelError::Structure(_))));
     }
 }

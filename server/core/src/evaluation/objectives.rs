@@ -1,8 +1,8 @@
-//! Normalization of the objectives (SPEC.md §5.3): physical value → normalized value in
+//! Normalization of the objectives (docs/model.md §5.3): physical value → normalized value in
 //! `[0, 999.999]`, to be minimized.
 //!
 //! Names, directions and units of the catalogue are [`Objective`]'s; the weighted mean of the
-//! enabled normalized objectives (band 0 of SPEC.md §5.2) is
+//! enabled normalized objectives (band 0 of docs/model.md §5.2) is
 //! [`crate::task::ObjectiveSettings::aggregate`].
 
 use std::f64::consts::PI;
@@ -10,13 +10,13 @@ use std::f64::consts::PI;
 use crate::math::sat;
 use crate::task::Objective;
 
-/// Upper bound of every normalized objective (SPEC.md §5.2, last note).
+/// Upper bound of every normalized objective (docs/model.md §5.2, last note).
 pub const MAX_NORMALIZED: f64 = 999.999;
 
-/// Lower bound of the detection torque in the f1 normalization (Nm, SPEC.md §5.3).
+/// Lower bound of the detection torque in the f1 normalization (Nm, docs/model.md §5.3).
 pub const F1_MIN_TORQUE: f64 = 1e-6;
 
-/// Normalized value of `objective` from `x` (SPEC.md §5.3), clamped to ≤ [`MAX_NORMALIZED`]; NaN
+/// Normalized value of `objective` from `x` (docs/model.md §5.3), clamped to ≤ [`MAX_NORMALIZED`]; NaN
 /// stays NaN.
 ///
 /// `x` is the physical value in SI units, except for the two reference objectives the table
@@ -63,7 +63,7 @@ pub fn normalize(objective: Objective, x: f64) -> f64 {
 }
 
 /// Normalized f1 from the detection torque `τ_det` (Nm); `None` = no qualifying contact point
-/// (physical `null`, normalized 0, SPEC.md §5.3).
+/// (physical `null`, normalized 0, docs/model.md §5.3).
 pub fn normalize_f1(tau_det: Option<f64>) -> f64 {
     tau_det.map_or(0.0, |t| normalize(Objective::F1, t))
 }

@@ -1,4 +1,5 @@
-//! Group 3 of the pipeline (SPEC.md §5.1): the reference-point pre-checks of a particle
+//! Group 3 of the pipeline (docs/model.md §5.1): the particle context with the IK points in frame 0,
+//! the reference-point pre-checks of a particle
 //! (`ref_leg_too_short`, `ref_coupling_unreachable`), the assembly modes at the IK points
 //! (§2.3), and the per-mode checks, codes 33 … 23 in descending band order.
 //!
@@ -10,31 +11,81 @@ use std::f64::consts::TAU;
 
 use nalgebra::{Matrix6, Vector3};
 
-use super::pipeline::{ModeValues, Particle};
+use super::geometry::{
+    GeometryChecks, NOT_A_LEG, bodies_depth, body_leg, geometry_verdict, installation_base_excess,
+    installation_leg_excess,
+};
+use super::model::Model;
+use super::particle::{ModeValues, Particle};
 use super::stage::{NumericErrorGroup, Penalty};
 use super::workspace::{TrackData, Workspace};
-use crate::collision::pairs::MAX_PAIRS;
 use crate::collision::{
-    BodyKind, CollisionMeasure, CollisionModel, CollisionPoints, CollisionSample, distance_segment_segment,
+    CollisionConfig, CollisionMeasure, CollisionPoints, CollisionSample, distance_segment_segment,
 };
+use crate::dynamics::RobotInertia;
 use crate::kinematics::assembly::{AssemblyError, AssemblyMode, AssemblyOptions, MAX_TRACKS, Track};
-use crate::kinematics::track_id;
+use crate::kinematics::{ACTUATOR_RESOLUTION, TrajIkLimits, particle_seed, track_id};
 use crate::kinematics::{ee_coupling_point, phi_q, phi_x, position_error};
-use crate::math::euler_xyz_matrix;
+use crate::math::fold::max_propagating_nan;
 use crate::math::linalg::cond6;
-use crate::memory::{AllocError, bytes_of, try_vec, try_with_capacity};
-use crate::robot::Robot;
-use crate::robot::chain::MIN_SEGMENT_LENGTH;
-use crate::task::spaces::segment_interior_points;
-use crate::task::{Spaces, TaskOptions};
+use crate::math::{Pose, euler_xyz_matrix};
+use crate::robot::{Robot, RobotDescription};
+use crate::task::WorldToBase;
 
 /// The numeric error of this group (penalty 1e13).
 fn numeric() -> Penalty {
     Penalty::numeric_error(NumericErrorGroup::ReferencePoints)
 }
 
+/// The particle context of `desc` (docs/model.md §5.1 group 3): its robot (gravity of the task), its frame change, the IK points, spaces and
+/// collision model in frame 0 (written into `ws`). An IK point that is invalid in frame 0 is a
+/// numeric error of the reference-point group.
+pub(super) fn particle<'a>(
+    model: &'a Model,
+    mut desc: RobotDescription,
+    p: &[f64],
+    ws: &mut Workspace,
+) -> Result<Particle<'a>, Penalty> {
+    let task = model.task();
+    desc.gravity = *task.gravity();
+    let robot = Robot::new(&desc);
+    let world_to_base = WorldToBase::new(&robot.t_w_0);
+    let numeric = numeric();
+    for (k, x_w) in task.ik_points().iter().enumerate() {
+        let x = world_to_base.pose(x_w, None).ok_or(numeric)?;
+        ws.ik_x[k] = x;
+        ws.ik_poses[k] = Pose::from_xyz_euler(&x);
+    }
+    task.spaces().to_base_into(&world_to_base, &mut ws.spaces);
+    let collision_config = CollisionConfig::with_collision_diameter(task.options().collision_diameter);
+    ws.collision.rebuild(&robot, &collision_config);
+    let inertial = task.inertial_model();
+    let inertia = RobotInertia::new(&robot, &inertial);
+    let rot_w_0 = robot.t_w_0.rot;
+    let rot_w_a = std::array::from_fn(|i| rot_w_0 * robot.base_frames[i].rot);
+    let leg_reach = robot.legs[0].reach();
+    if !leg_reach.is_finite() || !robot.t_w_0.pos.iter().all(|v| v.is_finite()) {
+        return Err(numeric);
+    }
+    Ok(Particle {
+        task,
+        kinds: robot.structure.chain.joint_kinds(),
+        robot,
+        world_to_base,
+        rot_w_0,
+        rot_w_a,
+        seed: particle_seed(&ws.structure_name, p),
+        leg_reach,
+        inertial,
+        inertia,
+        encoder_scale: task.limits().encoder_resolution / ACTUATOR_RESOLUTION,
+        traj_limits: TrajIkLimits::from_limits(task.limits()),
+        collision_config,
+    })
+}
+
 /// Particle-level checks of group 3: codes 35 and 34 on all IK points, then the assembly-mode
-/// search (SPEC.md §2.3), whose discovery failure is `ref_ik_all_singular` or `ref_ik_failed` at
+/// search (docs/model.md §2.3), whose discovery failure is `ref_ik_all_singular` or `ref_ik_failed` at
 /// all points. On success the modes are in `ws.assembly`.
 pub(super) fn particle_checks(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty> {
     let robot = &pt.robot;
@@ -74,7 +125,7 @@ pub(super) fn particle_checks(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(
     }
 }
 
-/// Per-mode checks of group 3 at the IK points, codes 33 … 23 (SPEC.md §5.2); fills the values
+/// Per-mode checks of group 3 at the IK points, codes 33 … 23 (docs/model.md §5.2); fills the values
 /// it reaches into `v`.
 pub(super) fn mode_checks(
     pt: &Particle<'_>,
@@ -118,7 +169,7 @@ pub(super) fn mode_checks(
         return Err(Penalty::ref_position_error(pe_max));
     }
     // 27: circular joint spans at the points.
-    let ratio = tracks.iter().map(|&t| ws.tracks[t].span_ratio).fold(f64::NEG_INFINITY, nan_max);
+    let ratio = tracks.iter().map(|&t| ws.tracks[t].span_ratio).fold(f64::NEG_INFINITY, max_propagating_nan);
     v.joint_range_ratio = ratio;
     if !(ratio <= 1.0) {
         return Err(Penalty::ref_joint_range(ratio));
@@ -128,10 +179,8 @@ pub(super) fn mode_checks(
         return Err(Penalty::ref_assembly_mode(mode.n_mismatch));
     }
     // 25, 24, 23: self-collision, installation space, obstacles at the points.
-    let options = pt.task.options();
-    let (collide, install, obstacles) =
-        (options.self_collision, ws.spaces.has_installation_space(), !ws.spaces.obstacles().is_empty());
-    if !(collide || install || obstacles) {
+    let checks = GeometryChecks::of(pt.task.options(), &ws.spaces);
+    if !checks.any() {
         return Ok(());
     }
     prepare_geometry(pt, ws)?;
@@ -139,16 +188,16 @@ pub(super) fn mode_checks(
     let n_pairs = ws.collision.n_pairs();
     geometry_verdict(
         v,
-        collide.then_some(&measure),
+        checks.collide.then_some(&measure),
         n_pairs,
-        install.then_some(excess),
-        obstacles.then_some(depth),
+        checks.install.then_some(excess),
+        checks.obstacles.then_some(depth),
         [Penalty::ref_self_collision, Penalty::ref_installation_space, Penalty::ref_obstacle],
         numeric(),
     )
 }
 
-/// `cond(J_qa_x)` and the position error of `tracks` at the IK points (SPEC.md §2.5): the number
+/// `cond(J_qa_x)` and the position error of `tracks` at the IK points (docs/model.md §2.5): the number
 /// of points above the actuation-singularity limit and above `condition`, the exact largest
 /// `cond(J_qa_x)` and the largest position error (m).
 ///
@@ -183,7 +232,7 @@ fn conditioning(
                 n_cond += 1;
             }
         }
-        pe_max = nan_max(pe_max, pe);
+        pe_max = max_propagating_nan(pe_max, pe);
         ws.ref_cond[k] = (kappa, cond);
     }
     let mut cond_max =
@@ -198,19 +247,17 @@ fn conditioning(
         }
         let cond = cond6(&j_qa_x(k));
         ws.ref_cond[k].1 = cond;
-        cond_max = nan_max(cond_max, cond);
+        cond_max = max_propagating_nan(cond_max, cond);
     }
     (n_act, n_cond, cond_max, pe_max)
 }
 
 /// Self-collision measure, installation excess and obstacle depth of `mode` over the IK points,
-/// composed from the per-track tables of [`RefGeometry`] (the same values as evaluating each
-/// configuration with [`CollisionModel::self_collision`], [`installation_excess`] and
-/// [`obstacle_depth`]).
+/// composed from the per-track tables of [`super::workspace::RefGeometry`] (the same values as
+/// evaluating each configuration with [`crate::collision::CollisionModel::self_collision`],
+/// [`super::geometry::installation_excess`] and [`super::geometry::obstacle_depth`]).
 fn mode_geometry(pt: &Particle<'_>, ws: &Workspace, mode: &AssemblyMode) -> (CollisionMeasure, f64, f64) {
-    let options = pt.task.options();
-    let (collide, install, obstacles) =
-        (options.self_collision, ws.spaces.has_installation_space(), !ws.spaces.obstacles().is_empty());
+    let GeometryChecks { collide, install, obstacles } = GeometryChecks::of(pt.task.options(), &ws.spaces);
     let n = ws.assembly.n_points();
     let tracks = mode.tracks();
     let cache = &ws.ref_geometry;
@@ -225,95 +272,34 @@ fn mode_geometry(pt: &Particle<'_>, ws: &Workspace, mode: &AssemblyMode) -> (Col
     for k in 0..n {
         if collide {
             // The §6.3 sample of this mode from the cached pair distances, in pair order.
-            let mut sample = CollisionSample {
-                penetration: 0.0,
-                colliding: 0,
-                min_distance: f64::INFINITY,
-                min_pair: None,
-                finite: true,
-            };
+            let mut sample = CollisionSample::EMPTY;
             for (j, pair) in pairs.iter().enumerate() {
                 let d = cache.pair_distance[(k * n_pairs + j) * 4 + combo(&cache.pair_legs[j])];
-                if d < 0.0 {
-                    sample.penetration += d / -pair.radius_sum;
-                    sample.colliding += 1;
-                }
-                if d < sample.min_distance {
-                    sample.min_distance = d;
-                    sample.min_pair = Some(j);
-                }
-                sample.finite &= !d.is_nan();
+                sample.add_pair(j, d, pair.radius_sum);
             }
             measure.add(&sample);
         }
         if install {
-            excess = nan_max(excess, cache.base_excess[k]);
+            excess = max_propagating_nan(excess, cache.base_excess[k]);
             for &t in &tracks {
-                excess = nan_max(excess, cache.leg_excess[k * MAX_TRACKS + t]);
+                excess = max_propagating_nan(excess, cache.leg_excess[k * MAX_TRACKS + t]);
             }
         }
         if obstacles {
-            depth = nan_max(depth, cache.other_depth[k]);
+            depth = max_propagating_nan(depth, cache.other_depth[k]);
             for &t in &tracks {
-                depth = nan_max(depth, cache.leg_depth[k * MAX_TRACKS + t]);
+                depth = max_propagating_nan(depth, cache.leg_depth[k * MAX_TRACKS + t]);
             }
         }
     }
     (measure, excess, depth)
 }
 
-/// Decides self-collision, installation space and obstacles in this order from their measures
-/// (IK points: codes 25, 24, 23; trajectory: 13, 12, 11), filling the values it reaches.
-pub(super) fn geometry_verdict(
-    v: &mut ModeValues,
-    measure: Option<&CollisionMeasure>,
-    n_pairs: usize,
-    excess: Option<f64>,
-    depth: Option<f64>,
-    penalties: [fn(f64) -> Penalty; 3],
-    numeric: Penalty,
-) -> Result<(), Penalty> {
-    if let Some(m) = measure {
-        if !m.finite {
-            return Err(numeric);
-        }
-        v.collision_distance = super::pipeline::min_reached(v.collision_distance, m.min_distance);
-        if m.collides() {
-            return Err(penalties[0](m.value(n_pairs)));
-        }
-    }
-    if let Some(d) = excess {
-        if d.is_nan() {
-            return Err(numeric);
-        }
-        v.installation_excess = super::pipeline::max_reached(v.installation_excess, d);
-        if d > 0.0 {
-            return Err(penalties[1](d));
-        }
-    }
-    if let Some(d) = depth {
-        if d.is_nan() {
-            return Err(numeric);
-        }
-        v.obstacle_depth = super::pipeline::max_reached(v.obstacle_depth, d);
-        if d > 0.0 {
-            return Err(penalties[2](d));
-        }
-    }
-    Ok(())
-}
-
-/// `max` that propagates NaN.
-#[inline]
-pub(super) fn nan_max(a: f64, b: f64) -> f64 {
-    if a.is_nan() || b.is_nan() { f64::NAN } else { a.max(b) }
-}
-
 /// Fills [`TrackData`] of track `t` (leg `leg`, 0-based) once per particle: per IK point the
 /// leg-singularity flag (`cond(Φ_q,i)` above the limit, exact: the Frobenius bound
 /// `‖Φ‖_F‖Φ⁻¹‖_F ≥ cond₂` decides when it is within the limit, else the SVD) and the leg's row of
-/// `J_qa_x` (row 1 of `−Φ_q,i⁻¹Φ_x,i`, SPEC.md §2.5); and the largest circular joint span over the
-/// points relative to the allowed span of its kind (SPEC.md §4.3).
+/// `J_qa_x` (row 1 of `−Φ_q,i⁻¹Φ_x,i`, docs/model.md §2.5); and the largest circular joint span over the
+/// points relative to the allowed span of its kind (docs/model.md §4.3).
 fn prepare_track(pt: &Particle<'_>, ws: &mut Workspace, leg: usize, t: usize) -> Result<(), Penalty> {
     if ws.tracks[t].ready {
         return Ok(());
@@ -360,7 +346,7 @@ fn span_ratio(pt: &Particle<'_>, track: &Track, n: usize, angles: &mut [f64]) ->
         for (k, a) in angles[..n].iter_mut().enumerate() {
             *a = track.q(k).map_or(f64::NAN, |q| q[j]);
         }
-        worst = nan_max(worst, circular_span(&mut angles[..n]) / allowed);
+        worst = max_propagating_nan(worst, circular_span(&mut angles[..n]) / allowed);
     }
     worst
 }
@@ -387,133 +373,7 @@ pub(super) fn circular_span(angles: &mut [f64]) -> f64 {
     (TAU - gap).max(0.0)
 }
 
-/// Installation-space excess `d_out` of one configuration (SPEC.md §4.2): the largest outside
-/// distance of the base origin and all `A_i` (body 0) and, per leg body k = 1..6, of `O_k` and
-/// `installspace_segment_points` interior points of its segment (m; 0 inside).
-pub(super) fn installation_excess(
-    spaces: &Spaces,
-    robot: &Robot,
-    points: &CollisionPoints,
-    options: &TaskOptions,
-) -> f64 {
-    (0..6).fold(installation_base_excess(spaces, points), |d, leg| {
-        nan_max(d, installation_leg_excess(spaces, robot, points, leg, options))
-    })
-}
-
-/// The body-0 part of [`installation_excess`]: base origin and every `A_i`.
-fn installation_base_excess(spaces: &Spaces, points: &CollisionPoints) -> f64 {
-    let mut d = spaces.installation_outside_distance(&points.pos[CollisionPoints::BASE], 0);
-    for i in 0..6 {
-        d = nan_max(d, spaces.installation_outside_distance(&points.pos[CollisionPoints::leg(i, 0)], 0));
-    }
-    d
-}
-
-/// The part of [`installation_excess`] of leg `leg`'s bodies 1..6.
-fn installation_leg_excess(
-    spaces: &Spaces,
-    robot: &Robot,
-    points: &CollisionPoints,
-    leg: usize,
-    options: &TaskOptions,
-) -> f64 {
-    let dh = &robot.legs[leg];
-    let mut d = 0.0_f64;
-    for k in 1..=6 {
-        let o = points.pos[CollisionPoints::leg(leg, k)];
-        d = nan_max(d, spaces.installation_outside_distance(&o, k));
-        if k <= 5 && dh.segment_length(k) >= MIN_SEGMENT_LENGTH {
-            let next = points.pos[CollisionPoints::leg(leg, k + 1)];
-            for p in segment_interior_points(o, next, options.installspace_segment_points) {
-                d = nan_max(d, spaces.installation_outside_distance(&p, k));
-            }
-        }
-    }
-    d
-}
-
-/// Largest penetration depth of any collision body (§6.1) into the obstacles (SPEC.md §4.2; m,
-/// 0 = free).
-pub(super) fn obstacle_depth(spaces: &Spaces, model: &CollisionModel, points: &CollisionPoints) -> f64 {
-    bodies_depth(spaces, model, points, |_| true)
-}
-
-/// [`obstacle_depth`] over the bodies selected by `select`.
-fn bodies_depth(
-    spaces: &Spaces,
-    model: &CollisionModel,
-    points: &CollisionPoints,
-    select: impl Fn(&BodyKind) -> bool,
-) -> f64 {
-    model.bodies().iter().filter(|b| select(&b.kind)).fold(0.0, |d, body| {
-        let (a, b) = body.axis(points);
-        nan_max(d, spaces.obstacle_capsule_penetration(a, b, body.radius))
-    })
-}
-
-/// Marker of a body that is not a leg link in [`RefGeometry::pair_legs`].
-pub(super) const NOT_A_LEG: u8 = u8::MAX;
-
-/// Leg (0..5) of a leg-link body, else [`NOT_A_LEG`].
-fn body_leg(kind: &BodyKind) -> u8 {
-    match kind {
-        BodyKind::LegLink { leg, .. } => *leg,
-        _ => NOT_A_LEG,
-    }
-}
-
-/// Geometry at the IK points that depends on at most two legs' tracks, computed once per particle
-/// for every branch combination and composed per mode (SPEC.md §2.3, per-track checks):
-/// every §6.2 pair distance, and the installation-space excess and obstacle depth per leg track.
-#[derive(Clone, Debug)]
-pub(super) struct RefGeometry {
-    /// Whether the tables hold the current particle.
-    pub ready: bool,
-    /// Per pair the legs of its two bodies ([`NOT_A_LEG`] for base and platform bodies).
-    pub pair_legs: Vec<[u8; 2]>,
-    /// `d` of pair j at point k for the branches `(b₁, b₂)` of its bodies' legs:
-    /// index `(k·n_pairs + j)·4 + b₁ + 2b₂` (m).
-    pub pair_distance: Vec<f64>,
-    /// Installation excess of the base points (body 0) at point k (m).
-    pub base_excess: Vec<f64>,
-    /// Installation excess of the bodies 1..6 of track t at point k: index `k·12 + t` (m).
-    pub leg_excess: Vec<f64>,
-    /// Obstacle depth of the base and platform bodies at point k (m).
-    pub other_depth: Vec<f64>,
-    /// Obstacle depth of the leg bodies of track t at point k: index `k·12 + t` (m).
-    pub leg_depth: Vec<f64>,
-}
-
-impl RefGeometry {
-    /// Tables for `n_points` IK points, or the [`AllocError`].
-    pub(super) fn try_new(n_points: usize) -> Result<Self, AllocError> {
-        let (per_pair, per_track) = Self::table_lens(n_points);
-        Ok(Self {
-            ready: false,
-            pair_legs: try_with_capacity("pair legs", MAX_PAIRS)?,
-            pair_distance: try_vec("reference pair distances", per_pair, f64::NAN)?,
-            base_excess: try_vec("reference installation excess", n_points, 0.0)?,
-            leg_excess: try_vec("reference installation excess", per_track, 0.0)?,
-            other_depth: try_vec("reference obstacle depth", n_points, 0.0)?,
-            leg_depth: try_vec("reference obstacle depth", per_track, 0.0)?,
-        })
-    }
-
-    /// Heap bytes of the tables for `n_points` IK points.
-    pub(super) fn heap_bytes(n_points: usize) -> u64 {
-        let (per_pair, per_track) = Self::table_lens(n_points);
-        bytes_of::<[u8; 2]>(MAX_PAIRS) + bytes_of::<f64>(per_pair + 2 * n_points + 2 * per_track)
-    }
-
-    /// Lengths of the per-pair table (`n_points · MAX_PAIRS · 4` branch combinations) and of the
-    /// per-track tables (`n_points · MAX_TRACKS`).
-    fn table_lens(n_points: usize) -> (usize, usize) {
-        (n_points.saturating_mul(MAX_PAIRS * 4), n_points.saturating_mul(MAX_TRACKS))
-    }
-}
-
-/// Fills [`RefGeometry`] for the current particle (once, when the first mode reaches code 25).
+/// Fills [`super::workspace::RefGeometry`] for the current particle (once, when the first mode reaches code 25).
 fn prepare_geometry(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty> {
     if ws.ref_geometry.ready {
         return Ok(());
@@ -533,8 +393,7 @@ fn prepare_geometry(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty
     let branches: [usize; 6] =
         std::array::from_fn(|leg| (0..2).filter(|&b| ws.assembly.track(track_id(leg, b)).is_some()).count());
     let branches_of = |l: u8| if l == NOT_A_LEG { 1 } else { branches[usize::from(l)] };
-    let (collide, install, obstacles) =
-        (options.self_collision, ws.spaces.has_installation_space(), !ws.spaces.obstacles().is_empty());
+    let GeometryChecks { collide, install, obstacles } = GeometryChecks::of(options, &ws.spaces);
     // points[b]: every leg on branch b (on its only branch if it has one). Tracks that failed
     // before point k serve no complete mode there and are skipped (`solved[b][leg]`).
     let mut points = [CollisionPoints::default(); 2];
@@ -600,9 +459,8 @@ fn prepare_geometry(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::evaluation::Model;
-    use crate::evaluation::pipeline::run;
-    use crate::evaluation::pipeline::tests::{VALID, biased_particle};
+    use crate::evaluation::geometry::{installation_excess, obstacle_depth};
+    use crate::evaluation::testing::{VALID, biased_particle, particle_with_modes};
     use crate::math::SplitMix64;
     use crate::task::hrc::hrc_definition;
     use crate::task::{Shape, Sphere, Task};
@@ -621,8 +479,7 @@ mod tests {
         particles.extend((0..40).map(|_| biased_particle(&mut rng)));
         let (mut checked_modes, mut colliding, mut penetrating) = (0, 0, 0);
         for p in &particles {
-            let (_, particle) = run(&model, p, &mut ws);
-            let Some(pt) = particle else { continue };
+            let Some(pt) = particle_with_modes(&model, p, &mut ws) else { continue };
             prepare_geometry(&pt, &mut ws).unwrap();
             let options = pt.task.options();
             let n = ws.assembly.n_points();
@@ -684,6 +541,5 @@ mod tests {
         let mut d = [0.0, 3.0, 6.0, 9.0];
         let s = circular_span(&mut d);
         assert!(s > 0.0 && s < TAU);
-        assert!(nan_max(1.0, f64::NAN).is_nan() && nan_max(1.0, 2.0) == 2.0);
     }
 }

@@ -1,30 +1,32 @@
-//! The result of evaluating one particle (SPEC.md §5.7) and its flat record form (§9.3).
+//! The result of evaluating one particle (docs/model.md §5.7) and its flat record form (§9.3).
 
-use super::model::{RECORD_EXTRAS, RECORD_HEAD, RecordLayout};
+use prfit_vocab::{Record, RecordLayout as Wire};
+
+use super::model::RecordLayout;
 use super::selection::MAX_OBJECTIVES;
 use super::stage::Stage;
 use crate::task::Constraint;
 
-/// Largest number of reported constraints (SPEC.md §5.4).
+/// Largest number of reported constraints (docs/model.md §5.4).
 pub const MAX_CONSTRAINTS: usize = Constraint::ALL.len();
 
 /// Fitness of one particle. Arrays are in [`RecordLayout`] order; only the first
 /// `n_objectives`/`n_constraints` entries are meaningful. `NaN` = not reached (`null`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Evaluation {
-    /// Reference-compatible scalar: the penalty if invalid, else the aggregate (SPEC.md §5.2).
+    /// Reference-compatible scalar: the penalty if invalid, else the aggregate (docs/model.md §5.2).
     pub fval: f64,
     /// First violated constraint or `valid`.
     pub stage: Stage,
-    /// Index of the chosen assembly mode (SPEC.md §2.3), if any mode was formed.
+    /// Index of the chosen assembly mode (docs/model.md §2.3), if any mode was formed.
     pub assembly_mode: Option<u8>,
-    /// Normalized objectives (to minimize; the penalty for invalid particles, SPEC.md §5.7).
+    /// Normalized objectives (to minimize; the penalty for invalid particles, docs/model.md §5.7).
     pub objectives: [f64; MAX_OBJECTIVES],
     /// Physical objective values (SI units), `NaN` if not reached.
     pub physical: [f64; MAX_OBJECTIVES],
-    /// Raw constraint values G, ≤ 0 feasible, `NaN` if not reached (SPEC.md §5.4).
+    /// Raw constraint values G, ≤ 0 feasible, `NaN` if not reached (docs/model.md §5.4).
     pub constraints: [f64; MAX_CONSTRAINTS],
-    /// Link section after the design optimization (SPEC.md §7): outer diameter and wall
+    /// Link section after the design optimization (docs/model.md §7): outer diameter and wall
     /// thickness (m), `NaN` if it did not run.
     pub link_section: [f64; 2],
 }
@@ -48,43 +50,33 @@ impl Evaluation {
     }
 
     /// Writes the flat record `[fval, stage_code, assembly_mode, eval_us, obj_norm, obj_phys, g,
-    /// extras]` (SPEC.md §9.3) into `out` (length [`RecordLayout::width`]).
+    /// extras]` (docs/model.md §9.3) into `out` (length [`RecordLayout::width`]).
     ///
     /// # Panics
     /// If `out.len()` differs from the record width (a caller bug, never client data).
     pub fn write_record(&self, record: &RecordLayout, eval_us: f64, out: &mut [f64]) {
-        let (n_obj, n_con) = (record.n_objectives(), record.n_constraints());
-        assert_eq!(out.len(), record.width(), "record buffer length");
-        out[0] = self.fval;
-        out[1] = f64::from(self.stage.code());
-        out[2] = self.assembly_mode.map_or(f64::NAN, f64::from);
-        out[3] = eval_us;
-        let mut k = RECORD_HEAD.len();
-        out[k..k + n_obj].copy_from_slice(&self.objectives[..n_obj]);
-        k += n_obj;
-        out[k..k + n_obj].copy_from_slice(&self.physical[..n_obj]);
-        k += n_obj;
-        out[k..k + n_con].copy_from_slice(&self.constraints[..n_con]);
-        k += n_con;
-        out[k..k + RECORD_EXTRAS.len()].copy_from_slice(&self.link_section);
+        let (n_obj, n_con, wire) = (record.n_objectives(), record.n_constraints(), record.wire());
+        assert_eq!(out.len(), wire.width(), "record buffer length");
+        out[Wire::FVAL] = self.fval;
+        out[Wire::STAGE_CODE] = f64::from(self.stage.code());
+        out[Wire::ASSEMBLY_MODE] = self.assembly_mode.map_or(f64::NAN, f64::from);
+        out[Wire::EVAL_US] = eval_us;
+        out[wire.obj_norm_offset()..][..n_obj].copy_from_slice(&self.objectives[..n_obj]);
+        out[wire.obj_phys_offset()..][..n_obj].copy_from_slice(&self.physical[..n_obj]);
+        out[wire.constraints_offset()..][..n_con].copy_from_slice(&self.constraints[..n_con]);
+        out[wire.extras_offset()..].copy_from_slice(&self.link_section);
     }
 
     /// Reads a record written by [`Evaluation::write_record`]; returns the evaluation and `eval_us`.
     /// `None` if the length or the stage code is invalid.
     pub fn read_record(record: &RecordLayout, values: &[f64]) -> Option<(Self, f64)> {
         let (n_obj, n_con) = (record.n_objectives(), record.n_constraints());
-        if values.len() != record.width() {
-            return None;
-        }
-        let code = values[1];
-        if !(code >= 0.0 && code.fract() == 0.0 && code <= f64::from(u8::MAX)) {
-            return None;
-        }
-        let stage = Stage::from_code(code as u8)?;
-        let mode = values[2];
+        let r = Record::new(record.wire(), values)?;
+        let stage = Stage::from_code(u8::try_from(r.stage_code()?).ok()?)?;
+        let mode = values[Wire::ASSEMBLY_MODE];
         let assembly_mode = (mode.is_finite() && (0.0..64.0).contains(&mode)).then_some(mode as u8);
         let mut e = Evaluation {
-            fval: values[0],
+            fval: r.fval(),
             stage,
             assembly_mode,
             objectives: [f64::NAN; MAX_OBJECTIVES],
@@ -92,14 +84,10 @@ impl Evaluation {
             constraints: [f64::NAN; MAX_CONSTRAINTS],
             link_section: [f64::NAN; 2],
         };
-        let mut k = RECORD_HEAD.len();
-        e.objectives[..n_obj].copy_from_slice(&values[k..k + n_obj]);
-        k += n_obj;
-        e.physical[..n_obj].copy_from_slice(&values[k..k + n_obj]);
-        k += n_obj;
-        e.constraints[..n_con].copy_from_slice(&values[k..k + n_con]);
-        k += n_con;
-        e.link_section.copy_from_slice(&values[k..k + RECORD_EXTRAS.len()]);
-        Some((e, values[3]))
+        e.objectives[..n_obj].copy_from_slice(r.obj_norm());
+        e.physical[..n_obj].copy_from_slice(r.obj_phys());
+        e.constraints[..n_con].copy_from_slice(r.constraints());
+        e.link_section.copy_from_slice(r.extras());
+        Some((e, r.eval_us()))
     }
 }

@@ -1,4 +1,4 @@
-//! Assembly-mode selection (SPEC.md §5.5, §5.1 step 6).
+//! Assembly-mode selection (docs/model.md §5.5, §5.1 step 6).
 //!
 //! Each surviving assembly mode of a particle is summarized by a [`ModeSummary`]; the
 //! particle reports the mode chosen by [`select_mode`]. The summaries hold only what the
@@ -13,11 +13,11 @@ use crate::task::{ModeSelection, Objective, ObjectiveSettings};
 /// Capacity of the objective vector of a mode: every objective of [`Objective::ALL`].
 pub const MAX_OBJECTIVES: usize = Objective::ALL.len();
 
-/// What the selection needs to know about one assembly mode (SPEC.md §5.5).
+/// What the selection needs to know about one assembly mode (docs/model.md §5.5).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModeSummary {
     /// `None` for a valid mode; otherwise the band value `fval` of its first (hard)
-    /// violation (SPEC.md §5.2).
+    /// violation (docs/model.md §5.2).
     pub penalty: Option<f64>,
     /// Normalized objectives of a valid mode in the order of the enabled list
     /// (`ObjectiveSettings::list`); unused entries are 0.
@@ -57,9 +57,9 @@ impl ModeSummary {
     }
 }
 
-/// The mode a particle reports (SPEC.md §5.5): an index into `modes`, which must be in
+/// The mode a particle reports (docs/model.md §5.5): an index into `modes`, which must be in
 /// ascending assembly-mode index order (positions are the "smallest index" tie-breaker);
-/// `None` only if `modes` is empty. At most 2⁶ = 64 modes exist (SPEC.md §2.3); the
+/// `None` only if `modes` is empty. At most 2⁶ = 64 modes exist (docs/model.md §2.3); the
 /// function has no capacity limit and does not allocate.
 ///
 /// * **Valid modes, `mode_selection = "pareto"` and ≥ 2 enabled objectives**: per objective
@@ -69,7 +69,7 @@ impl ModeSummary {
 /// * **Valid modes, one objective or `"scalar"`**: the candidates are the modes of minimum
 ///   aggregate (`ObjectiveSettings::aggregate`, the band-0 `fval`; exact ties only).
 /// * Among the candidates the tie-breakers decide, in order: smallest `max_k cond(J_qa_x)`,
-///   smallest moved mass, smallest index. SPEC.md §5.5 does not rank non-dominated modes
+///   smallest moved mass, smallest index. docs/model.md §5.5 does not rank non-dominated modes
 ///   against each other, so every non-dominated mode counts as tied and the same
 ///   documented tie-breakers choose: the best-conditioned mode is the most robust
 ///   representative of the front, and no objective is preferred over another.

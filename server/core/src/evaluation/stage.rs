@@ -1,302 +1,21 @@
-//! Stage codes and penalty bands of the hierarchical constraints (SPEC.md §5.2).
+//! Penalty values of the hierarchical constraints (docs/model.md §5.2).
 //!
 //! A [`Stage`] names the first violated constraint of a particle (or `valid`); its wire code is
-//! monotone in severity and every stage owns a disjoint [`Band`] of penalty values `fval`. A
-//! [`Penalty`] is a stage together with its value, built by one constructor per stage that
+//! monotone in severity and every stage owns a disjoint [`Band`] of penalty values `fval`. Codes,
+//! names and bands are defined in `prfit-vocab` (shared with the wire format) and re-exported
+//! here. A [`Penalty`] is a stage together with its value, built by one constructor per stage that
 //! evaluates the "value" column of the table and keeps the result inside the band.
 
 use std::f64::consts::{FRAC_PI_2, PI};
-use std::fmt;
-use std::str::FromStr;
 
 use super::objectives::normalize;
 use crate::math::sat;
 use crate::task::Objective;
 
-/// Number of stages (codes 0 ..= 46, SPEC.md §5.2).
-pub const N_STAGES: usize = 47;
-
-/// A set of penalty values: an interval with open or closed ends, or a single value (SPEC.md §5.2
-/// "band").
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Band {
-    /// Lower end.
-    pub lo: f64,
-    /// Upper end (`== lo` for a constant band).
-    pub hi: f64,
-    /// Whether `lo` belongs to the band.
-    pub lo_closed: bool,
-    /// Whether `hi` belongs to the band.
-    pub hi_closed: bool,
-}
-
-impl Band {
-    /// `[lo, hi)`.
-    pub const fn half_open(lo: f64, hi: f64) -> Self {
-        Self { lo, hi, lo_closed: true, hi_closed: false }
-    }
-
-    /// `(lo, hi)`.
-    pub const fn open(lo: f64, hi: f64) -> Self {
-        Self { lo, hi, lo_closed: false, hi_closed: false }
-    }
-
-    /// `[lo, hi]`.
-    pub const fn closed(lo: f64, hi: f64) -> Self {
-        Self { lo, hi, lo_closed: true, hi_closed: true }
-    }
-
-    /// The single value `v`.
-    pub const fn constant(v: f64) -> Self {
-        Self::closed(v, v)
-    }
-
-    /// Whether the band holds a single value.
-    pub fn is_constant(&self) -> bool {
-        self.lo == self.hi
-    }
-
-    /// Whether `v` lies in the band (`false` for NaN).
-    pub fn contains(&self, v: f64) -> bool {
-        let above = if self.lo_closed { v >= self.lo } else { v > self.lo };
-        let below = if self.hi_closed { v <= self.hi } else { v < self.hi };
-        above && below
-    }
-
-    /// The smallest `f64` in the band.
-    pub fn min_value(&self) -> f64 {
-        if self.lo_closed { self.lo } else { next_up(self.lo) }
-    }
-
-    /// The largest `f64` in the band.
-    pub fn max_value(&self) -> f64 {
-        if self.hi_closed { self.hi } else { next_down(self.hi) }
-    }
-
-    /// `v` limited to the band; NaN maps to [`Band::max_value`] (the most severe value of the band,
-    /// so an undefined degree never leaves the stage).
-    pub fn clamp(&self, v: f64) -> f64 {
-        let (lo, hi) = (self.min_value(), self.max_value());
-        if v.is_nan() || v > hi {
-            hi
-        } else if v < lo {
-            lo
-        } else {
-            v
-        }
-    }
-}
-
-/// The next larger `f64` of a positive finite `x`.
-fn next_up(x: f64) -> f64 {
-    debug_assert!(x > 0.0 && x.is_finite());
-    f64::from_bits(x.to_bits() + 1)
-}
-
-/// The next smaller `f64` of a positive finite `x`.
-fn next_down(x: f64) -> f64 {
-    debug_assert!(x > 0.0 && x.is_finite());
-    f64::from_bits(x.to_bits() - 1)
-}
-
-macro_rules! stages {
-    ($($(#[doc = $doc:literal])+ $variant:ident = $code:literal, $name:literal, $band:expr;)+) => {
-        /// The first violated constraint of a particle, or `valid` (SPEC.md §5.2). The discriminant is
-        /// the wire code (`stage_code`), monotone in severity.
-        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-        #[repr(u8)]
-        pub enum Stage {
-            $($(#[doc = $doc])+ $variant = $code,)+
-        }
-
-        impl Stage {
-            /// Every stage in code order (`Stage::ALL[c].code() == c`).
-            pub const ALL: [Stage; N_STAGES] = [$(Stage::$variant,)+];
-
-            /// The JSON name (`valid`, `traj_ik_failed`, ...).
-            pub const fn name(self) -> &'static str {
-                match self {
-                    $(Stage::$variant => $name,)+
-                }
-            }
-
-            /// The penalty band. `numeric_error` reports the hull `[1e7, 1e14]` of its four group
-            /// values (see [`NumericErrorGroup`]), which coincide with band ends of other stages.
-            pub const fn band(self) -> Band {
-                match self {
-                    $(Stage::$variant => $band,)+
-                }
-            }
-        }
-    };
-}
-
-stages! {
-    /// No violation; value = weighted mean of the enabled normalized objectives.
-    Valid = 0, "valid", Band::half_open(0.0, 1e3);
-    /// Hard f5 limit: maximum actuator torque.
-    ActuatorTorque = 1, "actuator_torque", Band::half_open(1e3, 1e4);
-    /// Design optimization (§7) found no section with `f_ms ≤ f_lim`.
-    DesignYieldStrength = 2, "design_yield_strength", Band::half_open(1e5, 4e5);
-    /// Material stress above its limit (design optimization off).
-    MaterialStress = 3, "material_stress", Band::half_open(3e5, 4e5);
-    /// Every feasible §7 section collides (enlarged capsules).
-    DesignSelfCollision = 4, "design_self_collision", Band::half_open(4e5, 8e5);
-    /// NaN inside the §7 design optimization.
-    DesignError = 5, "design_error", Band::constant(9.9e5);
-    /// Hard f1 limit: detection torque.
-    DetectionTorque = 6, "detection_torque", Band::half_open(2e6, 3e6);
-    /// Hard f2 limit: clamping angle.
-    ClampingAngle = 7, "clamping_angle", Band::half_open(3e6, 4e6);
-    /// Hard f3 limit: clamping distance.
-    ClampingDistance = 8, "clamping_distance", Band::half_open(4e6, 5e6);
-    /// Hard position-error limit.
-    PositionError = 9, "position_error", Band::half_open(5e6, 6e6);
-    /// Hard condition-number limit.
-    Condition = 10, "condition", Band::half_open(6e6, 1e7);
-    /// Obstacle penetration on the trajectory.
-    TrajObstacle = 11, "traj_obstacle", Band::half_open(1.2e7, 2e7);
-    /// Installation space left on the trajectory.
-    TrajInstallationSpace = 12, "traj_installation_space", Band::half_open(2e7, 3e7);
-    /// Self-collision on the trajectory.
-    TrajSelfCollision = 13, "traj_self_collision", Band::half_open(3e7, 4e7);
-    /// Joint jump against the prediction (§2.4).
-    TrajConfigurationJump = 14, "traj_configuration_jump", Band::half_open(4e7, 5e7);
-    /// Joint acceleration limit.
-    TrajJointAcceleration = 15, "traj_joint_acceleration", Band::half_open(5e7, 6e7);
-    /// Joint velocity limit.
-    TrajJointVelocity = 16, "traj_joint_velocity", Band::half_open(6e7, 7e7);
-    /// Joint span limit on the trajectory (max − min).
-    TrajJointRange = 17, "traj_joint_range", Band::half_open(8e7, 9e7);
-    /// A joint constant over the trajectory.
-    TrajInactiveJoint = 18, "traj_inactive_joint", Band::constant(1e8);
-    /// `cond(J_q,x leg rows)` above its limit on the trajectory.
-    TrajLegSingularity = 19, "traj_leg_singularity", Band::half_open(4e8, 5e8);
-    /// `cond(Φ_q,i)` above its limit on the trajectory.
-    TrajIkSingularity = 20, "traj_ik_singularity", Band::constant(5e8);
-    /// `cond(J_qa_x) > 1e12` on the trajectory.
-    TrajActuationSingularity = 21, "traj_actuation_singularity", Band::open(5e8, 6e8);
-    /// Trajectory IK failed.
-    TrajIkFailed = 22, "traj_ik_failed", Band::half_open(6e8, 1e9);
-    /// Obstacle penetration at the reference points.
-    RefObstacle = 23, "ref_obstacle", Band::half_open(1e9, 2e9);
-    /// Installation space left at the reference points.
-    RefInstallationSpace = 24, "ref_installation_space", Band::half_open(2e9, 3e9);
-    /// Self-collision at the reference points.
-    RefSelfCollision = 25, "ref_self_collision", Band::half_open(3e9, 3.5e9);
-    /// The mode does not match the `assembly` option (§2.3).
-    RefAssemblyMode = 26, "ref_assembly_mode", Band::half_open(5.4e9, 5.5e9);
-    /// Circular joint span limit at the reference points.
-    RefJointRange = 27, "ref_joint_range", Band::half_open(6e9, 7e9);
-    /// Hard position-error limit at the reference points.
-    RefPositionError = 28, "ref_position_error", Band::half_open(7e9, 7.5e9);
-    /// Hard condition-number limit at the reference points.
-    RefCondition = 29, "ref_condition", Band::half_open(7.5e9, 8e9);
-    /// `cond(J_qa_x) > 1e12` at reference points.
-    RefActuationSingularity = 30, "ref_actuation_singularity", Band::half_open(8e9, 9e9);
-    /// `cond(Φ_q,i) > 1e5` at reference points.
-    RefLegSingularity = 31, "ref_leg_singularity", Band::half_open(9e9, 1e10);
-    /// IK failed at some reference points.
-    RefIkFailed = 32, "ref_ik_failed", Band::closed(1e10, 9.5e10);
-    /// IK failed with `cond(Φ_q,i) > 1e10` at every attempted point.
-    RefIkAllSingular = 33, "ref_ik_all_singular", Band::constant(9.9e10);
-    /// A platform coupling point out of reach of its leg.
-    RefCouplingUnreachable = 34, "ref_coupling_unreachable", Band::half_open(1e11, 1e12);
-    /// The legs cannot bridge base and platform radii.
-    RefLegTooShort = 35, "ref_leg_too_short", Band::half_open(1e12, 1e13);
-    /// Conic base (G4, G8) elevation within 5° of 0, 90° or 180°.
-    ParamConicBaseNearAxis = 36, "param_conic_base_near_axis", Band::half_open(1e13, 1.5e13);
-    /// Conic base elevation above its limit.
-    ParamConicBaseElevation = 37, "param_conic_base_elevation", Band::half_open(1.5e13, 2e13);
-    /// Effective base radius outside its absolute limits.
-    ParamBaseSize = 38, "param_base_size", Band::half_open(3e13, 4e13);
-    /// Effective platform radius outside its absolute limits.
-    ParamPlatformSize = 39, "param_platform_size", Band::half_open(4e13, 5e13);
-    /// A link segment shorter than the minimum joint distance.
-    ParamMinJointDistance = 40, "param_min_joint_distance", Band::half_open(5e13, 6e13);
-    /// Base tilt above its limit.
-    ParamBaseTilt = 41, "param_base_tilt", Band::half_open(6e13, 7e13);
-    /// Leg reach above its limit.
-    ParamChainLength = 42, "param_chain_length", Band::half_open(7e13, 8e13);
-    /// Platform/base radius ratio above its limit.
-    ParamPlatformBaseRatio = 43, "param_platform_base_ratio", Band::half_open(8e13, 9e13);
-    /// Mirrored legs with `Σ|d|/Σ|a| < 0.05` (mirror without effect).
-    ParamMirrorRatio = 44, "param_mirror_ratio", Band::half_open(9e13, 1e14);
-    /// Wrong length, non-finite values or bound excursions of `p` (§1.7).
-    InvalidInput = 45, "invalid_input", Band::constant(1e14);
-    /// NaN or failed factorization; value = top of the group where it occurred.
-    NumericError = 46, "numeric_error", Band::closed(1e7, 1e14);
-}
-
-impl Stage {
-    /// The wire code 0 ..= 46.
-    pub const fn code(self) -> u8 {
-        self as u8
-    }
-
-    /// The stage of a wire code, `None` outside 0 ..= 46.
-    pub fn from_code(code: u8) -> Option<Stage> {
-        Stage::ALL.get(usize::from(code)).copied()
-    }
-
-    /// The stage of a JSON name, `None` if unknown.
-    pub fn from_name(name: &str) -> Option<Stage> {
-        Stage::ALL.into_iter().find(|s| s.name() == name)
-    }
-
-    /// `true` only for [`Stage::Valid`].
-    pub const fn is_valid(self) -> bool {
-        matches!(self, Stage::Valid)
-    }
-}
-
-impl fmt::Display for Stage {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// A name that is not one of the stages of SPEC.md §5.2.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown stage `{0}`")]
-pub struct UnknownStage(pub String);
-
-impl FromStr for Stage {
-    type Err = UnknownStage;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Stage::from_name(s).ok_or_else(|| UnknownStage(s.to_string()))
-    }
-}
-
-/// The evaluation group in which a `numeric_error` occurred; the penalty is the top of the group's
-/// bands (SPEC.md §5.1, §5.2 code 46).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum NumericErrorGroup {
-    /// Input check and parameter checks (groups 1–2): 1e14.
-    InputOrParameters,
-    /// Reference points (group 3): 1e13.
-    ReferencePoints,
-    /// Trajectory (group 4): 1e9.
-    Trajectory,
-    /// Post-trajectory checks and objectives (group 5): 1e7.
-    PostTrajectory,
-}
-
-impl NumericErrorGroup {
-    /// The penalty value of a numeric error in this group.
-    pub const fn fval(self) -> f64 {
-        match self {
-            NumericErrorGroup::InputOrParameters => 1e14,
-            NumericErrorGroup::ReferencePoints => 1e13,
-            NumericErrorGroup::Trajectory => 1e9,
-            NumericErrorGroup::PostTrajectory => 1e7,
-        }
-    }
-}
+pub use prfit_vocab::stage::{Band, N_STAGES, NumericErrorGroup, Stage, UnknownStage};
 
 /// The outcome of the hierarchical constraints: a stage and its penalty value `fval` inside the
-/// stage's band (SPEC.md §5.2).
+/// stage's band (docs/model.md §5.2).
 ///
 /// Built only by the per-stage constructors, which evaluate the "value" column and clamp it into
 /// the band ([`Band::clamp`]): inputs that do not describe a violation give the band's lower end,
@@ -311,12 +30,12 @@ pub struct Penalty {
     value: f64,
 }
 
-/// `1 − k/N_t` (SPEC.md §5.2).
+/// `1 − k/N_t` (docs/model.md §5.2).
 fn fail_ratio(sample: usize, n_samples: usize) -> f64 {
     1.0 - sample as f64 / n_samples as f64
 }
 
-/// `n/N` (SPEC.md §5.2); NaN for `N = 0` (clamped to the band top).
+/// `n/N` (docs/model.md §5.2); NaN for `N = 0` (clamped to the band top).
 fn fraction(n: usize, total: usize) -> f64 {
     n as f64 / total as f64
 }
@@ -340,7 +59,7 @@ impl Penalty {
         self.value
     }
 
-    /// Code 0: the weighted mean of the enabled normalized objectives (each ≤ 999.999, SPEC.md §5.3).
+    /// Code 0: the weighted mean of the enabled normalized objectives (each ≤ 999.999, docs/model.md §5.3).
     pub fn valid(aggregate: f64) -> Self {
         Self::banded(Stage::Valid, aggregate)
     }
@@ -593,107 +312,77 @@ mod tests {
     use super::*;
 
     /// Every constructor except `valid` and `numeric_error`, fed with one scalar (counts and
-    /// ratios derived from it).
+    /// ratios derived from it), in code order.
     fn all_penalties(x: f64) -> Vec<Penalty> {
         // Sample index and counts from x: 0, small, equal to N and beyond N (N = 561).
         let n = 561usize;
         let k = if x.is_finite() && x >= 0.0 { (x.min(1e6)) as usize } else { 0 };
         let c = k.min(n);
-        vec![
-            Penalty::actuator_torque(x),
-            Penalty::design_yield_strength(x),
+        let scalar: [fn(f64) -> Penalty; 24] = [
+            Penalty::actuator_torque,
+            Penalty::design_yield_strength,
+            Penalty::design_self_collision,
+            Penalty::detection_torque,
+            Penalty::clamping_angle,
+            Penalty::clamping_distance,
+            Penalty::position_error,
+            Penalty::condition,
+            Penalty::traj_obstacle,
+            Penalty::traj_installation_space,
+            Penalty::traj_self_collision,
+            Penalty::traj_joint_acceleration,
+            Penalty::traj_joint_velocity,
+            Penalty::traj_joint_range,
+            Penalty::ref_obstacle,
+            Penalty::ref_installation_space,
+            Penalty::ref_self_collision,
+            Penalty::ref_joint_range,
+            Penalty::ref_position_error,
+            Penalty::ref_coupling_unreachable,
+            Penalty::ref_leg_too_short,
+            Penalty::param_conic_base_near_axis,
+            Penalty::param_base_size,
+            Penalty::param_platform_size,
+        ];
+        // Trajectory fail ratios (sample k of n) and reference-point fractions (c of n).
+        let sampled: [fn(usize, usize) -> Penalty; 4] = [
+            Penalty::traj_configuration_jump,
+            Penalty::traj_leg_singularity,
+            Penalty::traj_actuation_singularity,
+            Penalty::traj_ik_failed,
+        ];
+        let counted: [fn(usize, usize) -> Penalty; 4] = [
+            Penalty::ref_condition,
+            Penalty::ref_actuation_singularity,
+            Penalty::ref_leg_singularity,
+            Penalty::ref_ik_failed,
+        ];
+        let constants: [fn() -> Penalty; 5] = [
+            Penalty::design_error,
+            Penalty::traj_inactive_joint,
+            Penalty::traj_ik_singularity,
+            Penalty::ref_ik_all_singular,
+            Penalty::invalid_input,
+        ];
+        // Ratios against a limit, the mirror ratio, the count of wrong assembly modes.
+        let others = [
             Penalty::material_stress(x, 0.5),
-            Penalty::design_self_collision(x),
-            Penalty::design_error(),
-            Penalty::detection_torque(x),
-            Penalty::clamping_angle(x),
-            Penalty::clamping_distance(x),
-            Penalty::position_error(x),
-            Penalty::condition(x),
-            Penalty::traj_obstacle(x),
-            Penalty::traj_installation_space(x),
-            Penalty::traj_self_collision(x),
-            Penalty::traj_configuration_jump(k, n),
-            Penalty::traj_joint_acceleration(x),
-            Penalty::traj_joint_velocity(x),
-            Penalty::traj_joint_range(x),
-            Penalty::traj_inactive_joint(),
-            Penalty::traj_leg_singularity(k, n),
-            Penalty::traj_ik_singularity(),
-            Penalty::traj_actuation_singularity(k, n),
-            Penalty::traj_ik_failed(k, n),
-            Penalty::ref_obstacle(x),
-            Penalty::ref_installation_space(x),
-            Penalty::ref_self_collision(x),
-            Penalty::ref_assembly_mode(k),
-            Penalty::ref_joint_range(x),
-            Penalty::ref_position_error(x),
-            Penalty::ref_condition(c, n),
-            Penalty::ref_actuation_singularity(c, n),
-            Penalty::ref_leg_singularity(c, n),
-            Penalty::ref_ik_failed(c, n),
-            Penalty::ref_ik_all_singular(),
-            Penalty::ref_coupling_unreachable(x),
-            Penalty::ref_leg_too_short(x),
-            Penalty::param_conic_base_near_axis(x),
             Penalty::param_conic_base_elevation(x, 0.5),
-            Penalty::param_base_size(x),
-            Penalty::param_platform_size(x),
             Penalty::param_min_joint_distance(x, 0.05),
             Penalty::param_base_tilt(x, 0.3),
             Penalty::param_chain_length(x, 2.0),
             Penalty::param_platform_base_ratio(x, 0.8),
             Penalty::param_mirror_ratio(x),
-            Penalty::invalid_input(),
-        ]
-    }
-
-    #[test]
-    fn codes_names_round_trip() {
-        assert_eq!(Stage::ALL.len(), 47);
-        for (c, s) in Stage::ALL.into_iter().enumerate() {
-            assert_eq!(usize::from(s.code()), c);
-            assert_eq!(Stage::from_code(s.code()), Some(s));
-            assert_eq!(Stage::from_name(s.name()), Some(s));
-            assert_eq!(s.to_string().parse::<Stage>().unwrap(), s);
-        }
-        assert_eq!(Stage::from_code(47), None);
-        assert!("traj_ik_fail".parse::<Stage>().is_err());
-        let names: Vec<_> = Stage::ALL.iter().map(|s| s.name()).collect();
-        assert_eq!(names[0], "valid");
-        assert_eq!(names[22], "traj_ik_failed");
-        assert_eq!(names[26], "ref_assembly_mode");
-        assert_eq!(names[35], "ref_leg_too_short");
-        assert_eq!(names[36], "param_conic_base_near_axis");
-        assert_eq!(&names[44..], ["param_mirror_ratio", "invalid_input", "numeric_error"]);
-        let mut sorted = names.clone();
-        sorted.sort_unstable();
-        sorted.dedup();
-        assert_eq!(sorted.len(), 47, "names are unique");
-        assert!(Stage::Valid.is_valid() && !Stage::ActuatorTorque.is_valid());
-    }
-
-    #[test]
-    fn bands_are_disjoint_and_ordered_by_code() {
-        // design_yield_strength (design opt. on) and material_stress (off) are alternatives that
-        // share [3e5, 4e5); numeric_error reuses group tops. Every other pair is strictly ordered.
-        let alternatives = |a: Stage, b: Stage| {
-            matches!((a, b), (Stage::DesignYieldStrength, Stage::MaterialStress))
-                || a == Stage::NumericError
-                || b == Stage::NumericError
-        };
-        for (i, a) in Stage::ALL.into_iter().enumerate() {
-            let ba = a.band();
-            assert!(ba.min_value() <= ba.max_value(), "{a}");
-            assert!(ba.contains(ba.min_value()) && ba.contains(ba.max_value()), "{a}");
-            for b in Stage::ALL[i + 1..].iter().copied().filter(|&b| !alternatives(a, b)) {
-                assert!(ba.max_value() < b.band().min_value(), "{a} vs {b}");
-            }
-        }
-        assert!(!Stage::TrajActuationSingularity.band().contains(5e8));
-        assert!(Stage::RefIkFailed.band().contains(9.5e10));
-        assert!(!Stage::Valid.band().contains(1e3) && !Stage::Valid.band().contains(f64::NAN));
-        assert!(Stage::DesignError.band().is_constant());
+            Penalty::ref_assembly_mode(k),
+        ];
+        let mut all: Vec<Penalty> = (scalar.map(|f| f(x)).into_iter())
+            .chain(sampled.map(|f| f(k, n)))
+            .chain(counted.map(|f| f(c, n)))
+            .chain(constants.map(|f| f()))
+            .chain(others)
+            .collect();
+        all.sort_by_key(|p| p.stage().code());
+        all
     }
 
     #[test]
@@ -774,7 +463,10 @@ mod tests {
         assert!(close(Penalty::traj_self_collision(0.01).value(), 3.5e7));
         assert!(close(Penalty::traj_configuration_jump(5, 10).value(), 4.5e7));
         // k = 0 gives FR = 1, i.e. the excluded upper end: the largest value below it.
-        assert_eq!(Penalty::traj_configuration_jump(0, 10).value(), next_down(5e7));
+        assert_eq!(
+            Penalty::traj_configuration_jump(0, 10).value(),
+            Stage::TrajConfigurationJump.band().max_value()
+        );
         assert!(close(Penalty::traj_joint_velocity(2.0).value(), 6.5e7));
         assert!(close(Penalty::traj_joint_range(1.3).value(), 8.5e7));
         assert!(close(Penalty::traj_leg_singularity(140, 560).value(), 4.75e8));

@@ -1,4 +1,4 @@
-//! Group 4 of the pipeline (SPEC.md §5.1): the trajectory of one surviving mode.
+//! Group 4 of the pipeline (docs/model.md §5.1): the trajectory of one surviving mode.
 //!
 //! 1. Trajectory IK with per-sample monitoring of codes 22, 21, 20, 19, 14: the first sample with
 //!    an event decides, on the same sample the most severe event (§2.4).
@@ -12,18 +12,19 @@
 
 use nalgebra::Vector6;
 
-use super::pipeline::{ModeValues, Particle, max_reached};
-use super::reference::{geometry_verdict, installation_excess, nan_max, obstacle_depth};
+use super::geometry::{GeometryChecks, geometry_verdict, installation_excess, obstacle_depth};
+use super::particle::{ModeValues, Particle};
+use super::samples::sample_geometry;
 use super::stage::{NumericErrorGroup, Penalty};
 use super::workspace::{TrajectoryFrame, Workspace};
 use crate::collision::{CollisionMeasure, CollisionPoints};
 use crate::kinematics::assembly::AssemblyMode;
-use crate::kinematics::{FrameMotion, LegFrames, TrajEvent, TrajEvents, leg_fk};
-use crate::math::Pose;
+use crate::kinematics::{FrameMotion, LegFrames, TrajEvent, TrajEvents};
+use crate::math::fold::{max_ignoring_nan, max_propagating_nan};
 use crate::task::limits::INACTIVE_JOINT_TOLERANCE;
 
 /// The numeric error of this group (penalty 1e9).
-pub(super) fn numeric() -> Penalty {
+fn numeric() -> Penalty {
     Penalty::numeric_error(NumericErrorGroup::Trajectory)
 }
 
@@ -47,17 +48,7 @@ pub(super) fn mode_trajectory(
     geometry_checks(pt, ws, v)
 }
 
-/// The end-effector motion of sample `k` in frame 0 (a points-only task: IK point k at rest).
-#[inline]
-pub(super) fn sample_motion(pt: &Particle<'_>, ws: &Workspace, k: usize) -> FrameMotion {
-    if pt.task.is_points_only() {
-        FrameMotion { x: ws.ik_x[k], ..FrameMotion::default() }
-    } else {
-        ws.trajectory[k]
-    }
-}
-
-/// Transforms the task trajectory into frame 0 once per particle (SPEC.md §4.1 last bullet);
+/// Transforms the task trajectory into frame 0 once per particle (docs/model.md §4.1 last bullet);
 /// the Euler angles of each sample are unwrapped next to the previous sample's.
 fn prepare_frame(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty> {
     match ws.trajectory_frame {
@@ -76,7 +67,7 @@ fn prepare_frame(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty> {
     Ok(())
 }
 
-/// Trajectory IK of `mode` from its solution at the first key pose (SPEC.md §2.4), storing the
+/// Trajectory IK of `mode` from its solution at the first key pose (docs/model.md §2.4), storing the
 /// joint states of every sample before the first event. Returns `max_k cond(J_qa_x)` and the
 /// largest position error over the samples; the first event is its penalty (codes 22, 21, 20,
 /// 19, 14, or `numeric_error`).
@@ -103,8 +94,8 @@ pub(super) fn follow(
             return Err(penalty);
         }
         let Some(jac) = state.jac.as_ref() else { return Err(numeric()) };
-        cond_max = nan_max(cond_max, state.cond);
-        pe_max = nan_max(pe_max, jac.position_error() * pt.encoder_scale);
+        cond_max = max_propagating_nan(cond_max, state.cond);
+        pe_max = max_propagating_nan(pe_max, jac.position_error() * pt.encoder_scale);
         let s = &mut ws.samples;
         s.q[k] = state.q;
         for i in 0..6 {
@@ -119,7 +110,7 @@ pub(super) fn follow(
     Ok((cond_max, pe_max))
 }
 
-/// The penalty of the most severe event of sample `k` of `n` (SPEC.md §5.2 codes 22, 21, 20, 19,
+/// The penalty of the most severe event of sample `k` of `n` (docs/model.md §5.2 codes 22, 21, 20, 19,
 /// 14), `None` without events.
 fn event_penalty(events: TrajEvents, k: usize, n: usize) -> Option<Penalty> {
     Some(match events.most_severe()? {
@@ -153,7 +144,7 @@ pub(super) fn store_points(
     Ok(())
 }
 
-/// Codes 18 … 15 from the stored joint arrays (SPEC.md §4.3): a joint constant over the
+/// Codes 18 … 15 from the stored joint arrays (docs/model.md §4.3): a joint constant over the
 /// trajectory (option, not for points-only tasks), joint spans max − min against the allowed span
 /// of the joint kind, joint velocities and accelerations against their limits.
 fn joint_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Result<(), Penalty> {
@@ -168,9 +159,12 @@ fn joint_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Result
                 lo[i][j] = lo[i][j].min(q);
                 hi[i][j] = hi[i][j].max(q);
                 let kind = pt.kinds[j];
-                velocity = nan_max(velocity, s.qd[k][i][j].abs() / limits.joint_velocity.for_kind(kind));
-                acceleration =
-                    nan_max(acceleration, s.qdd[k][i][j].abs() / limits.joint_acceleration.for_kind(kind));
+                velocity =
+                    max_propagating_nan(velocity, s.qd[k][i][j].abs() / limits.joint_velocity.for_kind(kind));
+                acceleration = max_propagating_nan(
+                    acceleration,
+                    s.qdd[k][i][j].abs() / limits.joint_acceleration.for_kind(kind),
+                );
             }
         }
     }
@@ -200,7 +194,7 @@ fn joint_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Result
     }
     v.traj_span_ratio = ratio;
     v.traj_span_critical = critical;
-    v.joint_range_ratio = max_reached(v.joint_range_ratio, ratio);
+    v.joint_range_ratio = max_ignoring_nan(v.joint_range_ratio, ratio);
     if ratio > 1.0 {
         return Err(Penalty::traj_joint_range(ratio));
     }
@@ -215,29 +209,10 @@ fn joint_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Result
     Ok(())
 }
 
-/// The configuration of stored sample `k`: leg frames (leg base frames) and the collision points
-/// in frame 0.
-pub(super) fn sample_geometry(
-    pt: &Particle<'_>,
-    ws: &Workspace,
-    k: usize,
-    frames: &mut [LegFrames; 6],
-    points: &mut CollisionPoints,
-) -> FrameMotion {
-    let motion = sample_motion(pt, ws, k);
-    for i in 0..6 {
-        leg_fk(&pt.robot.legs[i], &ws.samples.q[k][i], &mut frames[i]);
-    }
-    let t_0_p = pt.robot.platform_pose(&Pose::from_xyz_euler(&motion.x));
-    points.set(&pt.robot, frames, &t_0_p);
-    motion
-}
-
-/// Codes 13, 12, 11 over all stored samples (SPEC.md §6.3, §4.2).
+/// Codes 13, 12, 11 over all stored samples (docs/model.md §6.3, §4.2).
 fn geometry_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Result<(), Penalty> {
     let options = pt.task.options();
-    let (collide, install, obstacles) =
-        (options.self_collision, ws.spaces.has_installation_space(), !ws.spaces.obstacles().is_empty());
+    let GeometryChecks { collide, install, obstacles } = GeometryChecks::of(options, &ws.spaces);
     if !(collide || install || obstacles) {
         return Ok(());
     }
@@ -251,10 +226,11 @@ fn geometry_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Res
             measure.add(&ws.collision.self_collision(&points));
         }
         if install {
-            excess = nan_max(excess, installation_excess(&ws.spaces, &pt.robot, &points, options));
+            excess =
+                max_propagating_nan(excess, installation_excess(&ws.spaces, &pt.robot, &points, options));
         }
         if obstacles {
-            depth = nan_max(depth, obstacle_depth(&ws.spaces, &ws.collision, &points));
+            depth = max_propagating_nan(depth, obstacle_depth(&ws.spaces, &ws.collision, &points));
         }
     }
     geometry_verdict(
@@ -266,4 +242,63 @@ fn geometry_checks(pt: &Particle<'_>, ws: &Workspace, v: &mut ModeValues) -> Res
         [Penalty::traj_self_collision, Penalty::traj_installation_space, Penalty::traj_obstacle],
         numeric(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluation::stage::Stage;
+    use crate::evaluation::testing::{
+        VALID, chosen_mode, custom_model, hrc_model, mode_after_trajectory, particle_with_modes,
+    };
+
+    /// A valid particle's chosen mode: every trajectory sample stored with finite joint states,
+    /// the sample values reached and within their limits.
+    #[test]
+    fn valid_mode_stores_every_sample() {
+        let model = hrc_model();
+        let n = model.task().trajectory().unwrap().len();
+        let index = chosen_mode(&model, &VALID[0]);
+        let m = mode_after_trajectory(&model, &VALID[0], index).expect("mode passes groups 3-4");
+        let s = &m.ws.samples;
+        assert_eq!(s.len, n);
+        let joints = s.q[..n].iter().chain(&s.qd[..n]).chain(&s.qdd[..n]);
+        assert!(joints.flatten().flatten().all(|x| x.is_finite()));
+        let v = &m.values;
+        assert!(v.sample_cond_max >= 1.0 && v.sample_cond_max.is_finite(), "{}", v.sample_cond_max);
+        assert!(v.sample_position_error_max > 0.0 && v.sample_position_error_max.is_finite());
+        assert!(v.traj_span_ratio > 0.0 && v.traj_span_ratio <= 1.0 && v.traj_span_critical > 0.0);
+        assert!(v.velocity_ratio <= 1.0 && v.acceleration_ratio <= 1.0);
+        assert!(v.joint_range_ratio >= v.traj_span_ratio);
+    }
+
+    /// A configuration-jump limit no step can meet ends the mode at sample 1 with the samples
+    /// before the event stored.
+    #[test]
+    fn first_event_ends_the_mode_and_keeps_earlier_samples() {
+        let model = custom_model(|d| d.limits.configuration_jump = 1e-12);
+        let n = model.task().trajectory().unwrap().len();
+        let mut ws = Workspace::new(&model);
+        let pt = particle_with_modes(&model, &VALID[0], &mut ws).expect("modes");
+        let index = chosen_mode(&hrc_model(), &VALID[0]);
+        let mode = *ws.assembly.modes().iter().find(|m| m.index == usize::from(index)).unwrap();
+        let mut v = ModeValues::new();
+        crate::evaluation::reference::mode_checks(&pt, &mut ws, &mode, &mut v).unwrap();
+        let e = mode_trajectory(&pt, &mut ws, &mode, &mut v).unwrap_err();
+        assert_eq!(e, Penalty::traj_configuration_jump(1, n));
+        assert_eq!(ws.samples.len, 1);
+        assert!(v.sample_cond_max.is_nan() && v.traj_span_ratio.is_nan(), "nothing after the event");
+    }
+
+    #[test]
+    fn most_severe_event_decides() {
+        assert_eq!(event_penalty(TrajEvents::EMPTY, 3, 10), None);
+        let mut events = TrajEvents::EMPTY;
+        events.insert(TrajEvent::ConfigurationJump);
+        assert_eq!(event_penalty(events, 3, 10), Some(Penalty::traj_configuration_jump(3, 10)));
+        events.insert(TrajEvent::IkFailed);
+        assert_eq!(event_penalty(events, 3, 10).map(|p| p.stage()), Some(Stage::TrajIkFailed));
+        events.insert(TrajEvent::NumericError);
+        assert_eq!(event_penalty(events, 3, 10), Some(numeric()));
+    }
 }

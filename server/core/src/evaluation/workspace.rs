@@ -1,4 +1,4 @@
-//! Per-thread scratch of the fitness pipeline (SPEC.md §10.2 rule 1): every buffer a particle
+//! Per-thread scratch of the fitness pipeline (docs/model.md §10.2 rule 1): every buffer a particle
 //! needs, sized once for one [`Model`] by [`Workspace::new`] and reset per particle, so that
 //! [`super::evaluate`] performs no heap allocation after construction.
 //!
@@ -10,21 +10,20 @@ use nalgebra::{Matrix3, Vector6};
 use super::design::SectionAffine;
 use super::detection::DetectionKernel;
 use super::model::Model;
-use super::pipeline::ModeRecord;
-use super::reference::RefGeometry;
+use super::particle::ModeRecord;
 use super::selection::ModeSummary;
 use crate::collision::{CollisionModel, DistanceRange, F3Distance, MAX_INTER_LEG_PAIRS, MAX_PAIRS};
-use crate::dynamics::Wrench;
+use crate::dynamics::{LegState, Wrench};
 use crate::kinematics::assembly::{MAX_MODES, MAX_TRACKS};
 use crate::kinematics::{AssemblyWorkspace, FrameMotion, TrajIkState};
 use crate::math::Pose;
-use crate::memory::{AllocError, bytes_of, try_vec, try_with_capacity};
+use crate::memory::{AllocError, MemoryNeed, bytes_of, try_vec, try_with_capacity};
 use crate::task::{Spaces, Task, WorldToBase};
 
 /// Joint angles (or rates) of all legs at one sample, `[leg][joint]`.
 pub(super) type Joints = [[f64; 6]; 6];
 
-/// Reference-point data of one leg track that every mode using the track shares (SPEC.md §2.3:
+/// Reference-point data of one leg track that every mode using the track shares (docs/model.md §2.3:
 /// per-leg checks run once per track and are composed per mode).
 #[derive(Clone, Debug)]
 pub(super) struct TrackData {
@@ -54,6 +53,56 @@ impl TrackData {
     }
 }
 
+/// Geometry at the IK points that depends on at most two legs' tracks, computed once per particle
+/// for every branch combination and composed per mode (docs/model.md §2.3, per-track checks):
+/// every §6.2 pair distance, and the installation-space excess and obstacle depth per leg track.
+#[derive(Clone, Debug)]
+pub(super) struct RefGeometry {
+    /// Whether the tables hold the current particle.
+    pub ready: bool,
+    /// Per pair the legs of its two bodies (`NOT_A_LEG` of `geometry` for base and platform bodies).
+    pub pair_legs: Vec<[u8; 2]>,
+    /// `d` of pair j at point k for the branches `(b₁, b₂)` of its bodies' legs:
+    /// index `(k·n_pairs + j)·4 + b₁ + 2b₂` (m).
+    pub pair_distance: Vec<f64>,
+    /// Installation excess of the base points (body 0) at point k (m).
+    pub base_excess: Vec<f64>,
+    /// Installation excess of the bodies 1..6 of track t at point k: index `k·12 + t` (m).
+    pub leg_excess: Vec<f64>,
+    /// Obstacle depth of the base and platform bodies at point k (m).
+    pub other_depth: Vec<f64>,
+    /// Obstacle depth of the leg bodies of track t at point k: index `k·12 + t` (m).
+    pub leg_depth: Vec<f64>,
+}
+
+impl RefGeometry {
+    /// Tables for `n_points` IK points, or the [`AllocError`].
+    pub(super) fn try_new(n_points: usize) -> Result<Self, AllocError> {
+        let (per_pair, per_track) = Self::table_lens(n_points);
+        Ok(Self {
+            ready: false,
+            pair_legs: try_with_capacity("pair legs", MAX_PAIRS)?,
+            pair_distance: try_vec("reference pair distances", per_pair, f64::NAN)?,
+            base_excess: try_vec("reference installation excess", n_points, 0.0)?,
+            leg_excess: try_vec("reference installation excess", per_track, 0.0)?,
+            other_depth: try_vec("reference obstacle depth", n_points, 0.0)?,
+            leg_depth: try_vec("reference obstacle depth", per_track, 0.0)?,
+        })
+    }
+
+    /// Heap bytes of the tables for `n_points` IK points.
+    pub(super) fn heap_bytes(n_points: usize) -> u64 {
+        let (per_pair, per_track) = Self::table_lens(n_points);
+        bytes_of::<[u8; 2]>(MAX_PAIRS) + bytes_of::<f64>(per_pair + 2 * n_points + 2 * per_track)
+    }
+
+    /// Lengths of the per-pair table (`n_points · MAX_PAIRS · 4` branch combinations) and of the
+    /// per-track tables (`n_points · MAX_TRACKS`).
+    fn table_lens(n_points: usize) -> (usize, usize) {
+        (n_points.saturating_mul(MAX_PAIRS * 4), n_points.saturating_mul(MAX_TRACKS))
+    }
+}
+
 /// Joint state of the current mode at every evaluated sample (trajectory samples, or the IK
 /// points of a points-only task).
 #[derive(Clone, Debug)]
@@ -78,9 +127,21 @@ impl SampleStore {
     fn heap_bytes(n: usize) -> u64 {
         3 * bytes_of::<Joints>(n)
     }
+
+    /// Leg states (`q`, `q̇`, `q̈` per leg) of stored sample `k`.
+    #[inline]
+    pub(super) fn states(&self, k: usize) -> [LegState; 6] {
+        std::array::from_fn(|i| LegState { q: self.q[k][i], qd: self.qd[k][i], qdd: self.qdd[k][i] })
+    }
+
+    /// Actuator rates `q̇_a` (joint 1 of every leg, rad/s) of stored sample `k`.
+    #[inline]
+    pub(super) fn actuator_rates(&self, k: usize) -> Vector6<f64> {
+        Vector6::from_fn(|i, _| self.qd[k][i][0])
+    }
 }
 
-/// Per-sample affine section decompositions of the dynamics results (SPEC.md §7.3) for the
+/// Per-sample affine section decompositions of the dynamics results (docs/model.md §7.3) for the
 /// design search of the current mode.
 #[derive(Clone, Debug)]
 pub(super) struct DesignStore {
@@ -152,7 +213,7 @@ pub(super) enum TrajectoryFrame {
     Failed,
 }
 
-/// Per-thread scratch of [`super::evaluate`] for one model (SPEC.md §10.2 rule 1): allocated once
+/// Per-thread scratch of [`super::evaluate`] for one model (docs/model.md §10.2 rule 1): allocated once
 /// by [`Workspace::new`], reset per particle; no warm start carries over between particles.
 #[derive(Clone, Debug)]
 pub struct Workspace {
@@ -160,7 +221,7 @@ pub struct Workspace {
     pub(super) dimension: usize,
     /// Model id the buffers were sized for.
     pub(super) model_id: u64,
-    /// Canonical structure name, the prefix of the particle seed (SPEC.md §2.2).
+    /// Canonical structure name, the prefix of the particle seed (docs/model.md §2.2).
     pub(super) structure_name: String,
     /// Task spaces in frame 0 of the current particle.
     pub(super) spaces: Spaces,
@@ -168,7 +229,7 @@ pub struct Workspace {
     pub(super) ik_x: Vec<[f64; 6]>,
     /// IK points in frame 0 as poses `T_0_E`.
     pub(super) ik_poses: Vec<Pose>,
-    /// Assembly modes and leg tracks (SPEC.md §2.3).
+    /// Assembly modes and leg tracks (docs/model.md §2.3).
     pub(super) assembly: AssemblyWorkspace,
     /// Per-track reference-point data (index [`crate::kinematics::track_id`]).
     pub(super) tracks: Vec<TrackData>,
@@ -176,7 +237,7 @@ pub struct Workspace {
     pub(super) ref_geometry: RefGeometry,
     /// Per IK point of the current mode: `(‖J‖_F‖J⁻¹‖_F, cond(J_qa_x))`, cond NaN until needed.
     pub(super) ref_cond: Vec<(f64, f64)>,
-    /// Collision model of the current particle (SPEC.md §6).
+    /// Collision model of the current particle (docs/model.md §6).
     pub(super) collision: CollisionModel,
     /// Collision model with the enlarged capsules of the §7 re-check.
     pub(super) design_collision: CollisionModel,
@@ -206,13 +267,13 @@ pub struct Workspace {
     pub(super) design: DesignStore,
     /// Angle scratch of the circular spans (one value per IK point).
     pub(super) angles: Vec<f64>,
-    /// f1 force directions and mode (SPEC.md §5.3).
+    /// f1 force directions and mode (docs/model.md §5.3).
     pub(super) kernel: DetectionKernel,
 }
 
 impl Workspace {
     /// `(assembly mode, stage)` of every mode evaluated for the last particle, ascending by
-    /// mode (SPEC.md §2.3, §5.5): which modes got how far, e.g. into the trajectory group.
+    /// mode (docs/model.md §2.3, §5.5): which modes got how far, e.g. into the trajectory group.
     pub fn mode_stages(&self) -> impl Iterator<Item = (u8, super::Stage)> + '_ {
         self.modes.iter().map(|m| (m.index, m.penalty.stage()))
     }
@@ -271,7 +332,21 @@ impl Workspace {
         })
     }
 
-    /// Bytes of one workspace for `task` (SPEC.md §10.2 rule 1), the sum over its buffers:
+    /// Memory `model` needs for `threads` evaluation threads (docs/model.md §10.2 rule 1): one
+    /// workspace per thread ([`Workspace::bytes_for`]) plus the model with its task. Check it with
+    /// [`crate::memory::MemoryBudget::check`] before evaluating.
+    pub fn memory_need(model: &Model, threads: usize) -> MemoryNeed {
+        let task = model.task();
+        MemoryNeed {
+            threads,
+            samples: task.trajectory().map_or(0, |t| t.len()),
+            ik_points: task.ik_points().len(),
+            workspace_bytes: Self::bytes_for(task),
+            model_bytes: size_of::<Model>() as u64 + task.heap_bytes(),
+        }
+    }
+
+    /// Bytes of one workspace for `task` (docs/model.md §10.2 rule 1), the sum over its buffers:
     ///
     /// * fixed: the struct itself, two collision models, `MAX_MODES` mode records and
     ///   summaries, the f3 and pair tables, the structure name and the task's shapes;
@@ -326,5 +401,161 @@ impl Workspace {
         self.summaries.clear();
         self.trajectory_frame = TrajectoryFrame::Pending;
         self.samples.len = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluation::testing::{VALID, custom_model, hrc_model};
+    use crate::evaluation::{Stage, evaluate};
+    use crate::memory::MemoryBudget;
+
+    /// Heap bytes of the buffers sized by the sample counts, from their capacities.
+    fn sample_buffer_bytes(ws: &Workspace) -> u64 {
+        let s = &ws.samples;
+        bytes_of::<Joints>(s.q.capacity() + s.qd.capacity() + s.qdd.capacity())
+            + bytes_of::<[[SectionAffine<Wrench>; 6]; 6]>(ws.design.cuts.capacity())
+            + bytes_of::<SectionAffine<Vector6<f64>>>(ws.design.tau.capacity())
+            + bytes_of::<SectionAffine<Matrix3<f64>>>(ws.design.mass.capacity())
+            + bytes_of::<FrameMotion>(ws.trajectory.capacity())
+    }
+
+    /// `bytes_for` charges exactly what the sample-sized buffers hold: the HRC task sampled at
+    /// 10 ms and at 5 ms (same IK points) differ by the capacities of those buffers.
+    #[test]
+    fn bytes_for_matches_the_buffers() {
+        let coarse = hrc_model();
+        let fine = custom_model(|d| d.trajectory.as_mut().unwrap().limits.ts = 0.005);
+        let (wc, wf) = (Workspace::new(&coarse), Workspace::new(&fine));
+        let n_points = coarse.task().ik_points().len();
+        assert_eq!(fine.task().ik_points().len(), n_points);
+        for (model, ws) in [(&coarse, &wc), (&fine, &wf)] {
+            let caps =
+                (ws.ik_x.capacity(), ws.ik_poses.capacity(), ws.angles.capacity(), ws.ref_cond.capacity());
+            assert_eq!(caps, (n_points, n_points, n_points, n_points));
+            assert_eq!(ws.tracks.len(), MAX_TRACKS);
+            assert!(ws.tracks.iter().all(|t| t.leg_singular.capacity() == n_points));
+            let n = model.task().trajectory().unwrap().len();
+            assert_eq!(
+                (ws.samples.q.capacity(), ws.design.cuts.capacity(), ws.trajectory.capacity()),
+                (n, n, n)
+            );
+            assert_eq!(Workspace::memory_need(model, 1).workspace_bytes, Workspace::bytes_for(model.task()));
+        }
+        assert!(fine.task().trajectory().unwrap().len() > coarse.task().trajectory().unwrap().len());
+        let charged = Workspace::bytes_for(fine.task()) - Workspace::bytes_for(coarse.task());
+        assert_eq!(charged, sample_buffer_bytes(&wf) - sample_buffer_bytes(&wc));
+    }
+
+    #[test]
+    fn fits_only_its_model_and_reset_forgets_the_particle() {
+        let (model, other) = (hrc_model(), custom_model(|d| d.trajectory = None));
+        let mut ws = Workspace::new(&model);
+        assert!(ws.fits(&model) && !ws.fits(&other));
+        assert_eq!(evaluate(&model, &VALID[0], &mut ws).stage, Stage::Valid);
+        assert!(!ws.modes.is_empty() && ws.modes.len() == ws.summaries.len());
+        assert!(ws.tracks.iter().any(|t| t.ready) && ws.samples.len > 0);
+        assert_eq!(ws.trajectory_frame, TrajectoryFrame::Ready);
+        ws.reset();
+        assert!(ws.modes.is_empty() && ws.summaries.is_empty() && ws.samples.len == 0);
+        assert!(ws.tracks.iter().all(|t| !t.ready) && !ws.ref_geometry.ready);
+        assert_eq!(ws.trajectory_frame, TrajectoryFrame::Pending);
+        // Another model's workspace is rebuilt by the pipeline, not misindexed.
+        let mut wrong = Workspace::new(&other);
+        assert_eq!(evaluate(&model, &VALID[0], &mut wrong).stage, Stage::Valid);
+        assert!(wrong.fits(&model));
+    }
+
+    #[test]
+    fn sample_states_and_actuator_rates() {
+        let mut store = SampleStore::try_new(2).unwrap();
+        for i in 0..6 {
+            for j in 0..6 {
+                let x = (10 * i + j) as f64;
+                (store.q[1][i][j], store.qd[1][i][j], store.qdd[1][i][j]) = (x, -x, 0.5 * x);
+            }
+        }
+        let states = store.states(1);
+        for i in 0..6 {
+            assert_eq!(
+                (states[i].q, states[i].qd, states[i].qdd),
+                (store.q[1][i], store.qd[1][i], store.qdd[1][i])
+            );
+        }
+        assert_eq!(store.actuator_rates(1), Vector6::from_fn(|i, _| -10.0 * i as f64));
+        assert_eq!(store.actuator_rates(0), Vector6::zeros());
+    }
+
+    /// `6-RUS:G6P4` on the HRC task sampled every `ts` seconds.
+    fn sampled_model(ts: &str) -> Model {
+        let ts: f64 = ts.parse().expect("sample time");
+        custom_model(|d| d.trajectory.as_mut().expect("HRC trajectory").limits.ts = ts)
+    }
+
+    #[test]
+    fn budget_grows_linearly_in_samples_and_threads() {
+        let needs: Vec<MemoryNeed> = ["0.01", "0.005", "0.001"]
+            .iter()
+            .map(|ts| Workspace::memory_need(&sampled_model(ts), 1))
+            .collect();
+        let (m, w): (Vec<i128>, Vec<i128>) =
+            needs.iter().map(|n| (n.samples as i128, n.workspace_bytes as i128)).unzip();
+        assert_eq!(m[0], 561, "docs/model.md §4.4 sample count");
+        assert!(m[0] < m[1] && m[1] < m[2]);
+        // w(M) = a + b·M once M exceeds the IK point count: equal slopes between the three tasks.
+        assert_eq!((w[1] - w[0]) * (m[2] - m[1]), (w[2] - w[1]) * (m[1] - m[0]));
+        let per_sample = (w[1] - w[0]) / (m[1] - m[0]);
+        assert!(per_sample > 5_000, "{per_sample} bytes per sample");
+        let model = sampled_model("0.01");
+        let one = Workspace::memory_need(&model, 1);
+        for threads in [2, 3, 8] {
+            let need = Workspace::memory_need(&model, threads);
+            assert_eq!(need.total() - one.total(), (threads as u64 - 1) * one.workspace_bytes);
+        }
+        assert!(one.model_bytes > 561 * 100 && one.model_bytes < one.workspace_bytes);
+    }
+
+    #[test]
+    fn small_task_fits_and_huge_task_is_refused_with_the_numbers() {
+        let small = Workspace::memory_need(&sampled_model("0.01"), 2);
+        MemoryBudget::new(64 << 20).check(small).unwrap();
+        let huge = Workspace::memory_need(&sampled_model("1e-5"), 2);
+        assert!(huge.samples > 500_000, "{huge:?}");
+        let e = MemoryBudget::new(1 << 30).check(huge).unwrap_err();
+        assert_eq!(e.need, huge);
+        let text = e.to_string();
+        for part in
+            [format!("{} trajectory samples", huge.samples), "2 threads".into(), "limit 1.1 GB".into()]
+        {
+            assert!(text.contains(&part), "{part:?} missing in {text}");
+        }
+    }
+
+    #[test]
+    fn workspace_buffers_match_the_formula() {
+        // The sample-sized stores dominate: their capacities are what the formula charges.
+        let model = sampled_model("0.001");
+        let ws = Workspace::new(&model);
+        let need = Workspace::memory_need(&model, 1);
+        let n = need.samples;
+        assert_eq!((ws.samples.q.capacity(), ws.design.cuts.capacity(), ws.trajectory.capacity()), (n, n, n));
+        assert_eq!(
+            ws.ref_geometry.pair_distance.capacity(),
+            need.ik_points * crate::collision::MAX_PAIRS * 4
+        );
+        let sample_bytes = 3 * bytes_of_slice(&ws.samples.q)
+            + bytes_of_slice(&ws.design.cuts)
+            + bytes_of_slice(&ws.design.tau)
+            + bytes_of_slice(&ws.design.mass)
+            + bytes_of_slice(&ws.trajectory);
+        assert!(
+            sample_bytes < need.workspace_bytes && need.workspace_bytes < sample_bytes + (4 << 20),
+            "{need:?}"
+        );
+    }
+
+    fn bytes_of_slice<T>(v: &Vec<T>) -> u64 {
+        crate::memory::bytes_of::<T>(v.capacity())
     }
 }

@@ -1,4 +1,4 @@
-//! Assembly modes at the IK points (SPEC.md §2.3): discovery of up to two IK branches per leg at
+//! Assembly modes at the IK points (docs/model.md §2.3): discovery of up to two IK branches per leg at
 //! the first point, per-leg tracks of every branch through the remaining points, recombination of
 //! the branches into deduplicated assembly modes with their index and elbow signs.
 //!
@@ -18,24 +18,37 @@ use super::leg_ik::{
 use crate::math::Pose;
 use crate::memory::{AllocError, bytes_of, try_vec};
 use crate::robot::{JointLimits, Robot};
-use crate::task::options::AssemblyFilter;
 
-/// Default number of random discovery starts `N_r` (`ik_random_starts`, SPEC.md §2.3).
+/// Which assembly modes a task admits (docs/model.md §2.3, paper §3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AssemblyFilter {
+    /// Every mode (default).
+    #[default]
+    All,
+    /// All elbow signs `s_i ∈ {+1, 0}`.
+    ElbowOut,
+    /// All elbow signs `s_i ∈ {−1, 0}`.
+    ElbowIn,
+    /// Signs `(+,−,+,−,+,−)` or the negation (0 matches both).
+    Alternating,
+}
+
+/// Default number of random discovery starts `N_r` (`ik_random_starts`, docs/model.md §2.3).
 pub const DEFAULT_IK_RANDOM_STARTS: usize = 30;
-/// Random restarts per leg IK at the first IK point (SPEC.md §2.2).
+/// Random restarts per leg IK at the first IK point (docs/model.md §2.2).
 pub const RESTARTS_FIRST_POINT: usize = 20;
-/// Random restarts per leg IK at the later IK points (SPEC.md §2.2).
+/// Random restarts per leg IK at the later IK points (docs/model.md §2.2).
 pub const RESTARTS_LATER_POINTS: usize = 15;
 /// Two leg solutions are different branches if some joint point differs by more than this
-/// fraction of `L_leg` (SPEC.md §2.3 step 2).
+/// fraction of `L_leg` (docs/model.md §2.3 step 2).
 pub const BRANCH_DISTANCE_RATIO: f64 = 0.05;
 /// Modes whose joint positions agree within this distance (m) at every point are duplicates
-/// (SPEC.md §2.3 step 4).
+/// (docs/model.md §2.3 step 4).
 pub const DUPLICATE_MODE_TOL: f64 = 1e-5;
-/// Elbow offsets `|(Q − F)·u_r|` up to this fraction of `L_leg` give the elbow sign 0 (SPEC.md §2.3).
+/// Elbow offsets `|(Q − F)·u_r|` up to this fraction of `L_leg` give the elbow sign 0 (docs/model.md §2.3).
 pub const ELBOW_SIGN_RATIO: f64 = 0.01;
 /// A failed IK is "all singular" when every failed attempt ended with `cond(Φ_q,i)` above this
-/// (`ref_ik_all_singular`, SPEC.md §5.2).
+/// (`ref_ik_all_singular`, docs/model.md §5.2).
 pub const IK_ALL_SINGULAR_COND: f64 = 1e10;
 /// Branches kept per leg.
 pub const MAX_BRANCHES: usize = 2;
@@ -53,7 +66,7 @@ pub const fn track_id(leg: usize, branch: usize) -> usize {
     MAX_BRANCHES * leg + branch
 }
 
-/// Options of the assembly-mode search (SPEC.md §2.2, §2.3).
+/// Options of the assembly-mode search (docs/model.md §2.2, §2.3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AssemblyOptions {
     /// Random discovery starts `N_r` after the zero start (`ik_random_starts`, default 30).
@@ -81,7 +94,7 @@ impl Default for AssemblyOptions {
 }
 
 /// Why a track stopped: its leg IK failed at `point` from the previous solution and all
-/// restarts; points `point..N` count as failed (SPEC.md §2.3 step 3).
+/// restarts; points `point..N` count as failed (docs/model.md §2.3 step 3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrackFailure {
     /// 0-based IK point index of the failure (≥ 1).
@@ -163,7 +176,7 @@ impl Track {
     }
 }
 
-/// One deduplicated assembly mode: a branch per leg (SPEC.md §2.3 steps 4–5).
+/// One deduplicated assembly mode: a branch per leg (docs/model.md §2.3 steps 4–5).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AssemblyMode {
     /// `assembly_mode = Σ b_i 2^(i−1)` (0..63).
@@ -174,7 +187,7 @@ pub struct AssemblyMode {
     /// Elbow sign `s_i` per leg at the first point.
     pub elbow_signs: [i8; 6],
     /// Legs whose elbow sign does not match the task's `assembly` filter (0 for `all`;
-    /// `ref_assembly_mode` uses `n_mismatch/6`, SPEC.md §5.2).
+    /// `ref_assembly_mode` uses `n_mismatch/6`, docs/model.md §5.2).
     pub n_mismatch: usize,
     /// First IK point (0-based) at which a leg of the mode failed; `None` if all points close.
     pub first_failed_point: Option<usize>,
@@ -212,7 +225,7 @@ impl AssemblyMode {
     }
 
     /// Whether the IK failed and every failed attempt at the failed point was singular
-    /// (`cond(Φ_q,i) > 1e10`, `ref_ik_all_singular`, SPEC.md §5.2).
+    /// (`cond(Φ_q,i) > 1e10`, `ref_ik_all_singular`, docs/model.md §5.2).
     #[inline]
     pub fn all_singular(&self) -> bool {
         self.first_failed_point.is_some() && self.failure_min_cond > IK_ALL_SINGULAR_COND
@@ -220,7 +233,7 @@ impl AssemblyMode {
 }
 
 /// Discovery found no solution for some leg at the first point: `ref_ik_failed` at all points
-/// (SPEC.md §2.3 step 1).
+/// (docs/model.md §2.3 step 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DiscoveryFailure {
     /// 1-based index of the first leg without any solution.
@@ -270,7 +283,7 @@ pub struct LegDiscovery {
     pub branch_distance: f64,
 }
 
-/// Preallocated storage of the assembly-mode search, reused across particles (SPEC.md §10.2).
+/// Preallocated storage of the assembly-mode search, reused across particles (docs/model.md §10.2).
 #[derive(Clone, Debug)]
 pub struct AssemblyWorkspace {
     n_points: usize,
@@ -374,7 +387,7 @@ impl AssemblyWorkspace {
     }
 
     /// Finds the assembly modes of `robot` at the IK points `points` (end-effector poses in
-    /// frame 0) for the particle seed `seed` ([`super::leg_ik::particle_seed`]) (SPEC.md §2.3).
+    /// frame 0) for the particle seed `seed` ([`super::leg_ik::particle_seed`]) (docs/model.md §2.3).
     /// Returns the number of distinct modes ([`Self::modes`]).
     ///
     /// 1. Discovery at point 1: start 0 solves every leg from zeros; starts 1..N_r draw leg 1
@@ -630,7 +643,7 @@ fn store_first(track: &mut Track, q: &[f64; 6], frames: &LegFrames) {
     track.solved = 1;
 }
 
-/// Elbow sign `s_i` of leg `leg` (0-based) with forward kinematics `frames` (SPEC.md §2.3):
+/// Elbow sign `s_i` of leg `leg` (0-based) with forward kinematics `frames` (docs/model.md §2.3):
 /// `Q` = distinct joint point other than `A_i`, `B_i` farthest from the line `A_iB_i` (ties: the
 /// first in chain order), `F` its foot, `u_r` the horizontal (⟂ `z_0`) unit vector from the axis
 /// `z_0` to `F` (to `A_i` if `F` is on the axis); `s_i = sign((Q − F)·u_r)` if
@@ -671,7 +684,7 @@ pub fn elbow_sign(robot: &Robot, leg: usize, frames: &LegFrames) -> i8 {
     if offset.abs() > ELBOW_SIGN_RATIO * dh.reach() { if offset > 0.0 { 1 } else { -1 } } else { 0 }
 }
 
-/// Number of legs whose elbow sign violates the `assembly` filter (SPEC.md §2.3): `all` → 0;
+/// Number of legs whose elbow sign violates the `assembly` filter (docs/model.md §2.3): `all` → 0;
 /// `elbow_out` → legs with `s_i = −1`; `elbow_in` → legs with `s_i = +1`; `alternating` → the
 /// fewer mismatches of `(+,−,+,−,+,−)` and its negation (0 matches both).
 pub fn filter_mismatch(filter: AssemblyFilter, signs: &[i8; 6]) -> usize {
@@ -693,12 +706,11 @@ pub fn filter_mismatch(filter: AssemblyFilter, signs: &[i8; 6]) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::case_a::{CASE_A_POSE, CASE_A_Q, case_a};
+    use crate::fixtures::robots::{CHAIN_STRUCTURES, assemble, chain_robot, frames_of, pose_path};
     use crate::kinematics::closure::closure_residual;
     use crate::kinematics::leg_fk::leg_fk;
     use crate::kinematics::leg_ik::particle_seed;
-    use crate::kinematics::test_robots::{
-        CASE_A_Q, CHAIN_STRUCTURES, assemble, case_a, case_a_pose, chain_robot, frames_of, pose_path,
-    };
 
     /// `n` IK points along the test path through `x0` (the first is `x0`).
     fn points_near(x0: &[f64; 6], n: usize) -> Vec<Pose> {
@@ -736,7 +748,7 @@ mod tests {
         out
     }
 
-    /// The invariants of SPEC.md §2.3 on a solved workspace.
+    /// The invariants of docs/model.md §2.3 on a solved workspace.
     fn check_modes(name: &str, robot: &Robot, points: &[Pose], ws: &AssemblyWorkspace) {
         let mut expected = 1;
         for leg in 0..6 {
@@ -792,7 +804,7 @@ mod tests {
     #[test]
     fn case_a_has_64_modes_including_the_reference_solution() {
         let robot = case_a();
-        let points = points_near(&case_a_pose(), 4);
+        let points = points_near(&CASE_A_POSE, 4);
         let mut ws = AssemblyWorkspace::new(points.len());
         let n = ws.solve(&robot, &points, particle_seed("6-RUS:G6P4", &[1.0]), &AssemblyOptions::default());
         assert_eq!(n, Ok(64));
@@ -803,7 +815,7 @@ mod tests {
             let signs = [0, 1].map(|b| ws.track(track_id(leg, b)).unwrap().elbow_sign());
             assert_eq!(signs, [1, -1], "leg {}", leg + 1);
         }
-        // The printed reference solution (SPEC.md §8.2) is one of the modes, with its elbow signs.
+        // The printed reference solution (docs/model.md §8.2) is one of the modes, with its elbow signs.
         let reference = frames_of(&robot, &CASE_A_Q);
         let mode = ws
             .modes()
@@ -818,7 +830,7 @@ mod tests {
             assert_eq!(mode.elbow_signs[i], elbow_sign(&robot, i, &reference[i]));
             assert_eq!(mode.branches[i], u8::from(mode.elbow_signs[i] < 0));
         }
-        // Index examples of SPEC.md §2.3: 0 = all out, 63 = all in, 42 = legs 2, 4, 6 in.
+        // Index examples of docs/model.md §2.3: 0 = all out, 63 = all in, 42 = legs 2, 4, 6 in.
         assert_eq!(ws.mode(0).unwrap().elbow_signs, [1; 6]);
         assert_eq!(ws.mode(63).unwrap().elbow_signs, [-1; 6]);
         assert_eq!(ws.mode(42).unwrap().elbow_signs, [1, -1, 1, -1, 1, -1]);
@@ -827,7 +839,7 @@ mod tests {
     #[test]
     fn assembly_filter_counts_mismatching_legs_per_mode() {
         let robot = case_a();
-        let points = points_near(&case_a_pose(), 2);
+        let points = points_near(&CASE_A_POSE, 2);
         let mut ws = AssemblyWorkspace::new(2);
         let seed = particle_seed("6-RUS:G6P4", &[2.0]);
         for (filter, m0, m63, m42, m21) in [
@@ -867,7 +879,7 @@ mod tests {
     #[test]
     fn results_are_deterministic_and_independent_of_workspace_reuse() {
         let a = case_a();
-        let pa = points_near(&case_a_pose(), 3);
+        let pa = points_near(&CASE_A_POSE, 3);
         let sa = particle_seed("6-RUS:G6P4", &[0.1, 0.2]);
         let b = chain_robot("6-RUUR:G6P2:mirror");
         let pb = points_near(&assemble(&b).unwrap().0, 6);
@@ -903,7 +915,7 @@ mod tests {
         let far = Pose::from_xyz_euler(&[0.0, 0.0, 3.0, 0.0, 0.0, 0.0]);
         let mut ws = AssemblyWorkspace::new(5);
         // Point 3 of 5 unreachable: every track stops there, points 3..5 fail in every mode.
-        let mut points = points_near(&case_a_pose(), 5);
+        let mut points = points_near(&CASE_A_POSE, 5);
         points[2] = far;
         assert_eq!(ws.solve(&robot, &points, seed, &options), Ok(64));
         for m in ws.modes() {
@@ -918,7 +930,7 @@ mod tests {
         }
         check_modes("Case A, point 3 unreachable", &robot, &points, &ws);
         // Only the last point unreachable: one failed point.
-        let mut points = points_near(&case_a_pose(), 5);
+        let mut points = points_near(&CASE_A_POSE, 5);
         points[4] = far;
         ws.solve(&robot, &points, seed, &options).unwrap();
         assert!(ws.modes().iter().all(|m| (m.first_failed_point, m.n_failed) == (Some(4), 1)));
@@ -935,7 +947,7 @@ mod tests {
         let mut short = robot.clone();
         short.legs[2].a = short.legs[2].a.map(|v| 0.2 * v);
         short.legs[2].d = short.legs[2].d.map(|v| 0.2 * v);
-        let points = points_near(&case_a_pose(), 5);
+        let points = points_near(&CASE_A_POSE, 5);
         let Err(AssemblyError::Discovery(f)) = ws.solve(&short, &points, seed, &options) else {
             panic!("discovery must fail")
         };
@@ -947,7 +959,7 @@ mod tests {
     #[test]
     fn identical_branches_collapse_into_one_mode() {
         let robot = case_a();
-        let points = points_near(&case_a_pose(), 3);
+        let points = points_near(&CASE_A_POSE, 3);
         let mut ws = AssemblyWorkspace::new(3);
         let options = AssemblyOptions { random_starts: 6, ..Default::default() };
         ws.solve(&robot, &points, particle_seed("6-RUS:G6P4", &[4.0]), &options).unwrap();

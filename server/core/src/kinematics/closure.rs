@@ -1,4 +1,4 @@
-//! Closure equations of the parallel robot (SPEC.md §2.1): the test residual "constr1" and the
+//! Closure equations of the parallel robot (docs/model.md §2.1): the test residual "constr1" and the
 //! velocity-level matrices `Φ_q,i`, `Φ_x,i` of each leg (frame 0). The 36×36 `Φ_q` is block
 //! diagonal and is only ever handled per leg.
 
@@ -8,13 +8,13 @@ use super::leg_fk::{LegFrames, leg_jacobian};
 use crate::math::{Pose, euler_xyz, skew};
 use crate::robot::Robot;
 
-/// `r_E_Bi = R_P_Eᵀ(r_P_Bi − r_P_E)`: coupling point `B_i` in the end-effector frame (m, SPEC.md §2.1).
+/// `r_E_Bi = R_P_Eᵀ(r_P_Bi − r_P_E)`: coupling point `B_i` in the end-effector frame (m, docs/model.md §2.1).
 #[inline]
 pub fn ee_coupling_point(robot: &Robot, leg: usize) -> Vector3<f64> {
     robot.t_p_e.rot.transpose() * (robot.platform_frames[leg].pos - robot.t_p_e.pos)
 }
 
-/// Closure residual of leg `leg` (0-based) at the end-effector pose `t_0_e` (SPEC.md §2.1):
+/// Closure residual of leg `leg` (0-based) at the end-effector pose `t_0_e` (docs/model.md §2.1):
 /// `[Φ_t,i; Φ_r,i]` with `Φ_t,i = r_0_Ci(q_i) − r_0_E − R_0_E r_E_Bi` (m) and
 /// `Φ_r,i = φ_XYZ(R_0_E(q_i)·R_0_E(x)ᵀ)` (rad), `R_0_E(q_i) = R_0_Ai R_Ai_Ci(q_i) R_P_Biᵀ R_P_E`.
 /// `frames` is the leg's forward kinematics in its base frame.
@@ -28,7 +28,7 @@ pub fn leg_closure_residual(robot: &Robot, leg: usize, t_0_e: &Pose, frames: &Le
 }
 
 /// Test residual "constr1" (`residual` of `prfit robot`): largest absolute entry of
-/// `[Φ_t,i; Φ_r,i]` over all legs (m and rad mixed, SPEC.md §2.1). NaN if any entry is NaN.
+/// `[Φ_t,i; Φ_r,i]` over all legs (m and rad mixed, docs/model.md §2.1). NaN if any entry is NaN.
 pub fn closure_residual(robot: &Robot, t_0_e: &Pose, frames: &[LegFrames; 6]) -> f64 {
     let mut m = 0.0_f64;
     for (i, f) in frames.iter().enumerate() {
@@ -43,7 +43,7 @@ pub fn closure_residual(robot: &Robot, t_0_e: &Pose, frames: &[LegFrames; 6]) ->
 }
 
 /// `Φ_q,i = [R_0_Ai J_t,i; R_0_Ai J_ω,i]` (frame 0; column j = `[z_j × (O_6 − O_j); z_j]`,
-/// SPEC.md §2.1) of leg `leg` (0-based) from its forward kinematics.
+/// docs/model.md §2.1) of leg `leg` (0-based) from its forward kinematics.
 #[inline]
 pub fn phi_q(robot: &Robot, leg: usize, frames: &LegFrames) -> Matrix6<f64> {
     rotate_twist_rows(&robot.base_frames[leg].rot, &leg_jacobian(frames))
@@ -58,9 +58,9 @@ pub(crate) fn rotate_twist_rows(r: &Matrix3<f64>, m: &Matrix6<f64>) -> Matrix6<f
     out
 }
 
-/// `Φ_x,i = [[−I₃, [r]× T(φ)], [0, −T(φ)]]` (SPEC.md §2.1) with `r = R_0_E r_E_Bi` (m, frame 0)
+/// `Φ_x,i = [[−I₃, [r]× T(φ)], [0, −T(φ)]]` (docs/model.md §2.1) with `r = R_0_E r_E_Bi` (m, frame 0)
 /// and `t = T(φ)` of the end-effector Euler angles. With `r = R_0_P r_P_Bi` and `T(φ_P)` it is the
-/// same matrix for platform coordinates (SPEC.md §2.5).
+/// same matrix for platform coordinates (docs/model.md §2.5).
 #[inline]
 pub fn phi_x(r: &Vector3<f64>, t: &Matrix3<f64>) -> Matrix6<f64> {
     let mut m = Matrix6::zeros();
@@ -73,8 +73,8 @@ pub fn phi_x(r: &Vector3<f64>, t: &Matrix3<f64>) -> Matrix6<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::robots::{closed_robots, frames_of};
     use crate::kinematics::leg_fk::leg_fk;
-    use crate::kinematics::test_robots::{closed_robots, frames_of};
     use crate::math::euler_xyz_matrix;
 
     #[test]

@@ -1,4 +1,4 @@
-//! Jacobians of the parallel robot and their condition numbers (SPEC.md §2.5).
+//! Jacobians of the parallel robot and their condition numbers (docs/model.md §2.5).
 //!
 //! Per leg `J_q,x,i = −Φ_q,i⁻¹Φ_x,i` (6×6 blocks of the 36×6 `J_q,x`); one LU of `Φ_q,i` per leg
 //! and sample serves every solve with it (velocities, accelerations, `J̇_q,x`, platform coordinates).
@@ -11,7 +11,7 @@ use crate::math::linalg::cond6;
 use crate::math::{Pose, euler_xyz_matrix};
 use crate::robot::Robot;
 
-/// Actuator position resolution `Δq_a = 7″` (rad) of the position-error measure (SPEC.md §2.5).
+/// Actuator position resolution `Δq_a = 7″` (rad) of the position-error measure (docs/model.md §2.5).
 pub const ACTUATOR_RESOLUTION: f64 = 7.0 / 3600.0 * std::f64::consts::PI / 180.0;
 
 /// Partial-pivot LU of one 6×6 leg block.
@@ -32,7 +32,7 @@ pub enum JacobianError {
 }
 
 /// `J_qa_x` from the leg blocks of `J_q,x` (or `J_P`): row 1 of each block = joint 1 of each leg
-/// (rows 1, 7, …, 31 of the 36×6 matrix); columns `[v_x, v_y, v_z, φ̇1, φ̇2, φ̇3]` (SPEC.md §2.5).
+/// (rows 1, 7, …, 31 of the 36×6 matrix); columns `[v_x, v_y, v_z, φ̇1, φ̇2, φ̇3]` (docs/model.md §2.5).
 #[inline]
 pub fn jacobian_qa_x(blocks: &[Matrix6<f64>; 6]) -> Matrix6<f64> {
     let mut m = Matrix6::zeros();
@@ -43,14 +43,14 @@ pub fn jacobian_qa_x(blocks: &[Matrix6<f64>; 6]) -> Matrix6<f64> {
 }
 
 /// Position error `e = ‖ |J_x_qa[1:3, :]|·Δq_a ‖₂` (m) with element-wise absolute values and
-/// `Δq_a` = [`ACTUATOR_RESOLUTION`] on every actuator (SPEC.md §2.5).
+/// `Δq_a` = [`ACTUATOR_RESOLUTION`] on every actuator (docs/model.md §2.5).
 #[inline]
 pub fn position_error(j_x_qa: &Matrix6<f64>) -> f64 {
     let e = Vector3::from_fn(|r, _| (0..6).map(|c| j_x_qa[(r, c)].abs()).sum::<f64>());
     e.norm() * ACTUATOR_RESOLUTION
 }
 
-/// Velocity-level kinematics of the robot at one sample (SPEC.md §2.1, §2.5), end-effector
+/// Velocity-level kinematics of the robot at one sample (docs/model.md §2.1, §2.5), end-effector
 /// coordinates `x = [r_0_E; φ]`, frame 0.
 #[derive(Clone, Debug)]
 pub struct PkmJacobians {
@@ -112,26 +112,26 @@ impl PkmJacobians {
         self.lu[leg].solve(rhs).unwrap_or_else(|| Matrix6::repeat(f64::NAN))
     }
 
-    /// `cond(J_qa_x) = σ_max/σ_min` (= `cond(J_x_qa)`, mixed m/rad, SPEC.md §2.5).
+    /// `cond(J_qa_x) = σ_max/σ_min` (= `cond(J_x_qa)`, mixed m/rad, docs/model.md §2.5).
     #[inline]
     pub fn cond(&self) -> f64 {
         cond6(&self.j_qa_x)
     }
 
-    /// `cond(Φ_q,i)` of leg `leg` (0-based; SPEC.md §2.4 step 5, §4.3).
+    /// `cond(Φ_q,i)` of leg `leg` (0-based; docs/model.md §2.4 step 5, §4.3).
     #[inline]
     pub fn cond_phi_q(&self, leg: usize) -> f64 {
         cond6(&self.phi_q[leg])
     }
 
-    /// `cond(J_q,x leg rows)` = condition number of the leg block `J_q,x,i` (SPEC.md §2.4 step 5).
+    /// `cond(J_q,x leg rows)` = condition number of the leg block `J_q,x,i` (docs/model.md §2.4 step 5).
     #[inline]
     pub fn cond_leg(&self, leg: usize) -> f64 {
         cond6(&self.j_qx[leg])
     }
 
     /// `J_qi_qa = J_q,x,i·J_x_qa`: actuator rates → all joint rates of leg `leg` (0-based),
-    /// coordinate-free (SPEC.md §2.5); `None` if `J_qa_x` is singular.
+    /// coordinate-free (docs/model.md §2.5); `None` if `J_qa_x` is singular.
     #[inline]
     pub fn j_qi_qa(&self, leg: usize) -> Option<Matrix6<f64>> {
         self.j_x_qa.map(|m| self.j_qx[leg] * m)
@@ -143,7 +143,7 @@ impl PkmJacobians {
         self.j_x_qa.as_ref().map_or(f64::INFINITY, position_error)
     }
 
-    /// Leg blocks of `J_P` (SPEC.md §2.5): the same Jacobian for the platform pose vector
+    /// Leg blocks of `J_P` (docs/model.md §2.5): the same Jacobian for the platform pose vector
     /// `x_P = [r_0_P; φ_P]` (with `r = R_0_P r_P_Bi`, `T(φ_P)`), reusing the stored LUs.
     pub fn platform_blocks(&self, robot: &Robot, x_p: &[f64; 6]) -> [Matrix6<f64>; 6] {
         let pose = Pose::from_xyz_euler(x_p);
@@ -164,28 +164,9 @@ fn leg_blocks(lu: &[Lu6; 6], r: &[Vector3<f64>; 6], t: &Matrix3<f64>) -> [Matrix
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::case_a::{CASE_A_POSE, CASE_A_Q, COND, J_QA_X, J_X_QA, POSITION_ERROR, case_a};
+    use crate::fixtures::robots::{closed_robots, frames_of, rel_err, solve_at};
     use crate::kinematics::motion::{FrameMotion, platform_motion};
-    use crate::kinematics::test_robots::{
-        CASE_A_Q, case_a, case_a_pose, closed_robots, frames_of, rel_err, solve_at,
-    };
-
-    const CASE_A_J_QA_X: [[f64; 6]; 6] = [
-        [3.43320638, -0.47326236, -3.55786001, 0.170977778, 0.223114809, 0.0696564849],
-        [3.31560785, -0.43830511, -3.37115747, -0.173087445, 0.178203348, -0.199196733],
-        [-2.81635416, 2.58096179, -2.05849416, -0.183352152, 0.0242914442, 0.258385234],
-        [-2.90769571, 2.66610851, -1.9091143, -0.00167106978, -0.129913003, -0.122932151],
-        [-2.64037938, -2.92676231, -1.58338231, -0.0111016744, -0.0396290544, 0.146619306],
-        [-2.63379781, -2.92054932, -1.62622385, 0.0890065497, 0.0153895328, -0.270154244],
-    ];
-
-    const CASE_A_J_X_QA: [[f64; 6]; 6] = [
-        [0.0234250488, 0.0997995851, -0.188597474, 0.0810956258, 0.112256104, -0.223906143],
-        [0.0387369862, -0.0492434434, 0.0925307584, 0.073949147, -0.189763703, -0.00184247789],
-        [-0.0874703193, -0.0945172976, 0.0696792352, -0.197027219, -0.189897901, 0.100376098],
-        [2.21991456, -2.30056184, -0.827782964, 0.807697224, -0.723758348, 0.716627823],
-        [0.901002311, -1.16704249, 4.71433021, -4.72473774, -5.09404775, 4.9870823],
-        [0.662100047, -0.696095119, 0.414748885, -0.407072689, 1.57153415, -1.58278472],
-    ];
 
     /// Printed to 9 significant digits: relative 1e-8 per entry covers the rounding.
     fn assert_printed(actual: &Matrix6<f64>, expected: &[[f64; 6]; 6], what: &str) {
@@ -200,15 +181,15 @@ mod tests {
     #[test]
     fn case_a_jacobians_match_reference() {
         let robot = case_a();
-        let x = case_a_pose();
+        let x = CASE_A_POSE;
         let q = solve_at(&robot, &x, &CASE_A_Q);
         let jac = PkmJacobians::new(&robot, &x, &frames_of(&robot, &q)).unwrap();
-        assert_printed(&jac.j_qa_x, &CASE_A_J_QA_X, "J_qa_x");
+        assert_printed(&jac.j_qa_x, &J_QA_X, "J_qa_x");
         let j_x_qa = jac.j_x_qa.unwrap();
-        assert_printed(&j_x_qa, &CASE_A_J_X_QA, "J_x_qa");
+        assert_printed(&j_x_qa, &J_X_QA, "J_x_qa");
         // cond = 73.3967, e = 3.83444e-5 m (6 digits: half a unit of the last digit).
-        assert!((jac.cond() - 73.3967).abs() <= 0.5e-4, "cond {}", jac.cond());
-        assert!((jac.position_error() - 3.83444e-5).abs() <= 0.5e-10, "e {}", jac.position_error());
+        assert!((jac.cond() - COND).abs() <= 0.5e-4, "cond {}", jac.cond());
+        assert!((jac.position_error() - POSITION_ERROR).abs() <= 0.5e-10, "e {}", jac.position_error());
         assert!((ACTUATOR_RESOLUTION - 3.3937e-5).abs() < 1e-9);
         // E = P in Case A: the platform blocks are the same.
         let jp = jac.platform_blocks(&robot, &x);
@@ -290,7 +271,7 @@ mod tests {
     #[test]
     fn singular_inputs_are_reported() {
         let robot = case_a();
-        let x = case_a_pose();
+        let x = CASE_A_POSE;
         let frames = frames_of(&robot, &CASE_A_Q);
         let mut bad = x;
         bad[2] = f64::NAN;

@@ -1,4 +1,4 @@
-//! Forward kinematics of one leg on its MDH chain (SPEC.md §1.2, §2.1).
+//! Forward kinematics of one leg on its MDH chain (docs/model.md §1.2, §2.1).
 //!
 //! All quantities are in the leg base frame `A_i` (= MDH frame 0).
 
@@ -49,7 +49,7 @@ pub fn leg_fk(dh: &LegDh, q: &[f64; 6], out: &mut LegFrames) {
     }
 }
 
-/// Geometric Jacobian of frame 6 (SPEC.md §2.1): column j = `[z_j × (O_6 − O_j); z_j]`,
+/// Geometric Jacobian of frame 6 (docs/model.md §2.1): column j = `[z_j × (O_6 − O_j); z_j]`,
 /// mapping `q̇` to `[v_O6; ω_6]` in the leg base frame.
 #[inline]
 pub fn leg_jacobian(frames: &LegFrames) -> Matrix6<f64> {
@@ -93,6 +93,34 @@ mod tests {
             let w = Vector3::new(rd[(2, 1)], rd[(0, 2)], rd[(1, 0)]);
             assert!((v - jac.fixed_view::<3, 1>(0, j)).norm() < 1e-8);
             assert!((w - jac.fixed_view::<3, 1>(3, j)).norm() < 1e-8);
+        }
+    }
+
+    /// 6-RUUR (`S6RRRRRR6V2`): U(2,3) at O2 = O3, z4 ∥ z3, U(4,5) at O4 = O5, z6 ∥ z5, and the
+    /// two reach conditions of its leg IK: with `w = O6 − d6·z6 − O2`, `w·z6 = a4 (x3·z6)` (|·| ≤ |a4|)
+    /// and `w·z3 − d4 = a6 (x5·z3)` (|·| ≤ |a6|), since z3 ⟂ z6 and x5 ⟂ z6.
+    #[test]
+    fn ruur_joint_geometry() {
+        use crate::math::SplitMix64;
+        let mut rng = SplitMix64::new(6);
+        for _ in 0..50 {
+            let v: [f64; 7] = std::array::from_fn(|_| rng.uniform(-0.8, 0.8));
+            let alpha2 = rng.uniform(0.0, std::f64::consts::FRAC_PI_2);
+            let dh = LegChain::Ruur.mdh(&[v[0], v[1], v[2], alpha2, 0.0, v[3], v[4], v[5]]);
+            let q: [f64; 6] = std::array::from_fn(|_| rng.uniform(-3.0, 3.0));
+            let mut f = LegFrames::default();
+            leg_fk(&dh, &q, &mut f);
+            let z = |j: usize| f.axis(j);
+            let x = |j: usize| f.rot[j].column(0).into_owned();
+            assert!((f.pos[3] - f.pos[2]).norm() < 1e-12 && (f.pos[5] - f.pos[4]).norm() < 1e-12);
+            assert!(z(4).cross(&z(3)).norm() < 1e-12 && z(6).cross(&z(5)).norm() < 1e-12);
+            assert!(z(3).dot(&z(2)).abs() < 1e-12 && z(5).dot(&z(4)).abs() < 1e-12);
+            assert!(z(3).dot(&z(6)).abs() < 1e-12 && x(5).dot(&z(6)).abs() < 1e-12);
+            let (a4, a6, d4, d6) = (dh.a[3], dh.a[5], dh.d[3], dh.d[5]);
+            let w = f.pos[6] - z(6) * d6 - f.pos[2];
+            assert!((w.dot(&z(6)) - a4 * x(3).dot(&z(6))).abs() < 1e-12);
+            assert!((w.dot(&z(3)) - d4 - a6 * x(5).dot(&z(3))).abs() < 1e-12);
+            assert!(((f.pos[4] - f.pos[3]).norm() - dh.segment_length(3)).abs() < 1e-12);
         }
     }
 }

@@ -1,4 +1,4 @@
-//! Leg-wise inverse kinematics (SPEC.md §2.2): frame 6 of one leg onto a target pose in the leg
+//! Leg-wise inverse kinematics (docs/model.md §2.2): frame 6 of one leg onto a target pose in the leg
 //! base frame, by damped Newton iterations with deterministic random restarts.
 //!
 //! Everything here is allocation-free; the caller owns the [`LegFrames`] scratch, which holds the
@@ -13,13 +13,13 @@ use crate::math::linalg::cond6;
 use crate::math::{Fnv1a64, Pose, SplitMix64, rotation_vector};
 use crate::robot::{JointLimits, LegDh};
 
-/// Iteration limit of a leg IK start at reference points (SPEC.md §2.2).
+/// Iteration limit of a leg IK start at reference points (docs/model.md §2.2).
 pub const LEG_IK_MAX_ITER: usize = 60;
-/// Iteration limit of the predictor start on the trajectory (SPEC.md §2.4).
+/// Iteration limit of the predictor start on the trajectory (docs/model.md §2.4).
 pub const TRAJ_IK_MAX_ITER: usize = 20;
-/// Convergence tolerance on `‖e_t‖_∞` (m, SPEC.md §2.2).
+/// Convergence tolerance on `‖e_t‖_∞` (m, docs/model.md §2.2).
 pub const IK_TOL_POS: f64 = 1e-9;
-/// Convergence tolerance on `‖e_r‖_∞` (rad, SPEC.md §2.2).
+/// Convergence tolerance on `‖e_r‖_∞` (rad, docs/model.md §2.2).
 pub const IK_TOL_ROT: f64 = 1e-9;
 
 /// Largest joint step of one iteration, `max_j |Δq_j|` (rad).
@@ -39,15 +39,15 @@ const STALL_WINDOW: usize = 5;
 /// Stall test ratio.
 const STALL_RATIO: f64 = 0.99;
 
-/// Purpose code of the random restarts of [`leg_ik_restarts`] in the seed path (SPEC.md §2.2).
+/// Purpose code of the random restarts of [`leg_ik_restarts`] in the seed path (docs/model.md §2.2).
 pub const PURPOSE_LEG_IK_RESTART: u64 = 1;
-/// Purpose code of the random leg-1 starts of assembly-mode discovery (SPEC.md §2.3).
+/// Purpose code of the random leg-1 starts of assembly-mode discovery (docs/model.md §2.3).
 pub const PURPOSE_DISCOVERY_START: u64 = 2;
 /// Purpose code of the random restarts along the assembly-mode tracks at IK points 2..N
-/// (SPEC.md §2.3 step 3); the seed path's `start` is the branch index.
+/// (docs/model.md §2.3 step 3); the seed path's `start` is the branch index.
 pub const PURPOSE_TRACK_RESTART: u64 = 3;
 
-/// A converged leg IK (SPEC.md §2.2).
+/// A converged leg IK (docs/model.md §2.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LegIkSolution {
     /// Joint angles (rad), not wrapped.
@@ -89,11 +89,11 @@ pub struct LegIkFailure {
     /// `‖e_r‖_∞` of the last iterate (rad).
     pub err_rot: f64,
     /// `cond(Φ_q,i)` (2-norm; = cond of the leg's geometric Jacobian) at the last iterate, as needed
-    /// by `ref_ik_all_singular` (SPEC.md §5.2); ∞ if singular or non-finite.
+    /// by `ref_ik_all_singular` (docs/model.md §5.2); ∞ if singular or non-finite.
     pub cond: f64,
 }
 
-/// IK error `e = [O_6 − p_target; rotation vector of R_6·R_targetᵀ]` (m; rad, SPEC.md §2.2).
+/// IK error `e = [O_6 − p_target; rotation vector of R_6·R_targetᵀ]` (m; rad, docs/model.md §2.2).
 #[inline]
 pub fn leg_ik_error(frames: &LegFrames, target: &Pose) -> Vector6<f64> {
     let et = frames.pos[6] - target.pos;
@@ -199,7 +199,7 @@ fn polish(dh: &LegDh, target: &Pose, q: &mut [f64; 6], frames: &mut LegFrames, e
     }
 }
 
-/// Leg-wise IK (SPEC.md §2.2): frame 6 of the leg with MDH table `dh` onto `target` (given in the
+/// Leg-wise IK (docs/model.md §2.2): frame 6 of the leg with MDH table `dh` onto `target` (given in the
 /// leg base frame, see [`crate::robot::Robot::leg_target`]) from the start `q0` (rad).
 ///
 /// Newton with the analytic geometric Jacobian and a partial-pivot LU; Levenberg–Marquardt
@@ -272,12 +272,12 @@ pub fn leg_ik(
 }
 
 /// FNV-1a-64 of the canonical structure name bytes, then the little-endian bytes of all `p_k`:
-/// the per-particle seed of every random stream (SPEC.md §2.2).
+/// the per-particle seed of every random stream (docs/model.md §2.2).
 pub fn particle_seed(structure_name: &str, p: &[f64]) -> u64 {
     Fnv1a64::new().write(structure_name.as_bytes()).write_f64s(p).finish()
 }
 
-/// Seed path of the random restarts of one IK context (SPEC.md §2.2): the stream of leg `leg`
+/// Seed path of the random restarts of one IK context (docs/model.md §2.2): the stream of leg `leg`
 /// (1-based) and restart `r` (1-based) is `SplitMix64::derive(seed, [purpose, start, point, leg, r])`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RestartSeed {
@@ -285,7 +285,7 @@ pub struct RestartSeed {
     pub seed: u64,
     /// Purpose code, e.g. [`PURPOSE_LEG_IK_RESTART`].
     pub purpose: u64,
-    /// Start index (assembly-mode discovery start, SPEC.md §2.3; 0 otherwise).
+    /// Start index (assembly-mode discovery start, docs/model.md §2.3; 0 otherwise).
     pub start: u64,
     /// IK point index (0-based position in the IK point list).
     pub point: u64,
@@ -299,7 +299,7 @@ impl RestartSeed {
     }
 }
 
-/// Restart policy of [`leg_ik_restarts`] (SPEC.md §2.2).
+/// Restart policy of [`leg_ik_restarts`] (docs/model.md §2.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IkRestarts {
     /// Random restarts after the given start (20 at the first point, 15 later, 0 on the trajectory).
@@ -328,7 +328,7 @@ pub struct LegIkRestartFailure {
     /// Attempts made (1 + restarts).
     pub attempts: usize,
     /// Smallest `cond(Φ_q,i)` over all failed attempts: `> 1e10` means every attempt failed near a
-    /// singularity (`ref_ik_all_singular`, SPEC.md §5.2).
+    /// singularity (`ref_ik_all_singular`, docs/model.md §5.2).
     pub min_cond: f64,
 }
 
@@ -367,7 +367,7 @@ pub(crate) fn random_start(rng: &mut SplitMix64, limits: Option<&JointLimits>) -
     })
 }
 
-/// Leg IK from `q0`, then up to `restarts.count` deterministic random restarts (SPEC.md §2.2).
+/// Leg IK from `q0`, then up to `restarts.count` deterministic random restarts (docs/model.md §2.2).
 /// `leg` is the 1-based leg index of the seed path. With joint limits, a converged solution is
 /// shifted by multiples of 2π into the limits if possible (see [`shift_into_limits`]) and counts as
 /// failed otherwise. `max_iter` applies to every attempt.
@@ -423,7 +423,7 @@ pub fn leg_ik_restarts(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::test_robots::{CHAIN_STRUCTURES, chain_robot};
+    use crate::fixtures::robots::{CHAIN_STRUCTURES, chain_robot};
     use crate::math::rot_xyz;
     use nalgebra::{Matrix3, Vector3};
 

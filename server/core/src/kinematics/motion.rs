@@ -1,5 +1,5 @@
 //! Joint velocities and accelerations from the end-effector motion, time derivatives of the
-//! Jacobians, and rigid-body transport between end effector and platform (SPEC.md §2.4 steps 2–3,
+//! Jacobians, and rigid-body transport between end effector and platform (docs/model.md §2.4 steps 2–3,
 //! §2.5). Frame 0, Euler-angle rates, fixed-size and allocation-free.
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
@@ -10,10 +10,10 @@ use super::leg_fk::LegFrames;
 use crate::math::{Pose, euler_xyz, euler_xyz_dot_matrix, euler_xyz_matrix, skew};
 use crate::robot::Robot;
 
-/// Smallest `|cos φ2|` of a valid Euler pose (SPEC.md §1.1).
+/// Smallest `|cos φ2|` of a valid Euler pose (docs/model.md §1.1).
 pub const MIN_COS_PHI2: f64 = 1e-3;
 
-/// `(v, ω)` of a pose vector `x = [r; φ]` moving with `ẋ = [v; φ̇]`: `ω = T(φ)φ̇` (SPEC.md §1.1).
+/// `(v, ω)` of a pose vector `x = [r; φ]` moving with `ẋ = [v; φ̇]`: `ω = T(φ)φ̇` (docs/model.md §1.1).
 #[inline]
 pub fn twist(x: &[f64; 6], xd: &[f64; 6]) -> (Vector3<f64>, Vector3<f64>) {
     let phi = Vector3::new(x[3], x[4], x[5]);
@@ -21,7 +21,7 @@ pub fn twist(x: &[f64; 6], xd: &[f64; 6]) -> (Vector3<f64>, Vector3<f64>) {
     (Vector3::new(xd[0], xd[1], xd[2]), euler_xyz_matrix(&phi) * phid)
 }
 
-/// `(a, α)` from `ẍ = [a; φ̈]`: `α = T(φ)φ̈ + Ṫ(φ, φ̇)φ̇` (SPEC.md §1.1).
+/// `(a, α)` from `ẍ = [a; φ̈]`: `α = T(φ)φ̈ + Ṫ(φ, φ̇)φ̇` (docs/model.md §1.1).
 #[inline]
 pub fn twist_dot(x: &[f64; 6], xd: &[f64; 6], xdd: &[f64; 6]) -> (Vector3<f64>, Vector3<f64>) {
     let phi = Vector3::new(x[3], x[4], x[5]);
@@ -31,7 +31,7 @@ pub fn twist_dot(x: &[f64; 6], xd: &[f64; 6], xdd: &[f64; 6]) -> (Vector3<f64>, 
     (Vector3::new(xdd[0], xdd[1], xdd[2]), alpha)
 }
 
-/// `Φ̇_q,i` in frame 0 (SPEC.md §2.4 step 3) of leg `leg` (0-based) at joint rates `qd` (rad/s):
+/// `Φ̇_q,i` in frame 0 (docs/model.md §2.4 step 3) of leg `leg` (0-based) at joint rates `qd` (rad/s):
 /// column j = `[ż_j × (O_6 − O_j) + z_j × (Ȯ_6 − Ȯ_j); ż_j]` with `ż_j = (Σ_{l<j} q̇_l z_l) × z_j`
 /// and `Ȯ_j = Σ_{l<j} q̇_l z_l × (O_j − O_l)`.
 pub fn phi_q_dot(robot: &Robot, leg: usize, frames: &LegFrames, qd: &Vector6<f64>) -> Matrix6<f64> {
@@ -56,7 +56,7 @@ pub fn phi_q_dot(robot: &Robot, leg: usize, frames: &LegFrames, qd: &Vector6<f64
     rotate_twist_rows(&robot.base_frames[leg].rot, &m)
 }
 
-/// Joint motion of one leg (SPEC.md §2.4 step 2).
+/// Joint motion of one leg (docs/model.md §2.4 step 2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LegMotion {
     /// `q̇_i` (rad/s).
@@ -69,7 +69,7 @@ pub struct LegMotion {
 
 /// `q̇_i = Φ_q,i⁻¹[v_E + ω × r; ω]` and
 /// `q̈_i = Φ_q,i⁻¹([a_E + α × r + ω × (ω × r); α] − Φ̇_q,i q̇_i)` with `r = R_0_E r_E_Bi`,
-/// `ω = Tφ̇`, `α = Tφ̈ + Ṫφ̇` (SPEC.md §2.4 step 2), for leg `leg` (0-based) at the
+/// `ω = Tφ̇`, `α = Tφ̈ + Ṫφ̇` (docs/model.md §2.4 step 2), for leg `leg` (0-based) at the
 /// end-effector rates `xd` and accelerations `xdd` (Euler-angle rates).
 pub fn leg_joint_motion(
     robot: &Robot,
@@ -112,7 +112,7 @@ fn stack(u: &Vector3<f64>, w: &Vector3<f64>) -> Vector6<f64> {
 }
 
 /// `J̇ = −Φ_q⁻¹(Φ̇_q J + Φ̇_x)` with `Φ̇_x = [[0, [ω × r]×T + [r]×Ṫ], [0, −Ṫ]]` — equal to
-/// `Φ_q⁻¹Φ̇_qΦ_q⁻¹Φ_x − Φ_q⁻¹Φ̇_x` (SPEC.md §2.5).
+/// `Φ_q⁻¹Φ̇_qΦ_q⁻¹Φ_x − Φ_q⁻¹Φ̇_x` (docs/model.md §2.5).
 fn jacobian_dot_block(
     lu: &Lu6,
     phi_q_dot: &Matrix6<f64>,
@@ -129,7 +129,7 @@ fn jacobian_dot_block(
     lu.solve(&rhs).unwrap_or_else(|| Matrix6::repeat(f64::NAN))
 }
 
-/// `J̇_q,x,i` (SPEC.md §2.5) of leg `leg` (0-based) for the end-effector rates `xd`, given
+/// `J̇_q,x,i` (docs/model.md §2.5) of leg `leg` (0-based) for the end-effector rates `xd`, given
 /// `Φ̇_q,i` (e.g. [`LegMotion::phi_q_dot`]); so that `q̈_i = J_q,x,i ẍ + J̇_q,x,i ẋ`.
 pub fn jacobian_dot(jac: &PkmJacobians, leg: usize, phi_q_dot: &Matrix6<f64>, xd: &[f64; 6]) -> Matrix6<f64> {
     let phid = Vector3::new(xd[3], xd[4], xd[5]);
@@ -138,7 +138,7 @@ pub fn jacobian_dot(jac: &PkmJacobians, leg: usize, phi_q_dot: &Matrix6<f64>, xd
     jacobian_dot_block(&jac.lu[leg], phi_q_dot, &jac.j_qx[leg], &jac.r[leg], &jac.t, &tdot, &w)
 }
 
-/// `J̇_P,i` (SPEC.md §2.5): [`jacobian_dot`] for platform coordinates, with the platform pose
+/// `J̇_P,i` (docs/model.md §2.5): [`jacobian_dot`] for platform coordinates, with the platform pose
 /// vector `x_p`, its rates `xd_p`, the leg block `j_p` of [`PkmJacobians::platform_blocks`] and
 /// `Φ̇_q,i`; so that `q̈_i = J_P,i ẍ_P + J̇_P,i ẋ_P`.
 pub fn platform_jacobian_dot(
@@ -159,7 +159,7 @@ pub fn platform_jacobian_dot(
     jacobian_dot_block(&jac.lu[leg], phi_q_dot, j_p, &r, &t, &tdot, &w)
 }
 
-/// Pose vector, Euler-rate velocity and acceleration of one frame in frame 0 (SPEC.md §0.2).
+/// Pose vector, Euler-rate velocity and acceleration of one frame in frame 0 (docs/model.md §0.2).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FrameMotion {
     /// `x = [r; φ]` (m; rad).
@@ -200,7 +200,7 @@ pub fn transport(a: &FrameMotion, t_a_b: &Pose) -> Option<FrameMotion> {
     finite.then_some(out)
 }
 
-/// Platform motion from the end-effector motion (SPEC.md §2.5): `R_0_P = R_0_E R_P_Eᵀ`,
+/// Platform motion from the end-effector motion (docs/model.md §2.5): `R_0_P = R_0_E R_P_Eᵀ`,
 /// `r_0_P = r_0_E − R_0_P r_P_E`, velocities by rigid-body transport ([`transport`]).
 pub fn platform_motion(robot: &Robot, ee: &FrameMotion) -> Option<FrameMotion> {
     transport(ee, &robot.t_p_e.inverse())
@@ -214,11 +214,10 @@ pub fn ee_motion(robot: &Robot, platform: &FrameMotion) -> Option<FrameMotion> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::case_a::case_a;
+    use crate::fixtures::robots::{closed_robots, frames_of, pose_path, pose_path_rates, rel_err, solve_at};
     use crate::kinematics::closure::phi_q;
     use crate::kinematics::leg_fk::leg_fk;
-    use crate::kinematics::test_robots::{
-        case_a, closed_robots, frames_of, pose_path, pose_path_rates, rel_err, solve_at,
-    };
 
     /// Richardson-extrapolated central differences `(f′(0), f″(0))` from samples at
     /// `−2h, −h, 0, h, 2h`.

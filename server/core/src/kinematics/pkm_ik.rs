@@ -1,4 +1,4 @@
-//! Inverse kinematics of the whole parallel robot at one end-effector pose (SPEC.md §2.2): six
+//! Inverse kinematics of the whole parallel robot at one end-effector pose (docs/model.md §2.2): six
 //! independent leg problems, solved in leg order; the first failing leg stops the solve.
 
 use super::leg_fk::LegFrames;
@@ -26,7 +26,7 @@ pub struct PkmIkFailure {
 
 /// IK of all six legs at the end-effector pose `t_0_e` (frame 0), from the start angles `q0[i]`
 /// of each leg, with the restart policy `restarts` (use [`IkRestarts::NONE`] for plain Newton).
-/// Legs are solved in order 1..6 (SPEC.md §2.2); on success `frames[i]` holds the forward
+/// Legs are solved in order 1..6 (docs/model.md §2.2); on success `frames[i]` holds the forward
 /// kinematics of leg i in its base frame `A_i`.
 pub fn pkm_ik(
     robot: &Robot,
@@ -54,11 +54,10 @@ pub fn pkm_ik(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::case_a::{CASE_A_POSE, CASE_A_Q, CASE_A_START, case_a};
+    use crate::fixtures::robots::{CHAIN_STRUCTURES, assemble, chain_robot, frames_of};
     use crate::kinematics::closure::closure_residual;
     use crate::kinematics::leg_ik::{LEG_IK_MAX_ITER, LegIkFailureKind};
-    use crate::kinematics::test_robots::{
-        CASE_A_Q, CHAIN_STRUCTURES, assemble, case_a, case_a_pose, case_a_start, chain_robot, frames_of,
-    };
     use crate::math::{SplitMix64, wrap_angle};
 
     /// Largest distance between corresponding joint points (frame origins, frame 0) of two solutions.
@@ -76,13 +75,13 @@ mod tests {
     #[test]
     fn case_a_joint_angles_match_reference() {
         let robot = case_a();
-        let t_0_e = Pose::from_xyz_euler(&case_a_pose());
+        let t_0_e = Pose::from_xyz_euler(&CASE_A_POSE);
         let mut frames = [LegFrames::default(); 6];
-        let sol = pkm_ik(&robot, &t_0_e, &case_a_start(), LEG_IK_MAX_ITER, &IkRestarts::NONE, &mut frames)
+        let sol = pkm_ik(&robot, &t_0_e, &[CASE_A_START; 6], LEG_IK_MAX_ITER, &IkRestarts::NONE, &mut frames)
             .expect("Case A is reachable from its start");
         assert!(closure_residual(&robot, &t_0_e, &frames) < 1e-9);
         // Printed values leave a closure residual of up to 9e-9, amplified by cond(Φ_q,i) ≤ 50 into
-        // angle differences of up to 2.6e-7 (leg 6): SPEC.md §8 tolerance 1e-6·max(1, |q|), and 5e-7.
+        // angle differences of up to 2.6e-7 (leg 6): docs/model.md §8 tolerance 1e-6·max(1, |q|), and 5e-7.
         for i in 0..6 {
             for j in 0..6 {
                 let d = wrap_angle(sol.q[i][j]) - CASE_A_Q[i][j];
@@ -110,7 +109,7 @@ mod tests {
     #[test]
     fn case_a_noisy_start_returns_the_same_solution() {
         let robot = case_a();
-        let t_0_e = Pose::from_xyz_euler(&case_a_pose());
+        let t_0_e = Pose::from_xyz_euler(&CASE_A_POSE);
         let mut frames = [LegFrames::default(); 6];
         let q = pkm_ik(&robot, &t_0_e, &CASE_A_Q, LEG_IK_MAX_ITER, &IkRestarts::NONE, &mut frames).unwrap().q;
         let mut rng = SplitMix64::new(2024);
@@ -143,13 +142,13 @@ mod tests {
         // Far above the base: no leg reaches; leg 1 is the first and stops the solve.
         let t_0_e = Pose::from_xyz_euler(&[0.0, 0.0, 3.0, 0.0, 0.0, 0.0]);
         let mut frames = [LegFrames::default(); 6];
-        let e = pkm_ik(&robot, &t_0_e, &case_a_start(), LEG_IK_MAX_ITER, &IkRestarts::NONE, &mut frames)
+        let e = pkm_ik(&robot, &t_0_e, &[CASE_A_START; 6], LEG_IK_MAX_ITER, &IkRestarts::NONE, &mut frames)
             .unwrap_err();
         assert_eq!(e.leg, 1);
         assert_ne!(e.failure.last.kind, LegIkFailureKind::OutsideLimits);
         // Only leg 6 is given an impossible iteration budget through a far start: legs 1..5 from
         // the solution, leg 6 from a distant start with one iteration.
-        let t_0_e = Pose::from_xyz_euler(&case_a_pose());
+        let t_0_e = Pose::from_xyz_euler(&CASE_A_POSE);
         let mut q0 = CASE_A_Q;
         q0[5] = [3.0, -2.0, 1.0, 0.0, 0.5, 2.0];
         let e = pkm_ik(&robot, &t_0_e, &q0, 1, &IkRestarts::NONE, &mut frames).unwrap_err();

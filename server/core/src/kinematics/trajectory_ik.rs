@@ -1,4 +1,4 @@
-//! Trajectory inverse kinematics with per-sample monitoring (SPEC.md §2.4, §5.1 group 4).
+//! Trajectory inverse kinematics with per-sample monitoring (docs/model.md §2.4, §5.1 group 4).
 //!
 //! The caller owns a [`TrajIkState`] holding the latest sample and advances it one sample at a
 //! time with [`TrajIkState::step`], feeding the end-effector motion of the sample in frame 0.
@@ -21,12 +21,11 @@ use super::motion::{FrameMotion, LegMotion, leg_joint_motion};
 use crate::math::linalg::cond6;
 use crate::math::{Pose, skew};
 use crate::robot::Robot;
-use crate::task::limits::Limits;
 
-/// Iteration limit of the fallback start from `q_{k−1}` (SPEC.md §2.4 step 1).
+/// Iteration limit of the fallback start from `q_{k−1}` (docs/model.md §2.4 step 1).
 pub const TRAJ_IK_FALLBACK_MAX_ITER: usize = LEG_IK_MAX_ITER;
 
-/// Event limits of the trajectory IK (SPEC.md §2.4 steps 4–5, §4.3).
+/// Event limits of the trajectory IK (docs/model.md §2.4 steps 4–5, §4.3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrajIkLimits {
     /// Largest `|q_k,j − q_pre,j|` (rad; default 5°) before `traj_configuration_jump`.
@@ -40,23 +39,13 @@ pub struct TrajIkLimits {
 }
 
 impl TrajIkLimits {
-    /// The defaults of SPEC.md §4.3 (custom and HRC tasks alike).
+    /// The defaults of docs/model.md §4.3 (custom and HRC tasks alike).
     pub const DEFAULT: Self = Self {
         max_jump: 5.0 * std::f64::consts::PI / 180.0,
         ik_singularity: 1e5,
         leg_singularity: 1e4,
         actuation_singularity: 1e12,
     };
-
-    /// The limits a task sets (SPEC.md §4.3).
-    pub fn from_limits(limits: &Limits) -> Self {
-        Self {
-            max_jump: limits.configuration_jump,
-            ik_singularity: limits.leg_singularity,
-            leg_singularity: limits.leg_singularity_traj,
-            actuation_singularity: limits.actuation_singularity,
-        }
-    }
 }
 
 impl Default for TrajIkLimits {
@@ -65,7 +54,7 @@ impl Default for TrajIkLimits {
     }
 }
 
-/// A per-sample event of the trajectory IK, ordered by severity (SPEC.md §5.1 group 4, §5.2).
+/// A per-sample event of the trajectory IK, ordered by severity (docs/model.md §5.1 group 4, §5.2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum TrajEvent {
     /// `max_j |q_k,j − q_pre,j|` above the jump limit (`traj_configuration_jump`, code 14).
@@ -125,7 +114,7 @@ impl TrajEvents {
         self.0 |= event.bit();
     }
 
-    /// The most severe event, which decides the sample (SPEC.md §5.1: same sample → highest band).
+    /// The most severe event, which decides the sample (docs/model.md §5.1: same sample → highest band).
     #[inline]
     pub fn most_severe(self) -> Option<TrajEvent> {
         TrajEvent::BY_SEVERITY.into_iter().find(|e| self.contains(*e))
@@ -158,7 +147,7 @@ impl TrajEventLog {
     }
 
     /// The deciding event: the earliest in time, on the same sample the most severe
-    /// (SPEC.md §5.1 group 4).
+    /// (docs/model.md §5.1 group 4).
     pub fn earliest(&self) -> Option<(usize, TrajEvent)> {
         TrajEvent::BY_SEVERITY
             .into_iter()
@@ -173,7 +162,7 @@ impl TrajEventLog {
 }
 
 /// The latest trajectory sample of one assembly mode: joint state, Jacobians, condition numbers
-/// and solver diagnostics (SPEC.md §2.4). Caller-owned and reused; advanced by [`Self::step`].
+/// and solver diagnostics (docs/model.md §2.4). Caller-owned and reused; advanced by [`Self::step`].
 #[derive(Clone, Debug)]
 pub struct TrajIkState {
     /// Sample index k (0 = first key pose).
@@ -276,7 +265,7 @@ impl TrajIkState {
     }
 
     /// Advances to the next sample (period `ts`, s) with the end-effector motion `ee` (frame 0)
-    /// and returns the sample's events (SPEC.md §2.4); the deciding one is
+    /// and returns the sample's events (docs/model.md §2.4); the deciding one is
     /// [`TrajEvents::most_severe`]. On [`TrajEvent::IkFailed`] the failed leg and the legs after
     /// it keep their previous `q` (the failed leg's frames hold its last iterate) and the state
     /// becomes invalid; stepping an invalid state changes nothing and reports
@@ -437,74 +426,10 @@ fn finite_motion(m: &FrameMotion) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::robots::{assembled_robots, chain_robot, pose_path, pose_path_rates};
     use crate::kinematics::closure::closure_residual;
     use crate::kinematics::leg_ik::{IkRestarts, PURPOSE_LEG_IK_RESTART, RestartSeed};
     use crate::kinematics::pkm_ik::pkm_ik;
-    use crate::kinematics::test_robots::{
-        CASE_A_Q, CHAIN_STRUCTURES, ClosedRobot, assemble, case_a, case_a_pose, chain_robot, pose_path,
-        pose_path_rates, solve_at,
-    };
-    use crate::task::trajectory::{Trajectory, TrajectoryLimits};
-
-    /// Robots with a trackable pose: Case A and every chain test robot (world = base frame).
-    fn robots() -> Vec<ClosedRobot> {
-        let mut out = vec![("Case A".to_string(), case_a(), case_a_pose(), CASE_A_Q)];
-        out[0].3 = solve_at(&out[0].1, &out[0].2, &CASE_A_Q);
-        for name in CHAIN_STRUCTURES {
-            let robot = chain_robot(name);
-            let (x, q) = assemble(&robot).expect("test pose");
-            out.push((name.to_string(), robot, x, q));
-        }
-        out
-    }
-
-    fn sample_motion(s: &crate::task::trajectory::TrajectorySample) -> FrameMotion {
-        FrameMotion { x: s.x, xd: s.xd, xdd: s.xdd }
-    }
-
-    #[test]
-    fn follows_jerk_limited_trajectories_with_rounding_level_residuals() {
-        let limits = TrajIkLimits::DEFAULT;
-        let (mut iterations, mut legs_solved) = (0usize, 0usize);
-        let clock = std::time::Instant::now();
-        for (name, robot, x0, q0) in robots() {
-            let keys = [x0, pose_path(&x0, 0.5), pose_path(&x0, 1.0), x0];
-            let traj = Trajectory::new(&keys, &TrajectoryLimits::HRC).unwrap();
-            let samples = traj.samples();
-            let mut state = TrajIkState::new();
-            let mut log = TrajEventLog::default();
-            log.record(0, state.start(&robot, &sample_motion(&samples[0]), &q0, &limits));
-            let mut max_jump = 0.0_f64;
-            for (k, s) in samples.iter().enumerate().skip(1) {
-                let ev = state.step(&robot, &sample_motion(s), traj.limits().ts, &limits);
-                log.record(k, ev);
-                assert!(ev.is_empty(), "{name} sample {k}: {ev:?}");
-                assert_eq!(state.sample, k);
-                let r = closure_residual(&robot, &Pose::from_xyz_euler(&s.x), &state.frames);
-                assert!(r < 1e-10, "{name} sample {k}: residual {r:e}");
-                max_jump = max_jump.max(state.jump);
-                iterations += state.iterations.iter().sum::<usize>();
-                legs_solved += 6;
-                assert!(state.fallback.iter().all(|f| !f));
-                let jac = state.jac.as_ref().unwrap();
-                assert!((state.cond - jac.cond()).abs() <= 1e-12 * state.cond);
-                for i in 0..6 {
-                    let (c, e) = (state.cond_phi_q[i], jac.cond_phi_q(i));
-                    assert!(c >= e * (1.0 - 1e-12) && c <= 6.0 * e, "{name}: κ_F bound {c} vs {e}");
-                    let (c, e) = (state.cond_leg[i], jac.cond_leg(i));
-                    assert!(c >= e * (1.0 - 1e-12) && c <= 6.0 * e, "{name}: κ_F bound {c} vs {e}");
-                }
-            }
-            assert_eq!(log.earliest(), None);
-            assert!(max_jump < 1e-3, "{name}: jump {max_jump:e}");
-        }
-        let average = iterations as f64 / legs_solved as f64;
-        let per_sample = clock.elapsed().as_secs_f64() * 6e6 / legs_solved as f64;
-        println!(
-            "trajectory IK: {average:.3} Newton iterations per leg and sample, {per_sample:.1} µs per sample"
-        );
-        assert!(average <= 2.0, "average {average}");
-    }
 
     /// The smooth test path through `x0` at time `t` with its analytic rates.
     fn path_motion(x0: &[f64; 6], t: f64) -> FrameMotion {
@@ -518,7 +443,7 @@ mod tests {
         // with q̇ ≈ 1.3 rad/s where it is ~1e-5 relative).
         let ts = 0.005;
         let limits = TrajIkLimits::DEFAULT;
-        for (name, robot, x0, q0) in robots() {
+        for (name, robot, x0, q0) in assembled_robots() {
             let mut state = TrajIkState::new();
             assert!(state.start(&robot, &path_motion(&x0, 0.0), &q0, &limits).is_empty(), "{name}");
             let mut q = vec![state.q];
@@ -557,7 +482,7 @@ mod tests {
 
     #[test]
     fn predictor_far_off_gives_a_configuration_jump() {
-        let (_, robot, x0, q0) = robots().swap_remove(0);
+        let (_, robot, x0, q0) = assembled_robots().swap_remove(0);
         let limits = TrajIkLimits::DEFAULT;
         let mut state = TrajIkState::new();
         assert!(state.start(&robot, &at_rest(&x0), &q0, &limits).is_empty());
@@ -579,7 +504,7 @@ mod tests {
 
     #[test]
     fn failed_prediction_falls_back_to_the_previous_solution() {
-        let (_, robot, x0, q0) = robots().swap_remove(3);
+        let (_, robot, x0, q0) = assembled_robots().swap_remove(3);
         let limits = TrajIkLimits::DEFAULT;
         let mut state = TrajIkState::new();
         state.start(&robot, &at_rest(&x0), &q0, &limits);
@@ -594,7 +519,7 @@ mod tests {
 
     #[test]
     fn unreachable_sample_fails_and_invalidates_the_state() {
-        let (_, robot, x0, q0) = robots().swap_remove(0);
+        let (_, robot, x0, q0) = assembled_robots().swap_remove(0);
         let limits = TrajIkLimits::DEFAULT;
         let mut state = TrajIkState::new();
         let mut log = TrajEventLog::default();
@@ -633,7 +558,7 @@ mod tests {
 
     #[test]
     fn singularity_limits_are_exact_on_the_condition_numbers() {
-        let (name, robot, x0, q0) = robots().swap_remove(5);
+        let (name, robot, x0, q0) = assembled_robots().swap_remove(5);
         let mut state = TrajIkState::new();
         assert!(state.start(&robot, &at_rest(&x0), &q0, &TrajIkLimits::DEFAULT).is_empty());
         let jac = state.jac.clone().unwrap();

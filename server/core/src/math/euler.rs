@@ -1,4 +1,4 @@
-//! Elementary rotations and intrinsic X-Y′-Z″ Euler angles (SPEC.md §1.1).
+//! Elementary rotations and intrinsic X-Y′-Z″ Euler angles (docs/model.md §1.1).
 //!
 //! All angles in rad. `R(φ) = Rx(φ1)·Ry(φ2)·Rz(φ3)`; the angular velocity in the
 //! fixed frame is `ω = T(φ)·φ̇`.
@@ -26,7 +26,7 @@ pub fn rot_z(a: f64) -> Matrix3<f64> {
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
-/// `R(φ) = Rx(φ1)·Ry(φ2)·Rz(φ3)` (SPEC.md §1.1).
+/// `R(φ) = Rx(φ1)·Ry(φ2)·Rz(φ3)` (docs/model.md §1.1).
 #[inline]
 pub fn rot_xyz(phi: &Vector3<f64>) -> Matrix3<f64> {
     let (s1, c1) = phi[0].sin_cos();
@@ -46,7 +46,7 @@ pub fn rot_xyz(phi: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// Inverse of [`rot_xyz`]: `φ1 = atan2(−r23, r33)`, `φ2 = atan2(r13, √(r23² + r33²))`,
-/// `φ3 = atan2(−r12, r11)` (SPEC.md §1.1).
+/// `φ3 = atan2(−r12, r11)` (docs/model.md §1.1).
 #[inline]
 pub fn euler_xyz(r: &Matrix3<f64>) -> Vector3<f64> {
     Vector3::new(
@@ -56,7 +56,7 @@ pub fn euler_xyz(r: &Matrix3<f64>) -> Vector3<f64> {
     )
 }
 
-/// `T(φ)` with `ω = T(φ)·φ̇` in the fixed frame (SPEC.md §1.1); `det T = cos φ2`.
+/// `T(φ)` with `ω = T(φ)·φ̇` in the fixed frame (docs/model.md §1.1); `det T = cos φ2`.
 #[inline]
 pub fn euler_xyz_matrix(phi: &Vector3<f64>) -> Matrix3<f64> {
     let (s1, c1) = phi[0].sin_cos();
@@ -64,7 +64,7 @@ pub fn euler_xyz_matrix(phi: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(1.0, 0.0, s2, 0.0, c1, -s1 * c2, 0.0, s1, c1 * c2)
 }
 
-/// `Ṫ(φ, φ̇)`, so that `α = T·φ̈ + Ṫ·φ̇` (SPEC.md §1.1).
+/// `Ṫ(φ, φ̇)`, so that `α = T·φ̈ + Ṫ·φ̇` (docs/model.md §1.1).
 #[inline]
 pub fn euler_xyz_dot_matrix(phi: &Vector3<f64>, phid: &Vector3<f64>) -> Matrix3<f64> {
     let (s1, c1) = phi[0].sin_cos();

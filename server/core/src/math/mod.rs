@@ -1,8 +1,9 @@
 //! Small numeric building blocks shared by every algorithm: rotations and
-//! Euler angles (SPEC.md §1.1), deterministic random streams (SPEC.md §2.2)
+//! Euler angles (docs/model.md §1.1), deterministic random streams (docs/model.md §2.2)
 //! and fixed-size linear algebra helpers.
 
 pub mod euler;
+pub mod fold;
 pub mod linalg;
 pub mod pose;
 pub mod rng;
@@ -13,7 +14,7 @@ pub use euler::{
 pub use pose::Pose;
 pub use rng::{Fnv1a64, SplitMix64};
 
-/// `sat(x) = (2/π)·atan(x)`, the saturation used by every penalty band (SPEC.md §0.2).
+/// `sat(x) = (2/π)·atan(x)`, the saturation used by every penalty band (docs/model.md §0.2).
 #[inline]
 pub fn sat(x: f64) -> f64 {
     std::f64::consts::FRAC_2_PI * x.atan()

@@ -32,7 +32,7 @@ impl Pose {
         Self { rot, pos }
     }
 
-    /// From a pose vector `x = [r; φ]` (m; XYZ Euler rad, SPEC.md §0.2).
+    /// From a pose vector `x = [r; φ]` (m; XYZ Euler rad, docs/model.md §0.2).
     pub fn from_xyz_euler(x: &[f64; 6]) -> Self {
         Self::new(rot_xyz(&Vector3::new(x[3], x[4], x[5])), Vector3::new(x[0], x[1], x[2]))
     }

@@ -1,57 +1,13 @@
-//! Deterministic random streams (SPEC.md §2.2): FNV-1a-64 seeds and SplitMix64.
+//! Deterministic random streams (docs/model.md §2.2): FNV-1a-64 seeds and SplitMix64.
 //!
 //! Every random number in prfit comes from a stream seeded by the data it
 //! serves (structure name, parameter vector, purpose, indices), never from
 //! global or thread-local state, so results are reproducible bit for bit.
 
-/// FNV-1a 64-bit hasher over bytes.
-#[derive(Clone, Copy, Debug)]
-pub struct Fnv1a64(u64);
+/// FNV-1a 64-bit hasher over bytes, defined with the model identifier in `prfit-vocab`.
+pub use prfit_vocab::Fnv1a64;
 
-impl Default for Fnv1a64 {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Fnv1a64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-
-    /// A hasher in its initial state.
-    pub const fn new() -> Self {
-        Self(Self::OFFSET)
-    }
-
-    /// Feeds bytes.
-    pub fn write(&mut self, bytes: &[u8]) -> &mut Self {
-        for &b in bytes {
-            self.0 ^= u64::from(b);
-            self.0 = self.0.wrapping_mul(Self::PRIME);
-        }
-        self
-    }
-
-    /// Feeds the little-endian bytes of each value.
-    pub fn write_f64s(&mut self, values: &[f64]) -> &mut Self {
-        for v in values {
-            self.write(&v.to_le_bytes());
-        }
-        self
-    }
-
-    /// The hash value.
-    pub const fn finish(&self) -> u64 {
-        self.0
-    }
-
-    /// FNV-1a-64 of `bytes`.
-    pub fn hash(bytes: &[u8]) -> u64 {
-        Self::new().write(bytes).finish()
-    }
-}
-
-/// SplitMix64 generator (SPEC.md §2.2).
+/// SplitMix64 generator (docs/model.md §2.2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SplitMix64 {
     state: u64,
@@ -77,7 +33,7 @@ impl SplitMix64 {
         z ^ (z >> 31)
     }
 
-    /// Derives a sub-stream: `z ← splitmix(z ⊕ v)` for each `v` (SPEC.md §2.2).
+    /// Derives a sub-stream: `z ← splitmix(z ⊕ v)` for each `v` (docs/model.md §2.2).
     pub fn derive(seed: u64, path: &[u64]) -> Self {
         let z = path.iter().fold(seed, |z, &v| Self::mix(z ^ v));
         Self::new(z)

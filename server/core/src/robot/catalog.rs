@@ -1,4 +1,4 @@
-//! The structure catalog: name resolution and admission rules (SPEC.md §1.6).
+//! The structure catalog: name resolution and admission rules (docs/model.md §1.6).
 //!
 //! Every synthesizable structure is a row of `data/structure_catalog.csv`
 //! (`structure;name;leg_chain;base_coupling;platform_coupling;actuated_joint;rank_loss;
@@ -30,7 +30,7 @@ const HEADER: [&str; 8] = [
     "free_angle_ranges",
 ];
 
-/// Rank status of the actuation Jacobian of a catalog row (`rank_loss` column, SPEC.md §1.6).
+/// Rank status of the actuation Jacobian of a catalog row (`rank_loss` column, docs/model.md §1.6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum RankStatus {
     /// `rank_loss = 0`: full rank, admitted.
@@ -41,7 +41,7 @@ pub enum RankStatus {
     Unknown,
 }
 
-/// Range of a free twist angle α (one letter of `free_angle_ranges`, SPEC.md §1.6).
+/// Range of a free twist angle α (one letter of `free_angle_ranges`, docs/model.md §1.6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum AlphaRange {
     /// `a`: free in [0, π/2].
@@ -118,12 +118,13 @@ impl FixedAlphas {
     }
 }
 
-/// Result of the admission rules for an entry that is not rejected (SPEC.md §1.6).
+/// Result of the admission rules for an entry that is not rejected (docs/model.md §1.6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Admission {
     /// Admitted (`rank_loss = 0`).
     Admitted,
-    /// Rank unknown (`rank_loss = 3`): admit only after the numeric rank check of §1.6.
+    /// Rank unknown (`rank_loss = 3`): admit only after the numeric rank check of §1.6, which
+    /// model compilation runs (`Model::admit` in evaluation/model.rs).
     NeedsRankCheck,
 }
 
@@ -148,7 +149,7 @@ pub struct CatalogEntry {
 }
 
 impl CatalogEntry {
-    /// Applies the admission rules 1–3 of SPEC.md §1.6.
+    /// Applies the admission rules 1–3 of docs/model.md §1.6.
     pub fn admission(&self) -> Result<Admission, CatalogError> {
         if self.actuated_joint != 1 {
             return Err(CatalogError::NotActuatedFirst {
@@ -172,7 +173,7 @@ impl CatalogEntry {
         }
     }
 
-    /// The entry's structure with the mirror option (SPEC.md §1.5: G6 only).
+    /// The entry's structure with the mirror option (docs/model.md §1.5: G6 only).
     pub fn with_mirror(&self, mirror: bool) -> Result<Structure, CatalogError> {
         if mirror && self.structure.base.number() != 6 {
             return Err(CatalogError::MirrorNotAllowed { structure: self.structure.to_string() });
@@ -181,7 +182,7 @@ impl CatalogEntry {
     }
 }
 
-/// Why a name or structure is not usable (SPEC.md §1.6).
+/// Why a name or structure is not usable (docs/model.md §1.6).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum CatalogError {
     /// The name is neither a valid short nor a known catalog name.
@@ -308,7 +309,7 @@ fn split_mirror(name: &str) -> (&str, bool) {
     }
 }
 
-/// All rows of the structure catalog (SPEC.md §1.6).
+/// All rows of the structure catalog (docs/model.md §1.6).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Catalog {
     entries: Vec<CatalogEntry>,
@@ -323,7 +324,7 @@ impl Catalog {
         Self::parse(BUILTIN_CATALOG_CSV).expect("embedded structure catalog is well-formed")
     }
 
-    /// Parses catalog text (`;`-separated with the header of SPEC.md §1.6).
+    /// Parses catalog text (`;`-separated with the header of docs/model.md §1.6).
     pub fn parse(text: &str) -> Result<Catalog, CatalogParseError> {
         let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
         let header = lines.next().ok_or(CatalogParseError { line: 1, reason: "empty file".into() })?;
@@ -540,8 +541,9 @@ impl Catalog {
         Ok(entry)
     }
 
-    /// The rows of `chain` that pass admission, including those that still need the numeric
-    /// rank check ([`Admission::NeedsRankCheck`]), in file order.
+    /// The rows of `chain` that pass the catalog's admission rules, including those that still
+    /// need the numeric rank check ([`Admission::NeedsRankCheck`]; model compilation may refuse
+    /// them), in file order.
     pub fn admitted(&self, chain: LegChain) -> impl Iterator<Item = &CatalogEntry> + '_ {
         self.entries.iter().filter(move |e| e.structure.chain == chain && e.admission().is_ok())
     }

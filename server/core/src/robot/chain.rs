@@ -1,4 +1,4 @@
-//! The five leg chains as modified-DH tables (SPEC.md §1.2).
+//! The five leg chains as modified-DH tables (docs/model.md §1.2).
 //!
 //! `T_{j−1,j}(q_j) = Rx(α_j)·Tx(a_j)·Rz(q_j)·Tz(d_j)`; rows that the table fixes
 //! are constants, the others are the free kinematic parameters `pkin`.
@@ -7,7 +7,7 @@ use std::f64::consts::FRAC_PI_2;
 use std::fmt;
 use std::str::FromStr;
 
-/// One of the five supported leg chains (SPEC.md §1.2).
+/// One of the five supported leg chains (docs/model.md §1.2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum LegChain {
     /// 6-RUS, SerRobLib `S6RRRRRR10V6`.
@@ -54,7 +54,7 @@ impl DhParam {
     }
 }
 
-/// Mechanical kind of a joint coordinate (SPEC.md §1.2 "kinds").
+/// Mechanical kind of a joint coordinate (docs/model.md §1.2 "kinds").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum JointKind {
     /// Actuated revolute joint (joint 1).
@@ -171,7 +171,7 @@ impl LegChain {
         }
     }
 
-    /// Number of optimized MDH parameters (`pkin` without `d1`, SPEC.md §1.2 `n_DH`).
+    /// Number of optimized MDH parameters (`pkin` without `d1`, docs/model.md §1.2 `n_DH`).
     pub fn n_dh(self) -> usize {
         self.pkin().len() - 1
     }
@@ -236,11 +236,11 @@ pub struct LegDh {
     pub d: [f64; 6],
 }
 
-/// Below this length (m) a segment does not exist and its end points merge (SPEC.md §1.2).
+/// Below this length (m) a segment does not exist and its end points merge (docs/model.md §1.2).
 pub const MIN_SEGMENT_LENGTH: f64 = 1e-9;
 
 impl LegDh {
-    /// The same table with all d-parameters negated (mirrored leg, SPEC.md §1.5).
+    /// The same table with all d-parameters negated (mirrored leg, docs/model.md §1.5).
     pub fn mirrored(&self) -> LegDh {
         LegDh { d: self.d.map(|v| -v), ..*self }
     }
@@ -252,7 +252,7 @@ impl LegDh {
     }
 
     /// Segment vector `r_k = [a_{k+1}, −d_{k+1} sin α_{k+1}, d_{k+1} cos α_{k+1}]` of body k in
-    /// frame k (m, SPEC.md §1.2).
+    /// frame k (m, docs/model.md §1.2).
     pub fn segment_vector(&self, k: usize) -> nalgebra::Vector3<f64> {
         let (s, c) = self.alpha[k].sin_cos();
         nalgebra::Vector3::new(self.a[k], -self.d[k] * s, self.d[k] * c)
@@ -269,7 +269,7 @@ impl LegDh {
     }
 
     /// Frame indices of the distinct joint points `A = O_0, …, B = O_6`: frame 0, then
-    /// the end frame `k + 1` of every segment body k, in chain order (SPEC.md §1.2).
+    /// the end frame `k + 1` of every segment body k, in chain order (docs/model.md §1.2).
     /// Returns the indices and their count.
     pub fn distinct_points(&self) -> ([usize; 7], usize) {
         let mut idx = [0usize; 7];
@@ -301,7 +301,7 @@ mod tests {
 
     #[test]
     fn segment_bodies_and_points_of_generic_legs() {
-        // Generic nonzero parameters: segment bodies and distinct points as in SPEC.md §1.2.
+        // Generic nonzero parameters: segment bodies and distinct points as in docs/model.md §1.2.
         let expect: [(&[usize], &[usize]); 5] = [
             (&[1, 3], &[0, 2, 4]),
             (&[1, 2, 3], &[0, 2, 3, 4]),
@@ -319,35 +319,6 @@ mod tests {
             assert_eq!(dh.segment_bodies().collect::<Vec<_>>(), bodies, "{chain}");
             let (idx, n) = dh.distinct_points();
             assert_eq!(&idx[..n], points, "{chain}");
-        }
-    }
-
-    /// 6-RUUR (`S6RRRRRR6V2`): U(2,3) at O2 = O3, z4 ∥ z3, U(4,5) at O4 = O5, z6 ∥ z5, and the
-    /// two reach conditions of its leg IK: with `w = O6 − d6·z6 − O2`, `w·z6 = a4 (x3·z6)` (|·| ≤ |a4|)
-    /// and `w·z3 − d4 = a6 (x5·z3)` (|·| ≤ |a6|), since z3 ⟂ z6 and x5 ⟂ z6.
-    #[test]
-    fn ruur_joint_geometry() {
-        use crate::kinematics::leg_fk::{LegFrames, leg_fk};
-        use crate::math::SplitMix64;
-        let mut rng = SplitMix64::new(6);
-        for _ in 0..50 {
-            let v: [f64; 7] = std::array::from_fn(|_| rng.uniform(-0.8, 0.8));
-            let alpha2 = rng.uniform(0.0, FRAC_PI_2);
-            let dh = LegChain::Ruur.mdh(&[v[0], v[1], v[2], alpha2, 0.0, v[3], v[4], v[5]]);
-            let q: [f64; 6] = std::array::from_fn(|_| rng.uniform(-3.0, 3.0));
-            let mut f = LegFrames::default();
-            leg_fk(&dh, &q, &mut f);
-            let z = |j: usize| f.axis(j);
-            let x = |j: usize| f.rot[j].column(0).into_owned();
-            assert!((f.pos[3] - f.pos[2]).norm() < 1e-12 && (f.pos[5] - f.pos[4]).norm() < 1e-12);
-            assert!(z(4).cross(&z(3)).norm() < 1e-12 && z(6).cross(&z(5)).norm() < 1e-12);
-            assert!(z(3).dot(&z(2)).abs() < 1e-12 && z(5).dot(&z(4)).abs() < 1e-12);
-            assert!(z(3).dot(&z(6)).abs() < 1e-12 && x(5).dot(&z(6)).abs() < 1e-12);
-            let (a4, a6, d4, d6) = (dh.a[3], dh.a[5], dh.d[3], dh.d[5]);
-            let w = f.pos[6] - z(6) * d6 - f.pos[2];
-            assert!((w.dot(&z(6)) - a4 * x(3).dot(&z(6))).abs() < 1e-12);
-            assert!((w.dot(&z(3)) - d4 - a6 * x(5).dot(&z(3))).abs() < 1e-12);
-            assert!(((f.pos[4] - f.pos[3]).norm() - dh.segment_length(3)).abs() < 1e-12);
         }
     }
 }

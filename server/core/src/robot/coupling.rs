@@ -1,4 +1,4 @@
-//! Base couplings G1..G9 and platform couplings P1..P6, P8 (SPEC.md §1.3, §1.4):
+//! Base couplings G1..G9 and platform couplings P1..P6, P8 (docs/model.md §1.3, §1.4):
 //! where each leg is attached and how its joint frame is oriented.
 
 use std::f64::consts::{FRAC_PI_2, TAU};
@@ -9,11 +9,11 @@ use nalgebra::Vector3;
 
 use crate::math::{Pose, rot_x, rot_y, rot_z};
 
-/// Base coupling G1..G9 (SPEC.md §1.3).
+/// Base coupling G1..G9 (docs/model.md §1.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct BaseCoupling(u8);
 
-/// Platform coupling P1..P6 or P8 (SPEC.md §1.4).
+/// Platform coupling P1..P6 or P8 (docs/model.md §1.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct PlatformCoupling(u8);
 
@@ -53,7 +53,7 @@ pub struct CouplingParams {
     pub angle: f64,
 }
 
-/// Positions on a circle (`pairwise = false`) or in three pairs (SPEC.md §1.3) and the
+/// Positions on a circle (`pairwise = false`) or in three pairs (docs/model.md §1.3) and the
 /// azimuth used for each leg's orientation.
 fn attachment(i: usize, params: &CouplingParams, pairwise: bool) -> (Vector3<f64>, f64) {
     if pairwise {
@@ -142,7 +142,7 @@ impl BaseCoupling {
         }
     }
 
-    /// Leg base frames `T_0_Ai` (SPEC.md §1.3).
+    /// Leg base frames `T_0_Ai` (docs/model.md §1.3).
     pub fn frames(self, params: &CouplingParams) -> [Pose; 6] {
         std::array::from_fn(|i| {
             let (pos, beta) = attachment(i, params, self.is_pairwise());
@@ -166,7 +166,7 @@ impl PlatformCoupling {
         matches!(self.0, 4..=6)
     }
 
-    /// Coupling frames `T_P_Bi` (SPEC.md §1.4).
+    /// Coupling frames `T_P_Bi` (docs/model.md §1.4).
     pub fn frames(self, params: &CouplingParams) -> [Pose; 6] {
         std::array::from_fn(|i| {
             let (pos, beta) = attachment(i, params, self.is_pairwise());

@@ -1,5 +1,5 @@
 //! A concrete robot: numeric leg tables, attachment frames, mounting and gravity
-//! (SPEC.md §1.2–§1.5). Built once per particle from a [`RobotDescription`];
+//! (docs/model.md §1.2–§1.5). Built once per particle from a [`RobotDescription`];
 //! kinematics and dynamics only read it.
 
 use nalgebra::Vector3;
@@ -9,10 +9,10 @@ use super::coupling::CouplingParams;
 use super::structure::Structure;
 use crate::math::{Pose, rot_x, rot_xyz};
 
-/// Standard gravity in the world frame (m/s², SPEC.md §0.2).
+/// Standard gravity in the world frame (m/s², docs/model.md §0.2).
 pub const GRAVITY_WORLD: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 
-/// How the base is installed (SPEC.md §1.5).
+/// How the base is installed (docs/model.md §1.5).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Mounting {
     /// Base on the floor, base z up.
@@ -23,7 +23,7 @@ pub enum Mounting {
 }
 
 impl Mounting {
-    /// `R_mount` and, identically, `R_flip` of the end effector (SPEC.md §1.5).
+    /// `R_mount` and, identically, `R_flip` of the end effector (docs/model.md §1.5).
     pub fn flip(self) -> nalgebra::Matrix3<f64> {
         match self {
             Mounting::Floor => nalgebra::Matrix3::identity(),
@@ -85,7 +85,7 @@ pub struct Robot {
 }
 
 impl Robot {
-    /// Builds the robot geometry (SPEC.md §1.3–§1.5).
+    /// Builds the robot geometry (docs/model.md §1.3–§1.5).
     pub fn new(desc: &RobotDescription) -> Robot {
         let s = desc.structure;
         let mirrored = desc.leg.mirrored();
@@ -113,13 +113,13 @@ impl Robot {
     }
 
     /// Target of leg i's frame 6 in its base frame:
-    /// `T_Ai_Bi(x) = T_0_Ai⁻¹·T_0_P·T_P_Bi` with `T_0_P = T_0_E·T_P_E⁻¹` (SPEC.md §2.2).
+    /// `T_Ai_Bi(x) = T_0_Ai⁻¹·T_0_P·T_P_Bi` with `T_0_P = T_0_E·T_P_E⁻¹` (docs/model.md §2.2).
     #[inline]
     pub fn leg_target(&self, leg: usize, t_0_p: &Pose) -> Pose {
         self.base_frames[leg].inverse().compose(&t_0_p.compose(&self.platform_frames[leg]))
     }
 
-    /// Platform pose from the end-effector pose: `T_0_P = T_0_E·T_P_E⁻¹` (SPEC.md §2.5).
+    /// Platform pose from the end-effector pose: `T_0_P = T_0_E·T_P_E⁻¹` (docs/model.md §2.5).
     #[inline]
     pub fn platform_pose(&self, t_0_e: &Pose) -> Pose {
         t_0_e.compose(&self.t_p_e.inverse())

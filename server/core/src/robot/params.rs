@@ -1,4 +1,4 @@
-//! The normalized parameter vector `p` of one structure and task (SPEC.md §1.7).
+//! The normalized parameter vector `p` of one structure and task (docs/model.md §1.7).
 //!
 //! [`ParameterSettings`] holds what the task decides (reference length, task centre,
 //! mounting, which groups are optimized and their limits); [`ParameterLayout`] turns a
@@ -21,10 +21,10 @@ use super::geometry::{GRAVITY_WORLD, Mounting, RobotDescription};
 use super::structure::Structure;
 
 /// Relative bound excursions up to this fraction of `ub − lb` are clamped, larger ones are
-/// invalid input (SPEC.md §1.7).
+/// invalid input (docs/model.md §1.7).
 pub const BOUND_TOLERANCE: f64 = 1e-9;
 
-/// How one base-position coordinate is chosen (SPEC.md §1.7 group 2).
+/// How one base-position coordinate is chosen (docs/model.md §1.7 group 2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BaseCoordinate {
     /// Not optimized: the coordinate sits at the task centre `x_T,mean`.
@@ -35,7 +35,7 @@ pub enum BaseCoordinate {
     Optimized(Option<[f64; 2]>),
 }
 
-/// Limits of a coupling radius (SPEC.md §1.7 groups 6, 7).
+/// Limits of a coupling radius (docs/model.md §1.7 groups 6, 7).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RadiusLimits {
     /// Absolute limits `[lo, hi]` (m); `r = p`.
@@ -44,7 +44,7 @@ pub enum RadiusLimits {
     Relative,
 }
 
-/// End-effector position or rotation: fixed by the task or optimized (SPEC.md §1.7 groups 3, 4).
+/// End-effector position or rotation: fixed by the task or optimized (docs/model.md §1.7 groups 3, 4).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum EeSetting {
     /// Fixed value: `r_P_E` (m) or `φ_PE` (rad, XYZ Euler).
@@ -53,7 +53,7 @@ pub enum EeSetting {
     Optimized,
 }
 
-/// What the task decides about the parameter vector (SPEC.md §1.7).
+/// What the task decides about the parameter vector (docs/model.md §1.7).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParameterSettings {
     /// Reference length `L_ref` (m).
@@ -81,7 +81,7 @@ pub struct ParameterSettings {
 }
 
 impl ParameterSettings {
-    /// The HRC decision of SPEC.md §1.7: `L_ref = 2.075` m, task centre `(0, 0, 1.025)`,
+    /// The HRC decision of docs/model.md §1.7: `L_ref = 2.075` m, task centre `(0, 0, 1.025)`,
     /// ceiling, base z absolute `[2.1, 3.1]` m, base z rotation, base radius `[0.10, 1.00]` m,
     /// platform radius `[0.05, 0.30]` m, base x/y, tilt, EE position and rotation fixed at 0.
     pub fn hrc() -> Self {
@@ -105,7 +105,7 @@ impl ParameterSettings {
     }
 
     /// Sets `x_T,mean` and `L_ref = max(D_task, D_base)` from the bounding box of all task
-    /// positions (m, world) and the current base-position settings (SPEC.md §1.7):
+    /// positions (m, world) and the current base-position settings (docs/model.md §1.7):
     /// `D_task` = box diagonal, `D_base` = largest distance from the box centre to a corner
     /// of the absolute base-position box (fixed coordinates at the centre; coordinates
     /// without absolute limits do not contribute), 0 without absolute limits; 1 if both are 0.
@@ -178,7 +178,7 @@ pub struct LayoutError {
     pub reason: String,
 }
 
-/// An invalid normalized vector (`invalid_input`, SPEC.md §1.7, §5.1).
+/// An invalid normalized vector (`invalid_input`, docs/model.md §1.7, §5.1).
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
 pub enum ParamError {
     /// The vector has the wrong number of entries.
@@ -215,10 +215,10 @@ pub enum ParamError {
     },
 }
 
-/// One entry of the layout, as `prfit layout` prints it (INTERFACES.md §3).
+/// One entry of the layout, as `prfit layout` prints it (docs/interfaces.md §3).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParameterInfo {
-    /// Name, e.g. `scale`, `leg_a2`, `base_z` (SPEC.md §1.7).
+    /// Name, e.g. `scale`, `leg_a2`, `base_z` (docs/model.md §1.7).
     pub name: &'static str,
     /// Lower bound of the normalized value.
     pub lower: f64,
@@ -270,7 +270,7 @@ fn leg_name(p: DhParam) -> &'static str {
 }
 
 /// The ordered normalized parameters of one structure and task, and their physical mapping
-/// (SPEC.md §1.7).
+/// (docs/model.md §1.7).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParameterLayout {
     structure: Structure,
@@ -283,7 +283,7 @@ pub struct ParameterLayout {
 
 impl ParameterLayout {
     /// Builds the layout of `structure` (mirror included) whose catalog row fixes
-    /// `fixed_alphas`, under `settings` (SPEC.md §1.7).
+    /// `fixed_alphas`, under `settings` (docs/model.md §1.7).
     pub fn new(
         structure: Structure,
         fixed_alphas: &FixedAlphas,
@@ -473,7 +473,7 @@ impl ParameterLayout {
         self.params.iter().position(|p| p.name == name)
     }
 
-    /// Checks entry `index` and clamps excursions up to `1e-9·(ub − lb)` (SPEC.md §1.7).
+    /// Checks entry `index` and clamps excursions up to `1e-9·(ub − lb)` (docs/model.md §1.7).
     #[inline]
     fn checked(&self, index: usize, value: f64) -> Result<f64, ParamError> {
         let info = &self.params[index];
@@ -501,7 +501,7 @@ impl ParameterLayout {
         (0..p.len()).try_for_each(|i| self.checked(i, p[i]).map(|_| ()))
     }
 
-    /// Maps a normalized vector to the physical robot (SPEC.md §1.7); no heap allocation.
+    /// Maps a normalized vector to the physical robot (docs/model.md §1.7); no heap allocation.
     ///
     /// `a = s·p`, `d = s·p`, `α = p` (`d1 = 0`, catalog-fixed α's inserted); base position `p`
     /// or `x_T,mean + p·L_ref` (fixed coordinates at `x_T,mean`); `r_P_E = s·p`, `φ_PE = p`;
@@ -626,6 +626,7 @@ impl ParameterLayout {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::valid::HRC_6_RUS_G6P4_PARAMETERS;
     use crate::robot::catalog::Catalog;
     use crate::robot::chain::LegChain;
     use crate::robot::geometry::Robot;
@@ -706,24 +707,7 @@ mod tests {
     #[test]
     fn hrc_example_names_and_bounds() {
         let l = layout("6-RUS:G6P4", &ParameterSettings::hrc());
-        assert_eq!(
-            names(&l),
-            [
-                "scale",
-                "leg_a2",
-                "leg_a4",
-                "leg_alpha2",
-                "leg_alpha4",
-                "leg_d2",
-                "leg_d4",
-                "base_z",
-                "base_rot_z",
-                "base_radius",
-                "platform_radius",
-                "base_pair_distance",
-                "platform_pair_distance"
-            ]
-        );
+        assert_eq!(names(&l), HRC_6_RUS_G6P4_PARAMETERS);
         let r3 = 2.0 * 3f64.sqrt();
         let close =
             |a: Vec<f64>, b: [f64; 13]| a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 1e-15 * y.abs());
@@ -881,7 +865,7 @@ mod tests {
 
     #[test]
     fn reference_length_from_task_box() {
-        // HRC reference points span x, y ∈ [−0.25, 0.25], z ∈ [0.85, 1.20] (SPEC.md §4.4).
+        // HRC reference points span x, y ∈ [−0.25, 0.25], z ∈ [0.85, 1.20] (docs/model.md §4.4).
         let st = ParameterSettings::hrc()
             .with_task_box(Vector3::new(-0.25, -0.25, 0.85), Vector3::new(0.25, 0.25, 1.20));
         assert!((st.reference_length - 2.075).abs() < 1e-12);

@@ -1,4 +1,4 @@
-//! Structure identity: leg chain, couplings and mirror option (SPEC.md §1.6).
+//! Structure identity: leg chain, couplings and mirror option (docs/model.md §1.6).
 
 use std::fmt;
 use std::str::FromStr;
@@ -15,7 +15,7 @@ pub struct Structure {
     pub base: BaseCoupling,
     /// Platform coupling.
     pub platform: PlatformCoupling,
-    /// Legs 2, 4, 6 mirrored (negated d-parameters, G6 only; SPEC.md §1.5).
+    /// Legs 2, 4, 6 mirrored (negated d-parameters, G6 only; docs/model.md §1.5).
     pub mirror: bool,
 }
 

@@ -1,4 +1,4 @@
-//! The immutable task (SPEC.md §4): built once from a [`TaskDefinition`] (the built-in HRC
+//! The immutable task (docs/model.md §4): built once from a [`TaskDefinition`] (the built-in HRC
 //! task, a task file or code), checked, and shared read-only by every evaluation.
 //!
 //! Building derives the trajectory (§4.1), the IK point list (§2.3: reference points, then
@@ -19,15 +19,15 @@ use crate::robot::Mounting;
 use crate::robot::params::{BaseCoordinate, EeSetting, ParameterSettings, RadiusLimits};
 
 /// Largest number of IK points of a task: reference points plus distinct trajectory key poses
-/// (SPEC.md §2.3, §4.5). Every particle solves the IK and the per-point reference checks at every
+/// (docs/model.md §2.3, §4.5). Every particle solves the IK and the per-point reference checks at every
 /// point, and each evaluation thread keeps about 56 kB of workspace per point
-/// ([`crate::evaluation::Workspace::bytes_for`]), so this bounds one particle's reference stage
+/// (`evaluation::Workspace::bytes_for`), so this bounds one particle's reference stage
 /// (about 1.4 GB per thread at the limit); it admits the largest task-file cylinder
 /// (2 × 10 001 points) together with the key poses of a trajectory. The memory budget of the
 /// caller ([`crate::memory::MemoryBudget`]) may refuse a task below this limit.
 pub const MAX_IK_POINTS: usize = 25_000;
 
-/// Key poses and their visiting order (SPEC.md §4.1), world frame, m and rad.
+/// Key poses and their visiting order (docs/model.md §4.1), world frame, m and rad.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrajectoryDefinition {
     /// Motion limits and sampling.
@@ -38,7 +38,7 @@ pub struct TrajectoryDefinition {
     pub sequence: Vec<String>,
 }
 
-/// Everything a task consists of, before checking (SPEC.md §4). World frame, SI units, rad.
+/// Everything a task consists of, before checking (docs/model.md §4). World frame, SI units, rad.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TaskDefinition {
     /// Floor or ceiling mounting of the base.
@@ -86,7 +86,7 @@ impl TaskError {
     }
 }
 
-/// Reference points of a vertical cylinder (SPEC.md §4.5 `cylinder`): per end circle (bottom
+/// Reference points of a vertical cylinder (docs/model.md §4.5 `cylinder`): per end circle (bottom
 /// at `bottom_center`, top `height` above it) the centre if `centers`, then `n_circle`
 /// points at θ = 0°, 360°/n, … on the circle of `radius`; all φ = 0.
 pub fn cylinder_points(
@@ -114,7 +114,7 @@ pub fn pose_from_deg(x: &[f64; 6]) -> [f64; 6] {
     [x[0], x[1], x[2], x[3].to_radians(), x[4].to_radians(), x[5].to_radians()]
 }
 
-/// The task (SPEC.md §4), immutable after [`Task::new`].
+/// The task (docs/model.md §4), immutable after [`Task::new`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct Task {
     mounting: Mounting,
@@ -133,7 +133,7 @@ pub struct Task {
     task_box: [Vector3<f64>; 2],
 }
 
-/// A pose with finite values and `|cos φ2| ≥ 1e-3` (SPEC.md §1.1).
+/// A pose with finite values and `|cos φ2| ≥ 1e-3` (docs/model.md §1.1).
 fn check_pose(key: impl Fn() -> String, x: &[f64; 6]) -> Result<(), TaskError> {
     if !x.iter().all(|v| v.is_finite()) {
         return Err(TaskError::new(key(), format!("pose {x:?} must be finite")));
@@ -301,7 +301,7 @@ impl Task {
         self.trajectory.as_ref()
     }
 
-    /// Whether the task has no trajectory (SPEC.md §2.4 last paragraph).
+    /// Whether the task has no trajectory (docs/model.md §2.4 last paragraph).
     pub fn is_points_only(&self) -> bool {
         self.trajectory.is_none()
     }
@@ -312,7 +312,7 @@ impl Task {
         &self.key_pose_names
     }
 
-    /// The IK point list (SPEC.md §2.3): reference points, then the distinct trajectory key
+    /// The IK point list (docs/model.md §2.3): reference points, then the distinct trajectory key
     /// poses in order of first appearance (world, m; rad).
     pub fn ik_points(&self) -> &[[f64; 6]] {
         &self.ik_points
@@ -349,7 +349,7 @@ impl Task {
         &self.options
     }
 
-    /// Parameter settings with `L_ref` and `x_T,mean` of this task (SPEC.md §1.7).
+    /// Parameter settings with `L_ref` and `x_T,mean` of this task (docs/model.md §1.7).
     pub fn parameters(&self) -> &ParameterSettings {
         &self.parameters
     }
@@ -360,7 +360,7 @@ impl Task {
         &self.task_box
     }
 
-    /// The default inertial model (SPEC.md §3.4) with this task's payload and yield strength.
+    /// The default inertial model (docs/model.md §3.4) with this task's payload and yield strength.
     pub fn inertial_model(&self) -> InertialModel {
         InertialModel {
             payload: self.payload,
@@ -369,7 +369,7 @@ impl Task {
         }
     }
 
-    /// The constraint values this task reports (SPEC.md §5.4, `prfit layout`).
+    /// The constraint values this task reports (docs/model.md §5.4, `prfit layout`).
     pub fn constraints(&self) -> Vec<ConstraintInfo> {
         self.limits.constraints(
             self.options.self_collision,
@@ -442,7 +442,7 @@ fn check_point_count(key: &str, what: &str, n: usize) -> Result<(), TaskError> {
     Ok(())
 }
 
-/// Interval and finiteness checks of the parameter choices (SPEC.md §1.7).
+/// Interval and finiteness checks of the parameter choices (docs/model.md §1.7).
 fn check_parameters(p: &ParameterSettings) -> Result<(), TaskError> {
     let interval = |key: &str, [lo, hi]: [f64; 2], positive: bool| {
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {

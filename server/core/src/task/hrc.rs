@@ -1,4 +1,4 @@
-//! The built-in HRC pick-and-place task (SPEC.md §4.4, `--task hrc`).
+//! The built-in HRC pick-and-place task (docs/model.md §4.4, `--task hrc`).
 //!
 //! The human stands at the table (top at z = 0.8 m) under a ceiling-mounted robot whose base
 //! origin is `(0, 0, z_b)`, `z_b ∈ [2.1, 3.1]` m. Reference points span the workspace
@@ -17,7 +17,7 @@ use crate::dynamics::Payload;
 use crate::robot::params::ParameterSettings;
 use crate::robot::{GRAVITY_WORLD, Mounting};
 
-/// The task file equal to the built-in task (SPEC.md §4.5), verbatim.
+/// The task file equal to the built-in task (docs/model.md §4.5), verbatim.
 pub const HRC_TASK_TOML: &str = r#"[task]
 mounting = "ceiling"
 payload = { mass = 2.0, sphere_radius = 0.06 }
@@ -68,7 +68,7 @@ collision_diameter = 0.040
 installspace_segment_points = 3
 "#;
 
-/// Key poses of the HRC task (m; XYZ Euler deg, SPEC.md §4.4).
+/// Key poses of the HRC task (m; XYZ Euler deg, docs/model.md §4.4).
 pub const HRC_KEY_POSES_DEG: [(&str, [f64; 6]); 6] = [
     ("P1", [-0.15, 0.20, 0.90, 0.0, 0.0, 0.0]),
     ("P2", [0.15, 0.20, 0.90, 0.0, 0.0, 0.0]),
@@ -78,10 +78,10 @@ pub const HRC_KEY_POSES_DEG: [(&str, [f64; 6]); 6] = [
     ("A4", [0.0, 0.10, 1.00, -15.0, 0.0, -20.0]),
 ];
 
-/// Visiting order P1–A1–P2–A2–P1–A3–P2–A4–P1 (SPEC.md §4.4).
+/// Visiting order P1–A1–P2–A2–P1–A3–P2–A4–P1 (docs/model.md §4.4).
 pub const HRC_SEQUENCE: [&str; 9] = ["P1", "A1", "P2", "A2", "P1", "A3", "P2", "A4", "P1"];
 
-/// The definition of the built-in HRC task (SPEC.md §4.4).
+/// The definition of the built-in HRC task (docs/model.md §4.4).
 pub fn hrc_definition() -> TaskDefinition {
     let cuboid = |min: [f64; 3], max: [f64; 3]| {
         Cuboid::from_min_max(Vector3::from(min), Vector3::from(max)).map(Shape::Cuboid)
@@ -118,7 +118,7 @@ pub fn hrc_definition() -> TaskDefinition {
 }
 
 impl Task {
-    /// The built-in HRC task (SPEC.md §4.4).
+    /// The built-in HRC task (docs/model.md §4.4).
     pub fn hrc() -> Task {
         match Task::new(hrc_definition()) {
             Ok(t) => t,
@@ -242,7 +242,7 @@ mod tests {
         assert!((pos(&t.ik_points()[20]).xy().norm() - 0.25).abs() < 1e-12);
     }
 
-    /// SPEC.md §4.4: `R_W_E = Rot(e_z × u_r, +15°)·Rz(ψ)` with ψ = +20°, −20°, +20°, −20°
+    /// docs/model.md §4.4: `R_W_E = Rot(e_z × u_r, +15°)·Rz(ψ)` with ψ = +20°, −20°, +20°, −20°
     /// reproduces the table's XYZ angles of A1..A4, and the EE z axis tilts 15° outward.
     #[test]
     fn assembly_poses_match_the_tilt_rule() {

@@ -1,15 +1,16 @@
-//! Task limits (SPEC.md §4.3) and the names of the raw constraint values G (SPEC.md §5.4).
+//! Task limits (docs/model.md §4.3) and the names of the raw constraint values G (docs/model.md §5.4).
 //!
 //! All values are SI and radians. The seven limits from the condition number to the
 //! actuator torque carry a `hard` flag: hard limits give their penalty band and discard the
-//! particle, soft ones only show in the constraint values (SPEC.md §4.3, §5.2).
+//! particle, soft ones only show in the constraint values (docs/model.md §4.3, §5.2).
 
 use std::f64::consts::PI;
 use std::fmt;
 
+use crate::kinematics::TrajIkLimits;
 use crate::robot::JointKind;
 
-/// Joints moving less than this over the trajectory are inactive (rad, SPEC.md §4.3).
+/// Joints moving less than this over the trajectory are inactive (rad, docs/model.md §4.3).
 pub const INACTIVE_JOINT_TOLERANCE: f64 = 1e-8;
 
 /// `arcsec` (″) in rad, evaluated as `a/3600·π/180` (the expression of
@@ -19,7 +20,7 @@ pub fn arcsec_to_rad(arcsec: f64) -> f64 {
     arcsec / 3600.0 * PI / 180.0
 }
 
-/// One limit value with its hard/soft flag (SPEC.md §4.3).
+/// One limit value with its hard/soft flag (docs/model.md §4.3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limit {
     /// The threshold (SI units, rad).
@@ -42,7 +43,7 @@ impl Limit {
 }
 
 /// Allowed joint spans per joint kind (rad): circular span at the IK points, max − min on
-/// the trajectory (SPEC.md §4.3). Passive revolute and the last spherical coordinate are
+/// the trajectory (docs/model.md §4.3). Passive revolute and the last spherical coordinate are
 /// unlimited.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JointSpanLimits {
@@ -55,7 +56,7 @@ pub struct JointSpanLimits {
 }
 
 impl JointSpanLimits {
-    /// 400° / 180° / 120° (SPEC.md §4.3).
+    /// 400° / 180° / 120° (docs/model.md §4.3).
     pub fn default_spans() -> Self {
         Self { actuated: 400f64.to_radians(), universal: 180f64.to_radians(), spherical: 120f64.to_radians() }
     }
@@ -89,7 +90,19 @@ impl JointRateLimits {
     }
 }
 
-/// All limits of a task (SPEC.md §4.3), SI units and rad.
+/// Task-file keys of the seven limits with a hard/soft flag, in constraint order; each is also
+/// the name of its raw constraint value (docs/model.md §4.3, §5.4).
+pub const FLAGGED_LIMITS: [&str; 7] = [
+    "condition",
+    "position_error",
+    "material_stress",
+    "detection_torque",
+    "clamping_angle",
+    "clamping_distance",
+    "actuator_torque",
+];
+
+/// All limits of a task (docs/model.md §4.3), SI units and rad.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits {
     /// Joint spans per kind.
@@ -102,9 +115,9 @@ pub struct Limits {
     pub leg_singularity: f64,
     /// `cond(J_q,x leg rows)` on the trajectory (default 1e4).
     pub leg_singularity_traj: f64,
-    /// `cond(J_qa_x)` (1e12, always caught, SPEC.md §11).
+    /// `cond(J_qa_x)` (1e12, always caught, docs/model.md §11).
     pub actuation_singularity: f64,
-    /// Largest joint jump against the prediction on the trajectory (default 5°, SPEC.md §2.4).
+    /// Largest joint jump against the prediction on the trajectory (default 5°, docs/model.md §2.4).
     pub configuration_jump: f64,
     /// Check for joints constant over the trajectory (default on).
     pub inactive_joint: bool,
@@ -112,7 +125,7 @@ pub struct Limits {
     pub condition: Option<Limit>,
     /// Upper limit of the position error (m; custom: none; HRC 500 µm, hard).
     pub position_error: Option<Limit>,
-    /// Encoder resolution `Δq_a` of the position error (rad; default 7″, SPEC.md §2.5).
+    /// Encoder resolution `Δq_a` of the position error (rad; default 7″, docs/model.md §2.5).
     pub encoder_resolution: f64,
     /// Upper limit of the material stress ratio `f_ms` (custom 1.0, HRC 0.5; hard).
     pub material_stress: Limit,
@@ -128,7 +141,7 @@ pub struct Limits {
     pub max_chain_length: Option<f64>,
     /// Upper limit of the platform/base radius ratio (`param_platform_base_ratio`).
     pub max_platform_base_ratio: Option<f64>,
-    /// Yield strength `R_e` of the link material (Pa; default 300 MPa, SPEC.md §3.4).
+    /// Yield strength `R_e` of the link material (Pa; default 300 MPa, docs/model.md §3.4).
     pub yield_strength: f64,
 }
 
@@ -139,7 +152,7 @@ impl Default for Limits {
 }
 
 impl Limits {
-    /// The custom-task defaults of SPEC.md §4.3.
+    /// The custom-task defaults of docs/model.md §4.3.
     pub fn custom_default() -> Self {
         Self {
             joint_span: JointSpanLimits::default_spans(),
@@ -164,7 +177,7 @@ impl Limits {
         }
     }
 
-    /// The HRC limits (SPEC.md §4.3, §4.4): hard cond < 500, position error < 500 µm,
+    /// The HRC limits (docs/model.md §4.3, §4.4): hard cond < 500, position error < 500 µm,
     /// stress < 50 %; soft f1 > 5 Nm, f2 > 30°, f3 > 3 cm, f5 < 30 Nm.
     pub fn hrc() -> Self {
         Self {
@@ -242,7 +255,7 @@ pub struct LimitError {
     pub reason: String,
 }
 
-/// The raw constraint values G of SPEC.md §5.4, in their reporting order.
+/// The raw constraint values G of docs/model.md §5.4, in their reporting order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Constraint {
     /// `max cond(J_x_qa)` upper limit.
@@ -294,7 +307,7 @@ impl Constraint {
         Constraint::Hierarchy,
     ];
 
-    /// The JSON name (SPEC.md §5.4).
+    /// The JSON name (docs/model.md §5.4).
     pub fn name(self) -> &'static str {
         match self {
             Constraint::Condition => "condition",
@@ -326,7 +339,7 @@ impl fmt::Display for Constraint {
     }
 }
 
-/// One constraint as `prfit layout` lists it (INTERFACES.md §3).
+/// One constraint as `prfit layout` lists it (docs/interfaces.md §3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ConstraintInfo {
     /// Which constraint.
@@ -374,6 +387,19 @@ impl Limits {
         .into_iter()
         .flatten()
         .collect()
+    }
+}
+
+// The task's view of the trajectory-IK event limits: kinematics knows the limits, the task sets them.
+impl TrajIkLimits {
+    /// The limits a task sets (docs/model.md §4.3).
+    pub fn from_limits(limits: &Limits) -> Self {
+        Self {
+            max_jump: limits.configuration_jump,
+            ik_singularity: limits.leg_singularity,
+            leg_singularity: limits.leg_singularity_traj,
+            actuation_singularity: limits.actuation_singularity,
+        }
     }
 }
 
@@ -439,16 +465,10 @@ mod tests {
     fn constraint_lists() {
         let names = |v: Vec<ConstraintInfo>| v.iter().map(|c| c.constraint.name()).collect::<Vec<_>>();
         let hrc = Limits::hrc().constraints(true, true, false);
+        assert_eq!(names(hrc.clone())[..7], FLAGGED_LIMITS);
         assert_eq!(
-            names(hrc.clone()),
+            names(hrc.clone())[7..],
             [
-                "condition",
-                "position_error",
-                "material_stress",
-                "detection_torque",
-                "clamping_angle",
-                "clamping_distance",
-                "actuator_torque",
                 "joint_range",
                 "joint_velocity",
                 "joint_acceleration",

@@ -1,13 +1,14 @@
-//! The task (SPEC.md §4): reference points, trajectory, spaces and limits, the objective and
-//! option settings, and their sources (the built-in HRC task and TOML task files).
+//! The task (docs/model.md §4): reference points, trajectory, spaces and limits, the objective and
+//! option settings, and the built-in HRC task.
 //!
 //! * [`Task`] — the immutable task built once from a [`TaskDefinition`].
 //! * [`trajectory`] — the jerk-limited trajectory through the key poses (§4.1).
-//! * [`frames`] — world → base transform per particle (§4.1).
+//! * [`WorldToBase`] — world → base transform per particle (§4.1, in [`crate::kinematics::frames`]).
 //! * [`spaces`] — shapes, installation/interaction space, obstacles (§4.2).
 //! * [`limits`] — limits (§4.3) and constraint names (§5.4).
 //! * [`objectives`], [`options`] — objective list (§5.3) and evaluation options (§4.5).
-//! * [`hrc`] — the built-in HRC task (§4.4); [`task_file`] — TOML task files (§4.5).
+//! * [`hrc`] — the built-in HRC task (§4.4); TOML task files (§4.5) are read in
+//!   `input::task_file`.
 
 /// `name()`, `FromStr` and `Display` for a fieldless enum with task-file names.
 macro_rules! named_enum {
@@ -39,21 +40,18 @@ macro_rules! named_enum {
 }
 
 pub mod definition;
-pub mod frames;
 pub mod hrc;
 pub mod limits;
 pub mod objectives;
 pub mod options;
 pub mod spaces;
-pub mod task_file;
 pub mod trajectory;
 
+pub use crate::kinematics::{AssemblyFilter, WorldToBase};
 pub use definition::{Task, TaskDefinition, TaskError, TrajectoryDefinition, cylinder_points, pose_from_deg};
-pub use frames::WorldToBase;
 pub use hrc::HRC_TASK_TOML;
 pub use limits::{Constraint, ConstraintInfo, JointRateLimits, JointSpanLimits, Limit, Limits};
 pub use objectives::{Direction, F1Mode, F1Segments, Objective, ObjectiveSettings};
-pub use options::{AssemblyFilter, ModeSelection, TaskOptions};
+pub use options::{ModeSelection, TaskOptions};
 pub use spaces::{BodyMask, Capsule, Cuboid, Cylinder, InstallationShape, Shape, Spaces, Sphere};
-pub use task_file::{TaskFileError, parse_task_file};
 pub use trajectory::{Trajectory, TrajectoryLimits, TrajectorySample};

@@ -1,4 +1,4 @@
-//! Objective names and the objective settings of a task (SPEC.md §5.3, §5.7).
+//! Objective names and the objective settings of a task (docs/model.md §5.3, §5.7).
 
 use std::fmt;
 use std::str::FromStr;
@@ -14,7 +14,7 @@ pub enum Direction {
 }
 
 impl Direction {
-    /// `min` or `max` (INTERFACES.md §3 `prfit layout`).
+    /// `min` or `max` (docs/interfaces.md §3 `prfit layout`).
     pub fn name(self) -> &'static str {
         match self {
             Direction::Min => "min",
@@ -23,7 +23,7 @@ impl Direction {
     }
 }
 
-/// One objective: the paper's f1..f6 or a reference objective (SPEC.md §5.3).
+/// One objective: the paper's f1..f6 or a reference objective (docs/model.md §5.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Objective {
     /// f1 detection torque (Nm, max).
@@ -121,9 +121,122 @@ impl Objective {
         }
     }
 
-    /// Whether this is one of the paper's f1..f6 (always reported, SPEC.md §5.7).
+    /// Title, axis label, meaning and normalization in words, for reports and figures.
+    pub fn text(self) -> ObjectiveText {
+        let (title, label, meaning, normalization) = match self {
+            Objective::F1 => (
+                "Detection torque",
+                "detection torque",
+                "Largest actuator torque caused by a 140 N contact force, minimized over the contact \
+                 points on the links and the end effector inside the interaction space and over the force \
+                 directions: the least detectable contact (paper Alg. 1). Larger is better: every \
+                 collision is detected early.",
+                Some("1e3·sat(10 Nm/τ_det)"),
+            ),
+            Objective::F2 => (
+                "Clamping angle",
+                "clamping angle",
+                "Smallest angle between consecutive link segments at a passive joint inside the \
+                 interaction space (π = straight). Larger is better: less risk of clamping a hand.",
+                Some("1e3(π − θ_min)/π"),
+            ),
+            Objective::F3 => (
+                "Clamping distance",
+                "clamping distance",
+                "Smallest clearance between link capsules of different legs inside the interaction \
+                 space. Larger is better: no gap that traps a body part.",
+                Some("1e2·sat(0.1 m/d) for d > 0"),
+            ),
+            Objective::F4 => (
+                "Effective mass",
+                "effective mass",
+                "Largest translational reflected mass at the end effector over the trajectory (worst \
+                 direction). Smaller is better: lower impact force.",
+                Some("1e3·sat(m/10 kg)"),
+            ),
+            Objective::F5 => (
+                "Maximum actuator torque",
+                "max. actuator torque",
+                "Largest actuator torque over the trajectory (gravity, payload, inertia). Smaller is better.",
+                Some("1e3·sat(τ/100 Nm)"),
+            ),
+            Objective::F6 => (
+                "Maximum actuator speed",
+                "max. actuator speed",
+                "Largest actuator speed over the trajectory. Smaller is better.",
+                Some("1e3·sat(q̇/2 rad/s)"),
+            ),
+            Objective::Mass => {
+                ("Moved mass", "moved mass", "Mass of the moving parts.", Some("1e3·sat(m/100 kg)"))
+            }
+            Objective::Condition => (
+                "Condition number",
+                "condition number",
+                "Largest condition number of the Jacobian over the trajectory.",
+                None,
+            ),
+            Objective::PositionError => (
+                "Position error",
+                "position error",
+                "Largest end-effector position error from joint errors.",
+                None,
+            ),
+            Objective::CollDist => (
+                "Collision distance",
+                "collision distance",
+                "Smallest distance over all collision pairs (normalized as f3).",
+                None,
+            ),
+            Objective::JointRange => (
+                "Joint range",
+                "joint range",
+                "Span of the critical joint relative to its allowed range.",
+                None,
+            ),
+            Objective::MaterialStress => (
+                "Material stress",
+                "material stress",
+                "Largest link stress relative to the admissible stress.",
+                None,
+            ),
+            Objective::Energy => (
+                "Energy",
+                "energy",
+                "Positive actuator energy over the trajectory.",
+                Some("1e3·sat(E/100 J)"),
+            ),
+            Objective::Power => ("Power", "power", "6·τ_max·q̇_max.", Some("1e3·sat(P/100 W)")),
+        };
+        ObjectiveText { title, label, meaning, normalization }
+    }
+
+    /// Whether this is one of the paper's f1..f6 (always reported, docs/model.md §5.7).
     pub fn is_paper_objective(self) -> bool {
         Objective::PAPER.contains(&self)
+    }
+}
+
+/// How an objective is described to people (docs/model.md §5.3): the one source of the titles, labels
+/// and explanations in the synthesis report and figures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ObjectiveText {
+    /// Title (`Detection torque`).
+    pub title: &'static str,
+    /// Short lower-case label for axes and captions (`detection torque`, `max. actuator torque`).
+    pub label: &'static str,
+    /// What the physical value measures and which direction is better.
+    pub meaning: &'static str,
+    /// The normalization of docs/model.md §5.3 in words (`1e3·sat(10 Nm/τ_det)`), where stated.
+    pub normalization: Option<&'static str>,
+}
+
+impl ObjectiveText {
+    /// [`ObjectiveText::meaning`] followed by `Normalized <normalization>.` when stated.
+    pub fn explanation(&self) -> String {
+        match self.normalization {
+            Some(n) => format!("{} Normalized {n}.", self.meaning),
+            None => self.meaning.to_owned(),
+        }
     }
 }
 
@@ -152,7 +265,7 @@ impl FromStr for Objective {
     }
 }
 
-/// f1 evaluation: sampled force directions (default) or the exact minimum (SPEC.md §5.3).
+/// f1 evaluation: sampled force directions (default) or the exact minimum (docs/model.md §5.3).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum F1Mode {
     /// 24 radial / 200 hemisphere directions.
@@ -162,7 +275,7 @@ pub enum F1Mode {
     Exact,
 }
 
-/// Which leg segments carry f1 contact points (SPEC.md §5.3).
+/// Which leg segments carry f1 contact points (docs/model.md §5.3).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum F1Segments {
     /// Every link segment (the paper).
@@ -181,7 +294,7 @@ named_enum!(F1Segments, "all, last",
     F1Segments::Last => "last",
 );
 
-/// The enabled objectives with their weights and the f1 options (SPEC.md §4.5 `[objectives]`).
+/// The enabled objectives with their weights and the f1 options (docs/model.md §4.5 `[objectives]`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObjectiveSettings {
     /// Enabled objectives (aggregate and mode selection use these), distinct, non-empty.
@@ -214,7 +327,7 @@ impl ObjectiveSettings {
     }
 
     /// Weighted mean `Σ wᵢvᵢ / Σ wᵢ` of the normalized values of the enabled objectives,
-    /// `values[i]` belonging to `list[i]` (SPEC.md §5.2 band 0).
+    /// `values[i]` belonging to `list[i]` (docs/model.md §5.2 band 0).
     pub fn aggregate(&self, values: &[f64]) -> f64 {
         let (num, den) = self
             .weights
@@ -289,6 +402,26 @@ mod tests {
         );
         assert!(Objective::F6.is_paper_objective() && !Objective::Mass.is_paper_objective());
         assert_eq!(Direction::Max.name(), "max");
+    }
+
+    #[test]
+    fn every_objective_has_a_text() {
+        for o in Objective::ALL {
+            let t = o.text();
+            assert!(!t.title.is_empty() && t.label == t.label.to_lowercase(), "{o}");
+            let explanation = t.explanation();
+            assert!(explanation.starts_with(t.meaning) && explanation.ends_with('.'), "{o}");
+        }
+        assert_eq!(
+            Objective::F5.text().explanation(),
+            "Largest actuator torque over the trajectory (gravity, payload, inertia). Smaller is better. \
+             Normalized 1e3·sat(τ/100 Nm)."
+        );
+        assert_eq!(Objective::Condition.text().explanation(), Objective::Condition.text().meaning);
+        assert_eq!(
+            (Objective::F5.text().title, Objective::F5.text().label),
+            ("Maximum actuator torque", "max. actuator torque")
+        );
     }
 
     #[test]

@@ -1,20 +1,8 @@
-//! Evaluation options of a task (SPEC.md §4.5 `[options]`).
+//! Evaluation options of a task (docs/model.md §4.5 `[options]`).
 
-/// Which assembly modes a task admits (SPEC.md §2.3, paper §3).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum AssemblyFilter {
-    /// Every mode (default).
-    #[default]
-    All,
-    /// All elbow signs `s_i ∈ {+1, 0}`.
-    ElbowOut,
-    /// All elbow signs `s_i ∈ {−1, 0}`.
-    ElbowIn,
-    /// Signs `(+,−,+,−,+,−)` or the negation (0 matches both).
-    Alternating,
-}
+use crate::kinematics::AssemblyFilter;
 
-/// How the assembly mode of a particle is chosen among its valid modes (SPEC.md §5.5).
+/// How the assembly mode of a particle is chosen among its valid modes (docs/model.md §5.5).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum ModeSelection {
     /// Pareto-non-dominated with ≥ 2 objectives (default).
@@ -34,6 +22,7 @@ pub struct UnknownOption {
     pub expected: &'static str,
 }
 
+// The task-file names of the assembly filter (kinematics knows the filter, not its names).
 named_enum!(AssemblyFilter, "all, elbow_out, elbow_in, alternating",
     AssemblyFilter::All => "all",
     AssemblyFilter::ElbowOut => "elbow_out",
@@ -51,20 +40,20 @@ pub const MAX_IK_RANDOM_STARTS: usize = 10_000;
 /// Upper bound of `installspace_segment_points`.
 pub const MAX_INSTALLSPACE_SEGMENT_POINTS: usize = 1_000;
 
-/// Evaluation options (SPEC.md §4.5 `[options]`).
+/// Evaluation options (docs/model.md §4.5 `[options]`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TaskOptions {
     /// Admitted assembly modes (default `all`).
     pub assembly: AssemblyFilter,
-    /// Link-strength design optimization (SPEC.md §7; custom default off, HRC on).
+    /// Link-strength design optimization (docs/model.md §7; custom default off, HRC on).
     pub design_optimization: bool,
-    /// Diameter of the leg-link collision capsules `2r_c` (m; default 0.040, SPEC.md §6.1).
+    /// Diameter of the leg-link collision capsules `2r_c` (m; default 0.040, docs/model.md §6.1).
     pub collision_diameter: f64,
-    /// Interior points per leg segment in the installation-space test (default 3, SPEC.md §4.2).
+    /// Interior points per leg segment in the installation-space test (default 3, docs/model.md §4.2).
     pub installspace_segment_points: usize,
     /// Self-collision check (default on).
     pub self_collision: bool,
-    /// Random starts of the assembly-mode discovery `N_r` (default 30, SPEC.md §2.3).
+    /// Random starts of the assembly-mode discovery `N_r` (default 30, docs/model.md §2.3).
     pub ik_random_starts: usize,
     /// Assembly-mode selection (default `pareto`).
     pub mode_selection: ModeSelection,
@@ -90,7 +79,7 @@ impl TaskOptions {
         }
     }
 
-    /// The HRC options (SPEC.md §4.5): the defaults with design optimization on.
+    /// The HRC options (docs/model.md §4.5): the defaults with design optimization on.
     pub fn hrc() -> Self {
         Self { design_optimization: true, ..Self::custom_default() }
     }

@@ -1,4 +1,4 @@
-//! Task spaces (SPEC.md §4.2): shapes, the installation space with body permissions, the
+//! Task spaces (docs/model.md §4.2): shapes, the installation space with body permissions, the
 //! interaction space and obstacles, with allocation-free point and body queries.
 //!
 //! Every shape has an exact signed distance `sd(p)` (m; < 0 inside): cuboid and cylinder as
@@ -19,7 +19,7 @@ use crate::collision::{distance_point_segment, distance_segment_segment};
 use crate::memory::bytes_of;
 use nalgebra::{Matrix3, Vector3};
 
-use super::frames::WorldToBase;
+use crate::kinematics::WorldToBase;
 
 /// Boundary tolerance of inside tests and installation-space distances (m): points within
 /// it of a face count as inside, which absorbs the rounding of points placed exactly on a
@@ -27,7 +27,7 @@ use super::frames::WorldToBase;
 pub const INSIDE_TOLERANCE: f64 = 1e-9;
 
 /// Largest spacing of the axis samples of a capsule body tested against a cuboid or
-/// cylinder obstacle (m, SPEC.md §4.2).
+/// cylinder obstacle (m, docs/model.md §4.2).
 pub const OBSTACLE_SAMPLE_SPACING: f64 = 0.01;
 
 /// Upper bound on the axis samples of one capsule body (guards against absurd lengths; the
@@ -118,7 +118,7 @@ impl Cuboid {
     }
 
     /// Box spanned by the orthogonal edge vectors `u1`, `u2` from `corner` and extruded by
-    /// `height` along `u1 × u2` (m, SPEC.md §4.2).
+    /// `height` along `u1 × u2` (m, docs/model.md §4.2).
     pub fn from_corner(
         corner: Vector3<f64>,
         u1: Vector3<f64>,
@@ -263,7 +263,7 @@ impl Capsule {
     }
 }
 
-/// A ball (obstacles only, SPEC.md §4.2).
+/// A ball (obstacles only, docs/model.md §4.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sphere {
     center: Vector3<f64>,
@@ -294,7 +294,7 @@ impl Sphere {
     }
 }
 
-/// One task shape (SPEC.md §4.2).
+/// One task shape (docs/model.md §4.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Shape {
     /// Oriented box.
@@ -352,7 +352,7 @@ impl Shape {
     /// Penetration depth of a capsule body (core `a → b`, radius `r`, m) into the shape:
     /// exact for sphere and capsule shapes (`r₁ + r₂ − dist(cores)`); for cuboids and
     /// cylinders the deepest of the axis points sampled every ≤ [`OBSTACLE_SAMPLE_SPACING`]
-    /// (ends included), after a bounding-sphere pre-test (SPEC.md §4.2).
+    /// (ends included), after a bounding-sphere pre-test (docs/model.md §4.2).
     pub fn capsule_penetration(&self, a: &Vector3<f64>, b: &Vector3<f64>, r: f64) -> f64 {
         let depth = match self {
             Shape::Sphere(s) => s.radius + r - distance_point_segment(&s.center, a, b),
@@ -411,7 +411,7 @@ impl Shape {
 }
 
 /// The `n` interior points of the segment `a → b` at `i/(n + 1)`, i = 1..n, used for the
-/// installation-space test of a leg body (`installspace_segment_points`, SPEC.md §4.2).
+/// installation-space test of a leg body (`installspace_segment_points`, docs/model.md §4.2).
 pub fn segment_interior_points(
     a: Vector3<f64>,
     b: Vector3<f64>,
@@ -451,7 +451,7 @@ impl BodyMask {
     }
 }
 
-/// One shape of the installation space with the bodies allowed in it (SPEC.md §4.2).
+/// One shape of the installation space with the bodies allowed in it (docs/model.md §4.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InstallationShape {
     /// The shape (cuboid, cylinder or capsule).
@@ -484,7 +484,7 @@ pub enum SpaceError {
 }
 
 /// Installation space, interaction space and obstacles of a task, in the world or (after
-/// [`Spaces::to_base_into`]) in the base frame of one particle (SPEC.md §4.2).
+/// [`Spaces::to_base_into`]) in the base frame of one particle (docs/model.md §4.2).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Spaces {
     installation: Vec<InstallationShape>,

@@ -1,4 +1,4 @@
-//! Jerk-limited rest-to-rest trajectory through key poses (SPEC.md §4.1).
+//! Jerk-limited rest-to-rest trajectory through key poses (docs/model.md §4.1).
 //!
 //! Consecutive key poses `X_k → X_{k+1}` (6 coordinates: m, and XYZ Euler angles in rad,
 //! interpolated linearly) are joined by one segment each. All six coordinates share one
@@ -20,7 +20,7 @@ use std::fmt;
 
 use crate::memory::{AllocError, bytes_of, try_with_capacity};
 
-/// Motion limits and sampling of the trajectory (SPEC.md §4.1).
+/// Motion limits and sampling of the trajectory (docs/model.md §4.1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrajectoryLimits {
     /// Maximum velocity of every coordinate `v_max` (m/s and rad/s).
@@ -35,7 +35,7 @@ pub struct TrajectoryLimits {
 
 impl TrajectoryLimits {
     /// The values of the built-in HRC task: `v_max = 1`, `a_max = 3`, `T_v = 0.01` s,
-    /// `Ts = 0.01` s (SPEC.md §4.1, §4.4).
+    /// `Ts = 0.01` s (docs/model.md §4.1, §4.4).
     pub const HRC: Self = Self { v_max: 1.0, a_max: 3.0, jerk_time: 0.01, ts: 0.01 };
 
     /// Checks that every limit is finite and positive.
@@ -61,10 +61,10 @@ impl Default for TrajectoryLimits {
 /// any memory budget is known): the task's own samples stay below 1.7 GB, within
 /// [`crate::memory::MemoryBudget::FALLBACK_BYTES`]. The evaluation workspaces need about 6.5 kB
 /// per sample and thread, so the caller's [`crate::memory::MemoryBudget`] usually refuses a
-/// trajectory long before this limit (SPEC.md §10.2).
+/// trajectory long before this limit (docs/model.md §10.2).
 pub const MAX_SAMPLES: usize = 10_000_000;
 
-/// Why a trajectory cannot be built (SPEC.md §4.1).
+/// Why a trajectory cannot be built (docs/model.md §4.1).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum TrajectoryError {
     /// A limit is not a finite positive number.
@@ -111,7 +111,7 @@ pub struct ProfilePoint {
 }
 
 /// The rest-to-rest profile of one segment: triple box convolution with widths
-/// `T_1′`, `T_2`, `T_v` (SPEC.md §4.1). Duration `T_1′ + T_2 + T_v`.
+/// `T_1′`, `T_2`, `T_v` (docs/model.md §4.1). Duration `T_1′ + T_2 + T_v`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JerkProfile {
     /// Constant-velocity box width `T_1′` (s), stretched to fill the sampling grid.
@@ -193,7 +193,7 @@ pub struct TrajectorySample {
     pub key_pose: Option<usize>,
 }
 
-/// The sampled trajectory of a task (SPEC.md §4.1).
+/// The sampled trajectory of a task (docs/model.md §4.1).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trajectory {
     samples: Vec<TrajectorySample>,
@@ -203,7 +203,7 @@ pub struct Trajectory {
     limits: TrajectoryLimits,
 }
 
-/// `M = ⌈(T_1 + T_2 + T_v)/Ts − 1e-9⌉` and the stretched profile (SPEC.md §4.1).
+/// `M = ⌈(T_1 + T_2 + T_v)/Ts − 1e-9⌉` and the stretched profile (docs/model.md §4.1).
 ///
 /// For `T_1` below about `1e-5·Ts` the `−1e-9` tolerance could swallow the whole
 /// constant-velocity phase (`T_1′ ≤ 0`); then one more sample is taken so that
@@ -222,7 +222,7 @@ fn segment_timing(t1: f64, limits: &TrajectoryLimits) -> (f64, JerkProfile) {
 
 impl Trajectory {
     /// Builds the sampled trajectory through `sequence` (key poses in visiting order,
-    /// m and rad; repeated poses are the same key pose) (SPEC.md §4.1).
+    /// m and rad; repeated poses are the same key pose) (docs/model.md §4.1).
     ///
     /// Sample 0 rests at the first pose; each segment adds the samples `t_m = m·Ts`,
     /// `m = 1..M`, the last of which rests at the segment's end pose. Segments between
@@ -392,7 +392,7 @@ mod tests {
         [v[0], v[1], v[2], v[3].to_radians(), v[4].to_radians(), v[5].to_radians()]
     }
 
-    /// The HRC sequence P1–A1–P2–A2–P1–A3–P2–A4–P1 (SPEC.md §4.4).
+    /// The HRC sequence P1–A1–P2–A2–P1–A3–P2–A4–P1 (docs/model.md §4.4).
     fn hrc_sequence() -> Vec<[f64; 6]> {
         let p1 = deg([-0.15, 0.20, 0.90, 0.0, 0.0, 0.0]);
         let p2 = deg([0.15, 0.20, 0.90, 0.0, 0.0, 0.0]);

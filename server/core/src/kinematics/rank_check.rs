@@ -1,33 +1,38 @@
-//! Numeric rank check of the actuation Jacobian for catalog rows of unknown rank (SPEC.md §1.6,
+//! Numeric rank check of the actuation Jacobian for catalog rows of unknown rank (docs/model.md §1.6,
 //! only `6-RURU:G5P1`).
 //!
 //! Random designs of the structure are drawn from a SplitMix64 stream seeded with FNV-1a-64 of
 //! the catalog name (each parameter uniform in its layout bounds, in layout order); each design
 //! is solved at one end-effector pose (the task's first reference point) by the assembly-mode
-//! search of SPEC.md §2.3. A converged design is full rank when some assembly mode has
+//! search of docs/model.md §2.3. A converged design is full rank when some assembly mode has
 //! `σ_min/σ_max(J_qa_x) ≥ 1e-10`: robots with six-fold symmetric couplings are singular at a
 //! symmetric pose in the modes with all legs on the same branch (the rates `v_z` and `ω_z` then
 //! both move all actuators equally), so one mode is not enough. One full-rank design admits the
 //! structure;
 //! 5 converged rank-deficient designs reject it; fewer than 5 converged designs within 200 draws
-//! admit it with a warning. Runs once per model compilation (it allocates the layout).
+//! admit it with a warning.
+//!
+//! `Model::admit` (evaluation/model.rs) runs the check for `Model::compile` on every compilation
+//! of a row of unknown rank; rows of known rank never run it, and it never runs per particle. It
+//! allocates the parameter layout and a one-point IK workspace; for `6-RURU:G5P1` on the HRC task
+//! it takes about 25 ms of CPU time in release (5 of 37 drawn designs converge).
 
-use super::catalog::CatalogEntry;
-use super::geometry::Robot;
-use super::params::{LayoutError, ParameterLayout, ParameterSettings};
-use crate::kinematics::assembly::{AssemblyOptions, AssemblyWorkspace};
-use crate::kinematics::jacobian::PkmJacobians;
-use crate::kinematics::leg_fk::LegFrames;
-use crate::kinematics::leg_ik::particle_seed;
+use super::assembly::{AssemblyOptions, AssemblyWorkspace};
+use super::frames::WorldToBase;
+use super::jacobian::PkmJacobians;
+use super::leg_fk::LegFrames;
+use super::leg_ik::particle_seed;
 use crate::math::linalg::cond6;
 use crate::math::{Fnv1a64, Pose, SplitMix64};
-use crate::task::frames::WorldToBase;
+use crate::robot::catalog::CatalogEntry;
+use crate::robot::geometry::Robot;
+use crate::robot::params::{LayoutError, ParameterLayout, ParameterSettings};
 
-/// Converged designs needed for a rejection (SPEC.md §1.6).
+/// Converged designs needed for a rejection (docs/model.md §1.6).
 pub const RANK_CHECK_SAMPLES: usize = 5;
-/// Largest number of designs drawn (SPEC.md §1.6).
+/// Largest number of designs drawn (docs/model.md §1.6).
 pub const RANK_CHECK_MAX_DRAWS: usize = 200;
-/// `σ_min/σ_max(J_qa_x)` below this is rank-deficient (SPEC.md §1.6).
+/// `σ_min/σ_max(J_qa_x)` below this is rank-deficient (docs/model.md §1.6).
 pub const RANK_RATIO_LIMIT: f64 = 1e-10;
 
 /// Outcome of the numeric rank check.
@@ -70,7 +75,7 @@ impl RankCheckReport {
     }
 }
 
-/// Numeric rank check of the catalog row `entry` (SPEC.md §1.6) under the task's parameter
+/// Numeric rank check of the catalog row `entry` (docs/model.md §1.6) under the task's parameter
 /// `settings`, at the end-effector pose `x_world = [r; φ]` (m; XYZ rad, world frame), e.g. the
 /// task's first reference point.
 ///
@@ -155,18 +160,13 @@ mod tests {
     use crate::robot::catalog::{Catalog, RankStatus};
     use crate::robot::chain::LegChain;
 
-    /// First reference point of the HRC task, R1 = (0, 0, 0.85), φ = 0 (SPEC.md §4.4).
+    /// First reference point of the HRC task, R1 = (0, 0, 0.85), φ = 0 (docs/model.md §4.4).
     const R1: [f64; 6] = [0.0, 0.0, 0.85, 0.0, 0.0, 0.0];
 
     /// Rows of `chain` with actuated joint 1 and the given known rank.
     fn rows(catalog: &Catalog, chain: LegChain, rank: RankStatus) -> Vec<&CatalogEntry> {
         let known = |e: &&CatalogEntry| e.structure.chain == chain && e.actuated_joint == 1 && e.rank == rank;
         catalog.entries().iter().filter(known).collect()
-    }
-
-    /// `n` rows evenly spread over `rows` (all if fewer).
-    fn spread<'a>(rows: &[&'a CatalogEntry], n: usize) -> Vec<&'a CatalogEntry> {
-        if rows.len() <= n { rows.to_vec() } else { (0..n).map(|k| rows[k * rows.len() / n]).collect() }
     }
 
     /// Runs the check on `rows` and asserts agreement with the catalog; returns the warnings.
@@ -190,29 +190,23 @@ mod tests {
         warnings
     }
 
+    /// Every actuated-joint-1 row of known rank, 222 rows (about 5 s of CPU time in release;
+    /// `cargo test --release -p prfit-core --lib rank_check -- --nocapture` prints the time per
+    /// chain).
     #[test]
-    fn agrees_with_the_catalog_on_a_subset_of_every_chain() {
-        let catalog = Catalog::builtin();
-        for chain in LegChain::ALL {
-            let mut subset = spread(&rows(&catalog, chain, RankStatus::FullRank), 10);
-            subset.extend(spread(&rows(&catalog, chain, RankStatus::Deficient), 6));
-            assert!(subset.len() >= 10, "{chain}");
-            assert_eq!(assert_agrees(&subset), 0, "{chain}: no warnings expected");
-        }
-    }
-
-    /// Every row of known rank (222 rows; about 6.5 s in the optimized test profile).
-    #[test]
-    #[ignore = "runs the check on all 222 rows of known rank"]
     fn agrees_with_the_catalog_on_every_row_of_known_rank() {
         let catalog = Catalog::builtin();
+        let mut total = 0;
         for chain in LegChain::ALL {
             let t = std::time::Instant::now();
             let mut all = rows(&catalog, chain, RankStatus::FullRank);
             all.extend(rows(&catalog, chain, RankStatus::Deficient));
             let warnings = assert_agrees(&all);
-            println!("6-{chain}: {} rows agree, {warnings} warnings, {:?}", all.len(), t.elapsed());
+            assert_eq!(warnings, 0, "{chain}: no warnings expected");
+            println!("6-{chain}: {} rows agree, {:?}", all.len(), t.elapsed());
+            total += all.len();
         }
+        assert_eq!(total, 222);
     }
 
     #[test]

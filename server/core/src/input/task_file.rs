@@ -1,4 +1,4 @@
-//! Task files (SPEC.md §4.5): a TOML description of a custom task, parsed into a [`Task`].
+//! Task files (docs/model.md §4.5): a TOML description of a custom task, parsed into a [`Task`].
 //!
 //! Units in the file: metres, seconds, newtons, pascals, and **degrees** for every angle and
 //! angular rate (pose angles, `clamping_angle`, `configuration_jump`, `joint_span` in °,
@@ -33,15 +33,15 @@
 //!   `actuator_torque = { max, hard = false }`, `joint_span = { actuated, universal,
 //!   spherical }`, `joint_velocity`, `joint_acceleration = { actuated, passive }`,
 //!   `leg_singularity`, `leg_singularity_traj`, `configuration_jump`, `inactive_joint`,
-//!   `max_chain_length`, `max_platform_base_ratio`, `yield_strength`; defaults SPEC.md §4.3.
+//!   `max_chain_length`, `max_platform_base_ratio`, `yield_strength`; defaults docs/model.md §4.3.
 //! * `[objectives]` `list` (default f1..f6), `weights` (default 1 each), `f1_mode`
 //!   (`sampled`|`exact`), `f1_segments` (`all`|`last`).
 //! * `[options]` `assembly`, `design_optimization`, `collision_diameter`,
 //!   `installspace_segment_points`, `self_collision`, `ik_random_starts`, `mode_selection`.
 //!
-//! Size limits: `n_circle` ≤ 10 000; at most [`super::definition::MAX_IK_POINTS`] reference
+//! Size limits: `n_circle` ≤ 10 000; at most [`crate::task::definition::MAX_IK_POINTS`] reference
 //! points, key poses, and IK points in all (reference points plus distinct key poses); fewer than
-//! [`super::trajectory::MAX_SAMPLES`] trajectory samples (`≈ duration / ts`). Loading a model
+//! [`crate::task::trajectory::MAX_SAMPLES`] trajectory samples (`≈ duration / ts`). Loading a model
 //! also checks its memory budget ([`crate::memory::MemoryBudget`]: `max_model_bytes` of the
 //! server, half the physical memory by default, the same default for `prfit eval`): every
 //! evaluation thread needs about 6.5 kB per trajectory sample and 56 kB per IK point
@@ -51,32 +51,34 @@
 use nalgebra::Vector3;
 use toml::Value;
 
-use super::definition::{Task, TaskDefinition, TrajectoryDefinition, cylinder_points, pose_from_deg};
-use super::limits::{Limit, Limits, arcsec_to_rad};
-use super::objectives::{Objective, ObjectiveSettings};
-use super::options::{TaskOptions, UnknownOption};
-use super::spaces::{BodyMask, Capsule, Cuboid, Cylinder, InstallationShape, Shape, ShapeError, Sphere};
-use super::trajectory::TrajectoryLimits;
+use super::reader::{self, Field, Section, file_error};
 use crate::dynamics::Payload;
 use crate::robot::params::{BaseCoordinate, EeSetting, ParameterSettings, RadiusLimits};
 use crate::robot::{GRAVITY_WORLD, Mounting};
-use crate::toml_input::{self, Field, Section, file_error};
+use crate::task::definition::{Task, TaskDefinition, TrajectoryDefinition, cylinder_points, pose_from_deg};
+use crate::task::limits::{FLAGGED_LIMITS, Limit, Limits, arcsec_to_rad};
+use crate::task::objectives::{Objective, ObjectiveSettings};
+use crate::task::options::{TaskOptions, UnknownOption};
+use crate::task::spaces::{
+    BodyMask, Capsule, Cuboid, Cylinder, InstallationShape, Shape, ShapeError, Sphere,
+};
+use crate::task::trajectory::TrajectoryLimits;
 
-/// Default `|f|` of the f1 contact force when `task.hrc_force` is omitted (N, SPEC.md §5.3).
+/// Default `|f|` of the f1 contact force when `task.hrc_force` is omitted (N, docs/model.md §5.3).
 pub const DEFAULT_HRC_FORCE: f64 = 140.0;
 
 file_error! {
     /// Why a task file was rejected. Every variant except [`TaskFileError::Syntax`] names the full
-    /// key path in its message; inconsistent tasks (SPEC.md §4.5 checks) are
+    /// key path in its message; inconsistent tasks (docs/model.md §4.5 checks) are
     /// [`TaskFileError::InvalidValue`].
     pub enum TaskFileError {}
 }
 
 type Result<T> = std::result::Result<T, TaskFileError>;
 
-/// Parses task-file text (SPEC.md §4.5) into a checked [`Task`].
+/// Parses task-file text (docs/model.md §4.5) into a checked [`Task`].
 pub fn parse_task_file(text: &str) -> Result<Task> {
-    let root = toml_input::parse(text)?;
+    let root = reader::parse(text)?;
     let root = Section::root(&root);
     root.check_keys(&[
         "task",
@@ -174,7 +176,7 @@ pub fn parse_task_file(text: &str) -> Result<Task> {
     };
     let task = Task::new(def).map_err(|e| TaskFileError::InvalidValue { key: e.key, reason: e.reason })?;
 
-    // Fixed base coordinates sit at the task centre (SPEC.md §1.7): it must respect the
+    // Fixed base coordinates sit at the task centre (docs/model.md §1.7): it must respect the
     // limits written for them.
     if let Some([min, max]) = base_box {
         let center = task.parameters().task_center;
@@ -384,14 +386,7 @@ fn read_parameters(p: &Section<'_>) -> Result<(ParameterSettings, Option<[Vector
 }
 
 fn read_limits(l: &Section<'_>) -> Result<Limits> {
-    l.check_keys(&[
-        "condition",
-        "position_error",
-        "material_stress",
-        "detection_torque",
-        "clamping_angle",
-        "clamping_distance",
-        "actuator_torque",
+    let others = [
         "joint_span",
         "joint_velocity",
         "joint_acceleration",
@@ -402,7 +397,9 @@ fn read_limits(l: &Section<'_>) -> Result<Limits> {
         "max_chain_length",
         "max_platform_base_ratio",
         "yield_strength",
-    ])?;
+    ];
+    let keys: Vec<&str> = FLAGGED_LIMITS.into_iter().chain(others).collect();
+    l.check_keys(&keys)?;
     let mut out = Limits::custom_default();
     let deg = 1f64.to_radians();
     out.condition = limit(l, "condition", "max", true, 1.0)?;
@@ -533,13 +530,13 @@ mod tests {
     use super::*;
     use crate::task::hrc::HRC_TASK_TOML;
     use crate::task::objectives::{F1Mode, F1Segments};
-    use crate::task::options::{AssemblyFilter, ModeSelection};
+    use crate::task::{AssemblyFilter, ModeSelection};
 
     #[test]
     fn hrc_file_equals_the_builtin_task() {
         let parsed = parse_task_file(HRC_TASK_TOML).unwrap();
         assert_eq!(parsed, Task::hrc());
-        // The literal block of SPEC.md §4.5, verbatim.
+        // The literal block of docs/model.md §4.5, verbatim.
         assert!(HRC_TASK_TOML.starts_with("[task]\nmounting = \"ceiling\"\n"));
         assert!(HRC_TASK_TOML.contains("installspace_segment_points = 3\n"));
     }

@@ -1,7 +1,7 @@
-//! Acceptance tests of the closed-robot dynamics (SPEC.md §3) on Case A and every chain test robot:
+//! Acceptance tests of the closed-robot dynamics (docs/model.md §3) on Case A and every chain test robot:
 //!
 //! 1. virtual-power balance `τ_a·q̇_a = dE_kin/dt + dE_pot/dt` along a smooth pose path and along
-//!    jerk-limited trajectories (SPEC.md §4.1), with gravity and, as a sharper test of the inertial
+//!    jerk-limited trajectories (docs/model.md §4.1), with gravity and, as a sharper test of the inertial
 //!    terms, without;
 //! 2. the mass matrix `M_x = H⁻ᵀR1ᵀM_full R1` of `pkm_mass_matrix` against differences of
 //!    `pkm_inverse_dynamics` in `ẍ_P` at rest, and `½ẋ_Pᵀ(HᵀM_x)ẋ_P = E_kin` in motion;
@@ -18,20 +18,20 @@ use std::sync::OnceLock;
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
-use super::{
+use prfit_core::dynamics::{
     InertialModel, LegState, PkmDynamics, RobotInertia, Wrench, coupling_wrench, cut_consistency_residual,
     cuts_consistent, leg_cut_wrenches, leg_stress_ratio, pkm_inverse_dynamics, pkm_mass_matrix,
 };
-use crate::kinematics::test_robots::{
-    CASE_A_Q, CHAIN_STRUCTURES, assemble, case_a, case_a_pose, chain_robot, frames_of, polish, pose_path,
-    pose_path_rates, solve_at,
+use prfit_core::fixtures::case_a::{CASE_A_POSE, CASE_A_Q, case_a};
+use prfit_core::fixtures::robots::{
+    CHAIN_STRUCTURES, assemble, chain_robot, frames_of, polish, pose_path, pose_path_rates, solve_at,
 };
-use crate::kinematics::{
+use prfit_core::kinematics::{
     FrameMotion, LegFrames, PkmJacobians, leg_fk, leg_joint_motion, platform_motion, twist, twist_dot,
 };
-use crate::math::{Pose, euler_xyz_matrix};
-use crate::robot::Robot;
-use crate::task::trajectory::{Trajectory, TrajectoryLimits};
+use prfit_core::math::{Pose, euler_xyz_matrix};
+use prfit_core::robot::Robot;
+use prfit_core::task::trajectory::{Trajectory, TrajectoryLimits};
 
 /// Time step (s) of the central differences: O(h⁴) truncation ~1e-9 relative on these paths,
 /// rounding of the IK poses (~1e-14 m) amplified by 1/h² stays far below.
@@ -392,7 +392,7 @@ fn all_checks() -> &'static PathChecks {
         let mut out = Vec::new();
         // Case A: pose path and a short trajectory between two nearby poses.
         let case_a = Subject::new("Case A", case_a());
-        let x0 = case_a_pose();
+        let x0 = CASE_A_POSE;
         let mut q0 = CASE_A_Q;
         polish(&case_a.robot, &Pose::from_xyz_euler(&x0), &mut q0);
         out.push(smooth_path_checks(&case_a, x0, q0));
@@ -413,7 +413,7 @@ fn all_checks() -> &'static PathChecks {
     })
 }
 
-/// SPEC.md §3: `τ_a·q̇_a = dE_kin/dt + dE_pot/dt` with independently computed energies, with and
+/// docs/model.md §3: `τ_a·q̇_a = dE_kin/dt + dE_pot/dt` with independently computed energies, with and
 /// without gravity (the latter isolates the inertial terms).
 #[test]
 fn virtual_power_balances_energy_rate() {
@@ -432,7 +432,7 @@ fn virtual_power_balances_energy_rate() {
     }
 }
 
-/// SPEC.md §3.1: `τ_x(ẍ_P) − τ_x(0) = HᵀM_x ẍ_P` at rest (and `F_x` with `M_x`), `HᵀM_x`
+/// docs/model.md §3.1: `τ_x(ẍ_P) − τ_x(0) = HᵀM_x ẍ_P` at rest (and `F_x` with `M_x`), `HᵀM_x`
 /// symmetric, and `½ẋ_Pᵀ(HᵀM_x)ẋ_P` equal to the independently computed kinetic energy.
 #[test]
 fn mass_matrix_matches_inverse_dynamics_and_kinetic_energy() {
@@ -444,7 +444,7 @@ fn mass_matrix_matches_inverse_dynamics_and_kinetic_energy() {
     }
 }
 
-/// SPEC.md §3.5: cut wrenches consistent with the actuation on every leg, finite positive `f_ms`,
+/// docs/model.md §3.5: cut wrenches consistent with the actuation on every leg, finite positive `f_ms`,
 /// and the coupling wrenches of all legs balance the platform's Newton–Euler equations.
 #[test]
 fn cut_wrenches_are_consistent_and_balance_the_platform() {

@@ -1,5 +1,5 @@
 //! World → base frame change of task geometry and of pose samples with their Euler-rate
-//! derivatives (SPEC.md §4.1 last bullet).
+//! derivatives (docs/model.md §4.1 last bullet).
 //!
 //! All task geometry is given in the world W; kinematics runs in the base frame 0. Per
 //! particle one [`WorldToBase`] is formed from `T_W_0`; it maps points
@@ -17,10 +17,10 @@ use std::f64::consts::TAU;
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::kinematics::motion::{FrameMotion, MIN_COS_PHI2, twist, twist_dot};
+use super::motion::{FrameMotion, MIN_COS_PHI2, twist, twist_dot};
 use crate::math::{Pose, euler_xyz, euler_xyz_dot_matrix};
 
-/// The frame change world → base of one particle: `R_W_0ᵀ` and `r_W_0` (SPEC.md §4.1).
+/// The frame change world → base of one particle: `R_W_0ᵀ` and `r_W_0` (docs/model.md §4.1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WorldToBase {
     /// `R_W_0ᵀ`.
@@ -66,10 +66,10 @@ impl WorldToBase {
 
     /// A pose vector `x_W = [r; φ]` (m; XYZ rad) in the base frame, `[r_0; φ_XYZ(R_0_E)]`.
     ///
-    /// The Euler angles are the principal branch of SPEC.md §1.1; with `near` (a base-frame
+    /// The Euler angles are the principal branch of docs/model.md §1.1; with `near` (a base-frame
     /// pose, e.g. of the previous sample) `φ1` and `φ3` are shifted by multiples of 2π to the
     /// values closest to `near`'s, so that poses along a path stay continuous (a ceiling
-    /// base puts `φ1` near ±π). `None` if `|cos φ2| < 1e-3` (invalid pose, SPEC.md §1.1) or
+    /// base puts `φ1` near ±π). `None` if `|cos φ2| < 1e-3` (invalid pose, docs/model.md §1.1) or
     /// a value is not finite.
     pub fn pose(&self, x_w: &[f64; 6], near: Option<&[f64; 6]>) -> Option<[f64; 6]> {
         let pose_w = Pose::from_xyz_euler(x_w);
@@ -84,7 +84,7 @@ impl WorldToBase {
     }
 
     /// A pose sample with its Euler-rate velocity and acceleration (world) in the base frame
-    /// (SPEC.md §4.1); `near` as in [`WorldToBase::pose`]. `None` if the base-frame pose is
+    /// (docs/model.md §4.1); `near` as in [`WorldToBase::pose`]. `None` if the base-frame pose is
     /// invalid (`|cos φ_0,2| < 1e-3`) or a value is not finite.
     pub fn motion(&self, world: &FrameMotion, near: Option<&[f64; 6]>) -> Option<FrameMotion> {
         let x = self.pose(&world.x, near)?;
@@ -113,7 +113,7 @@ impl WorldToBase {
 }
 
 /// `φ̇ = T(φ)⁻¹ω` in closed form: with `T = [[1, 0, s2], [0, c1, −s1c2], [0, s1, c1c2]]`,
-/// `φ̇3 = (c1ω3 − s1ω2)/c2`, `φ̇2 = c1ω2 + s1ω3`, `φ̇1 = ω1 − s2φ̇3` (SPEC.md §1.1).
+/// `φ̇3 = (c1ω3 − s1ω2)/c2`, `φ̇2 = c1ω2 + s1ω3`, `φ̇1 = ω1 − s2φ̇3` (docs/model.md §1.1).
 #[inline]
 fn euler_rates(phi: &Vector3<f64>, w: &Vector3<f64>) -> Vector3<f64> {
     let (s1, c1) = phi[0].sin_cos();
@@ -157,7 +157,7 @@ mod tests {
     fn bases() -> [Pose; 3] {
         [
             Pose::IDENTITY,
-            // Ceiling mounting with a z rotation (SPEC.md §1.5): φ_0,1 near ±π.
+            // Ceiling mounting with a z rotation (docs/model.md §1.5): φ_0,1 near ±π.
             Pose::new(rot_x(PI) * rot_z(0.7), Vector3::new(0.05, -0.02, 2.6)),
             // Tilted floor base.
             Pose::new(rot_xyz(&Vector3::new(0.2, -0.3, 1.1)), Vector3::new(0.3, 0.1, -0.2)),

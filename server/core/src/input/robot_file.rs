@@ -1,4 +1,4 @@
-//! The robot file (INTERFACES.md §1): one concrete robot as TOML text, parsed into a
+//! The robot file (docs/interfaces.md §1): one concrete robot as TOML text, parsed into a
 //! [`RobotSpec`] with SI units and radians inside.
 //!
 //! The text is read into a TOML table tree and walked section by section, so every error
@@ -12,22 +12,22 @@
 //!
 //! A parameter the structure does not use (`pair_distance` on G1, `a3` for 6-RUS) is an
 //! error unless it is written with exactly the value the structure implies (the fixed
-//! MDH entry of the chain; 0 for a coupling parameter): the INTERFACES.md §1 example
+//! MDH entry of the chain; 0 for a coupling parameter): the docs/interfaces.md §1 example
 //! itself writes `elevation = 0.0` for G6 and `axis_angle = 0.0` for P4.
 
 use nalgebra::Vector3;
 use toml::Table;
 
-use super::catalog::{Catalog, CatalogEntry, CatalogError};
-use super::chain::{DhKind, DhParam, LegChain, LegDh, MIN_SEGMENT_LENGTH, UnknownChain};
-use super::coupling::{BaseCoupling, CouplingParams, PlatformCoupling, UnknownCoupling};
-use super::geometry::{GRAVITY_WORLD, JointLimits, Mounting, RobotDescription};
-use super::structure::Structure;
+use super::reader::{self, Section, file_error};
 use crate::analysis::RobotSpec;
 use crate::dynamics::{InertialModel, Payload, TubeSection};
-use crate::toml_input::{self, Section, file_error};
+use crate::robot::catalog::{Catalog, CatalogEntry, CatalogError};
+use crate::robot::chain::{DhKind, DhParam, LegChain, LegDh, MIN_SEGMENT_LENGTH, UnknownChain};
+use crate::robot::coupling::{BaseCoupling, CouplingParams, PlatformCoupling, UnknownCoupling};
+use crate::robot::geometry::{GRAVITY_WORLD, JointLimits, Mounting, RobotDescription};
+use crate::robot::structure::Structure;
 
-/// Default cone elevation γ of G4 and G8 when `robot.base.elevation` is omitted (deg, SPEC.md §1.3).
+/// Default cone elevation γ of G4 and G8 when `robot.base.elevation` is omitted (deg, docs/model.md §1.3).
 pub const DEFAULT_ELEVATION_DEG: f64 = 30.0;
 
 /// Tolerance for "written with the value the structure implies" (m or rad).
@@ -41,24 +41,24 @@ file_error! {
         /// (`pair_distance` on G1, `a3` for 6-RUS, `mirror_legs` without G6); the reason names
         /// which structure element fixes or lacks it.
         NotApplicable,
-        /// The coupling combination is not defined for the leg chain (no catalog row, SPEC.md
+        /// The coupling combination is not defined for the leg chain (no catalog row, docs/model.md
         /// §1.6); the reason is the catalog's explanation.
         UndefinedCoupling,
-        /// The structure is rejected by the catalog as rank-deficient (SPEC.md §1.6); the key is
+        /// The structure is rejected by the catalog as rank-deficient (docs/model.md §1.6); the key is
         /// `robot.platform_coupling`.
         RankDeficient,
-        /// The catalog rejects the structure for another reason (SPEC.md §1.6 admission rules).
+        /// The catalog rejects the structure for another reason (docs/model.md §1.6 admission rules).
         Inadmissible,
     }
 }
 
 type Result<T> = std::result::Result<T, RobotFileError>;
 
-/// Parses robot-file text (INTERFACES.md §1) into a [`RobotSpec`]: degrees → radians, the
-/// SPEC.md §1.3/§1.4 coupling defaults, the §3.4 inertial defaults, gravity [`GRAVITY_WORLD`],
-/// and catalog admission of the structure (SPEC.md §1.6).
+/// Parses robot-file text (docs/interfaces.md §1) into a [`RobotSpec`]: degrees → radians, the
+/// docs/model.md §1.3/§1.4 coupling defaults, the §3.4 inertial defaults, gravity [`GRAVITY_WORLD`],
+/// and catalog admission of the structure (docs/model.md §1.6).
 pub fn parse_robot_file(text: &str) -> Result<RobotSpec> {
-    let root: Table = toml_input::parse(text)?;
+    let root: Table = reader::parse(text)?;
     let root = Section::root(&root);
     root.check_keys(&["robot"])?;
     let robot = root.required_table("robot")?;
@@ -135,7 +135,7 @@ fn read_structure(robot: &Section<'_>) -> Result<Structure> {
         return Err(not_applicable(
             robot,
             "mirror_legs",
-            format!("the mirror option exists for base coupling G6 only, not {base} (SPEC.md §1.5)"),
+            format!("the mirror option exists for base coupling G6 only, not {base} (docs/model.md §1.5)"),
         ));
     }
     Ok(Structure { chain, base, platform, mirror })
@@ -153,7 +153,7 @@ fn read_mounting(robot: &Section<'_>) -> Result<Mounting> {
     }
 }
 
-/// `[robot.leg]`: the free MDH parameters of the chain (`pkin`, SPEC.md §1.2), 0 when omitted.
+/// `[robot.leg]`: the free MDH parameters of the chain (`pkin`, docs/model.md §1.2), 0 when omitted.
 /// Free angles that the catalog row fixes (`p` → 0, `o` → π/2) take that value and must match it
 /// if written.
 fn read_leg(leg: &Section<'_>, chain: LegChain, entry: &CatalogEntry) -> Result<LegDh> {
@@ -363,7 +363,7 @@ fn unused_zero(section: &Section<'_>, k: &str, why: &str) -> Result<()> {
 // ---------------------------------------------------------------------------------------------
 // Catalog admission
 
-/// Admits the structure through the built-in catalog (SPEC.md §1.6) and returns its row. A row
+/// Admits the structure through the built-in catalog (docs/model.md §1.6) and returns its row. A row
 /// whose rank is unknown (`rank_loss = 3`) is admitted: a concrete robot's actuation singularity
 /// shows in its condition number.
 fn admit(structure: &Structure) -> Result<CatalogEntry> {
@@ -386,55 +386,8 @@ mod tests {
     use std::f64::consts::FRAC_PI_2;
 
     use super::*;
+    use crate::fixtures::case_a::ROBOT_FILE as EXAMPLE;
     use crate::robot::catalog::FixedAlphas;
-
-    /// The example of INTERFACES.md §1 (the Case A robot of SPEC.md §8.1).
-    const EXAMPLE: &str = r#"
-[robot]
-leg_chain = "RUS"          # RUS | RRRS | RURU | RUUR | RRUU   (SerRobLib names S6RRRRRR10V6 … also accepted)
-base_coupling = "G6"       # G1..G9
-platform_coupling = "P4"   # P1..P6, P8
-mounting = "floor"         # floor | ceiling
-mirror_legs = false        # optional; SPEC.md §1.5 (negate d-parameters of legs 2,4,6)
-
-[robot.leg]                # free MDH parameters of the leg chain (SPEC.md §1.2); omitted ones are 0
-a2 = 0.240                 # metres
-a4 = 0.564
-alpha2 = 90.0              # degrees
-alpha4 = 90.0
-d2 = 0.0
-d4 = 0.0
-
-[robot.base]
-radius = 0.360             # m, pair-centre radius for pairwise couplings
-pair_distance = 0.1032     # m, G5..G8 only
-elevation = 0.0            # deg, G4 and G8 only
-position = [0.0, 0.0, 0.0] # base frame origin in the world, m
-rotation_z = 0.0           # deg, about the (mounted) base z axis
-
-[robot.platform]
-radius = 0.05196
-pair_distance = 0.1032     # P4..P6 only
-axis_angle = 0.0           # deg, P8 only
-
-[robot.end_effector]       # optional; transform platform -> end effector
-position = [0.0, 0.0, 0.0]
-rotation = [0.0, 0.0, 0.0] # XYZ Euler, deg
-
-[robot.links]              # optional; when omitted: SPEC.md §3.4 defaults, exactly 0.08/3 and 0.005/3 m
-outer_diameter = 0.0266667 # (values written here are used as written)
-wall_thickness = 0.0016667
-density = 2700.0
-platform_thickness = 0.010
-
-[robot.payload]            # optional; default 3 kg sphere r = 0.06 m at the end effector
-mass = 3.0
-sphere_radius = 0.06
-
-[robot.joint_limits]       # optional, degrees; per leg joint 1..6, applied to all legs
-lower = [0, -360, -360, -360, -360, -360]
-upper = [150, 360, 360, 360, 360, 360]
-"#;
 
     /// A file with only the required keys.
     const MINIMAL: &str = r#"
@@ -512,7 +465,7 @@ radius = 0.1
         assert_eq!(spec.inertia.payload, Payload::ROBOT_FILE_DEFAULT);
         assert_eq!(spec.joint_limits, None);
         let d = &spec.description;
-        // G6 and P4 pair distances default to half the radius (SPEC.md §1.3, §1.4).
+        // G6 and P4 pair distances default to half the radius (docs/model.md §1.3, §1.4).
         assert_eq!(d.base, CouplingParams { radius: 0.4, pair_distance: 0.2, angle: 0.0 });
         assert_eq!(d.platform, CouplingParams { radius: 0.1, pair_distance: 0.05, angle: 0.0 });
         // Integers are numbers; omitted MDH parameters are 0.

@@ -1,5 +1,5 @@
-//! The reader shared by the TOML input files — the robot file (INTERFACES.md §1) and the task
-//! file (SPEC.md §4.5): a walker over the parsed table tree that keeps the full key path of
+//! The reader shared by the TOML input files — the robot file (docs/interfaces.md §1) and the task
+//! file (docs/model.md §4.5): a walker over the parsed table tree that keeps the full key path of
 //! every value, so each error names it (`robot.base.radius`, `installation_space[1].bodies`,
 //! `trajectory.poses.P1`), and the error kinds both files share ([`InputError`]).
 //!
@@ -86,7 +86,7 @@ macro_rules! file_error {
         }
     };
     ($(#[$attr:meta])* pub enum $name:ident { $($(#[$own_attr:meta])* $own:ident,)* }) => {
-        $crate::toml_input::file_error! {
+        $crate::input::reader::file_error! {
             @enum $(#[$attr])* pub enum $name { $($(#[$own_attr])* $own,)* }
         }
 
@@ -104,9 +104,9 @@ macro_rules! file_error {
             }
         }
 
-        impl From<$crate::toml_input::InputError> for $name {
-            fn from(e: $crate::toml_input::InputError) -> Self {
-                use $crate::toml_input::InputError as E;
+        impl From<$crate::input::reader::InputError> for $name {
+            fn from(e: $crate::input::reader::InputError) -> Self {
+                use $crate::input::reader::InputError as E;
                 match e {
                     E::Syntax { line, column, message } => Self::Syntax { line, column, message },
                     E::UnknownKey { key, allowed } => Self::UnknownKey { key, allowed },
