@@ -21,7 +21,10 @@ over the rounds, then the median over the particles):
   up to 5 % of its range), which end at the late reference-point stages. Classified by the stage
   the old build gives in the first round (a stage that differs between the builds is reported);
   the later rounds measure only the particles that end at a reference-point stage.
-* reference-point part of a valid particle: the first committed valid particle of each leg chain
+  The pre-checks before any IK (`ref_leg_too_short`, `ref_coupling_unreachable`) count in the
+  detail table only.
+* reference-point part of a valid particle: the first committed valid particle of the first
+  committed structure of each leg chain (the `valid/<structure>` benches of `benches/fitness.rs`)
   on the HRC task with `configuration_jump` 1e-10 deg (a task file equal to the built-in task
   otherwise, docs/model.md §4.5): every mode stops at the first trajectory step, so the time is
   the reference-point group (what `benches/fitness.rs` calls `valid_reference_points`).
@@ -51,11 +54,12 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 VALID_RS = os.path.join(HERE, "..", "server", "core", "src", "fixtures", "valid.rs")
-CHAINS = ["6-RUS:G6P4", "6-RRRS:G6P4", "6-RURU:G5P5", "6-RRUU:G8P4", "6-RUUR:G7P2"]
+#: Reference-point stages decided before any IK (docs/model.md §5.1): not counted as aborts after the IK.
+PRE_CHECKS = {"ref_leg_too_short", "ref_coupling_unreachable"}
 PERTURBATION = 0.05
 #: Modes of the first committed valid particle of each structure that enter the trajectory group
 #: (printed by the setup of `cargo bench -p prfit-benches --bench fitness`).
-MODES_ON_TRAJECTORY = {}
+MODES_ON_TRAJECTORY = {"6-RUS:G8P4": 1, "6-RRRS:G6P4": 1, "6-RURU:G3P3": 1, "6-RRUU:G3P3": 3, "6-RUUR:G7P2": 1}
 
 HRC_TASK_FILE = """\
 [task]
@@ -182,6 +186,8 @@ def main():
     server = {k: os.path.join(d, "prfit-server") for k, d in builds.items()}
     order = rounds_order(a.rounds, ["old", "new"])
     valid = valid_particles()
+    # The first committed structure of each leg chain, as `valid/<structure>` of benches/fitness.rs.
+    chains = list({name.split(":")[0]: name for name in reversed(list(valid))}.values())[::-1]
     notes = []
 
     # --- reference-point aborts -------------------------------------------------------------
@@ -221,7 +227,7 @@ def main():
         by_stage.setdefault(stage, []).append(key)
     stage_median = {k: {st: median([best[k][key] for key in keys]) for st, keys in by_stage.items()}
                     for k in builds}
-    other_ref = [st for st in by_stage if st.startswith("ref_") and st != "ref_ik_failed"]
+    other_ref = [st for st in by_stage if st.startswith("ref_") and st != "ref_ik_failed" and st not in PRE_CHECKS]
     counted = [st for st in other_ref if len(by_stage[st]) >= 3]
 
     def other_median(k):
@@ -237,11 +243,11 @@ def main():
     task_file.close()
     copies = 3
     valid_rows = {}
-    for s in CHAINS:
+    for s in chains:
         p = valid[s][0]
         valid_rows[s] = write_csv([p] * copies)
-    full = {k: {s: [] for s in CHAINS} for k in builds}
-    refpart = {k: {s: [] for s in CHAINS} for k in builds}
+    full = {k: {s: [] for s in chains} for k in builds}
+    refpart = {k: {s: [] for s in chains} for k in builds}
     samples = {}
     for builds_in_round in order:
         for k in builds_in_round:
@@ -315,7 +321,7 @@ def main():
 
     ik = {k: stage_median[k].get("ref_ik_failed", float("nan")) for k in builds}
     oth = {k: other_median(k) for k in builds}
-    psm = lambda k: [per_sample_mode(k, s) for s in CHAINS]
+    psm = lambda k: [per_sample_mode(k, s) for s in chains]
     print(f"# prfit budgets: old = {a.old}, new = {a.new}; {a.rounds} rounds, "
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores\n")
@@ -324,10 +330,10 @@ def main():
     print(f"| `ref_ik_failed` abort, median ({len(by_stage.get('ref_ik_failed', []))} particles) | "
           f"{fmt_us(ik['old'])} | {fmt_us(ik['new'])} | {ratio(ik['old'], ik['new'])} | ≤ 50 µs |")
     n_other = sum(len(by_stage[st]) for st in other_ref)
-    print(f"| any other reference-point abort, median ({n_other} particles; per-stage medians) | "
+    print(f"| any other reference-point abort after the IK, median ({n_other} particles; per-stage medians) | "
           f"{fmt_us(oth['old'])} ({other_range('old')}) | {fmt_us(oth['new'])} ({other_range('new')}) | "
           f"{ratio(oth['old'], oth['new'])} | ≤ 500 µs |")
-    ref_old, ref_new = ([ref_us[k][s] for s in CHAINS] for k in ("old", "new"))
+    ref_old, ref_new = ([ref_us[k][s] for s in chains] for k in ("old", "new"))
     print(f"| reference-point part of a valid particle (5 chains) | {fmt_us(min(ref_old))} – {fmt_us(max(ref_old))} | "
           f"{fmt_us(min(ref_new))} – {fmt_us(max(ref_new))} | "
           f"{ratio(statistics.median(ref_old), statistics.median(ref_new))} | ≤ 1 ms |")
@@ -339,11 +345,11 @@ def main():
         po, pn = median(p50["old"]), median(p50["new"])
         print(f"| IPC null 64×17 p50, Rust | {po:.1f} µs | {pn:.1f} µs | {ratio(po, pn)} | ≤ 15 µs |")
 
-    if any(s not in MODES_ON_TRAJECTORY for s in CHAINS):
+    if any(s not in MODES_ON_TRAJECTORY for s in chains):
         print("\nper sample per mode needs the modes on the trajectory (--modes); per sample over "
               "all modes, (full − reference part) / N_t: " + ", ".join(
                   f"{s} old {fmt_us((full_us['old'][s] - ref_us['old'][s]) / samples[s])} new "
-                  f"{fmt_us((full_us['new'][s] - ref_us['new'][s]) / samples[s])}" for s in CHAINS))
+                  f"{fmt_us((full_us['new'][s] - ref_us['new'][s]) / samples[s])}" for s in chains))
     print("\n## Reference-point stages (median eval_us, --threads 1)\n")
     print("| stage | particles | old | new | old/new |")
     print("|---|---|---|---|---|")
@@ -354,7 +360,7 @@ def main():
     print("| structure | samples | modes on trajectory | full old | full new | reference part old | "
           "reference part new | per sample per mode old | new |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for s in CHAINS:
+    for s in chains:
         print(f"| {s} | {samples[s]} | {MODES_ON_TRAJECTORY.get(s, '?')} | {fmt_us(full_us['old'][s])} | "
               f"{fmt_us(full_us['new'][s])} | {fmt_us(ref_us['old'][s])} | {fmt_us(ref_us['new'][s])} | "
               f"{fmt_us(per_sample_mode('old', s))} | {fmt_us(per_sample_mode('new', s))} |")
