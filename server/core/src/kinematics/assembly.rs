@@ -13,8 +13,9 @@ use nalgebra::Vector3;
 use super::leg_fk::LegFrames;
 use super::leg_ik::{
     IkRestarts, LEG_IK_MAX_ITER, LegIkFailureKind, PURPOSE_DISCOVERY_START, PURPOSE_LEG_IK_RESTART,
-    PURPOSE_TRACK_RESTART, RestartSeed, leg_ik_restarts, random_start,
+    PURPOSE_TRACK_RESTART, RestartSeed, leg_ik_restarts_until, random_start,
 };
+use super::reach::LegReach;
 use crate::math::Pose;
 use crate::memory::{AllocError, bytes_of, try_vec};
 use crate::robot::{JointLimits, Robot};
@@ -79,6 +80,10 @@ pub struct AssemblyOptions {
     pub filter: AssemblyFilter,
     /// Joint limits for the restart draws and solutions (`None` in synthesis).
     pub limits: Option<JointLimits>,
+    /// Use the reach conditions ([`LegReach::excludes`]) to cut short the restarts of leg IKs that
+    /// cannot succeed (default). The modes and every stage are the same without; only the attempt
+    /// counts and `min_cond` of proven failures differ.
+    pub reach_proofs: bool,
 }
 
 impl Default for AssemblyOptions {
@@ -89,6 +94,7 @@ impl Default for AssemblyOptions {
             restarts_later_points: RESTARTS_LATER_POINTS,
             filter: AssemblyFilter::All,
             limits: None,
+            reach_proofs: true,
         }
     }
 }
@@ -101,9 +107,11 @@ pub struct TrackFailure {
     pub point: usize,
     /// Failure kind of the last attempt.
     pub kind: LegIkFailureKind,
-    /// Attempts made at that point (1 + restarts).
+    /// Attempts made at that point (1 + restarts; fewer when the leg was proven unreachable there
+    /// ([`LegReach::excludes`]) and an attempt with `cond ≤ 1e10` settled `ref_ik_failed`).
     pub attempts: usize,
-    /// Smallest `cond(Φ_q,i)` over the failed attempts (> [`IK_ALL_SINGULAR_COND`]: all singular).
+    /// Smallest `cond(Φ_q,i)` over the failed attempts (> [`IK_ALL_SINGULAR_COND`]: all singular;
+    /// exact in that case).
     pub min_cond: f64,
 }
 
@@ -242,9 +250,14 @@ pub struct DiscoveryFailure {
     pub failed_legs: [bool; 6],
     /// Leg 1 failed from the zero start and its restarts; no other start was tried.
     pub early_exit: bool,
-    /// Discovery starts tried (1 after an early exit, else `1 + N_r`).
+    /// The failure of leg [`Self::leg`] was proven before any attempt ([`LegReach::excludes`]) and
+    /// the search stopped at its first failed attempt with `cond ≤ 1e10`, which settles the stage
+    /// (`ref_ik_failed`); `failed_legs` then lists the legs proven unreachable.
+    pub proven: bool,
+    /// Discovery starts tried (1 after an early exit, `1 + N_r` unless [`Self::proven`]).
     pub starts: usize,
-    /// Smallest `cond(Φ_q,i)` over all failed attempts of the failed legs.
+    /// Smallest `cond(Φ_q,i)` over all failed attempts of the failed legs (over the attempts made
+    /// if [`Self::proven`], then `≤ 1e10`; exact whenever [`Self::all_singular`]).
     pub min_cond: f64,
     /// Number of IK points N, all of which count as failed.
     pub n_points: usize,
@@ -394,11 +407,17 @@ impl AssemblyWorkspace {
     ///    uniformly (stream `[PURPOSE_DISCOVERY_START, s, 0, 1, 0]`) and start legs 2..6 from
     ///    leg 1's solution (from the draw if leg 1 failed). Every leg IK has
     ///    `restarts_first_point` restarts (stream `[PURPOSE_LEG_IK_RESTART, s, 0, leg, r]`).
-    ///    Legs are independent; leg 1 failing at start 0 ends the search (early exit).
+    ///    Legs are independent; leg 1 failing at start 0 ends the search (early exit). A leg whose
+    ///    target violates a reach condition ([`LegReach::excludes`]) cannot succeed, so discovery
+    ///    fails whatever the others do; its attempts run right after leg 1's, and the first one
+    ///    with `cond(Φ_q,i) ≤ 1e10` ends the search, which is then `ref_ik_failed` as the full
+    ///    search would find.
     /// 2. Branches: the first solution of a leg, and the solution farthest from it if some joint
     ///    point differs by more than `0.05·L_leg` (ties: the earlier one).
     /// 3. Tracks: each branch continues through points 2..N from the previous solution with
-    ///    `restarts_later_points` restarts (stream `[PURPOSE_TRACK_RESTART, b, k, leg, r]`).
+    ///    `restarts_later_points` restarts (stream `[PURPOSE_TRACK_RESTART, b, k, leg, r]`); at a
+    ///    point the leg provably cannot reach, the restarts stop at the first failed attempt with
+    ///    `cond ≤ 1e10` (it settles that the track's failure is not all singular).
     /// 4. Modes: every branch combination in ascending index; a leg whose two tracks agree
     ///    within 1e-5 m at every point contributes only `b = 0` (the duplicates' lower index).
     pub fn solve(
@@ -412,9 +431,10 @@ impl AssemblyWorkspace {
         if points.is_empty() {
             return Err(AssemblyError::NoPoints);
         }
-        self.discover(robot, &points[0], seed, options)?;
+        let reach = robot.legs.each_ref().map(LegReach::new);
+        self.discover(robot, &reach, &points[0], seed, options)?;
         self.order_branches(robot);
-        self.follow_tracks(robot, points, seed, options);
+        self.follow_tracks(robot, &reach, points, seed, options);
         self.recombine(options.filter);
         Ok(self.n_modes)
     }
@@ -434,12 +454,16 @@ impl AssemblyWorkspace {
     fn discover(
         &mut self,
         robot: &Robot,
+        reach: &[LegReach; 6],
         first: &Pose,
         seed: u64,
         options: &AssemblyOptions,
     ) -> Result<(), AssemblyError> {
         let t_0_p = robot.platform_pose(first);
         let targets: [Pose; 6] = std::array::from_fn(|i| robot.leg_target(i, &t_0_p));
+        let proven: [bool; 6] =
+            std::array::from_fn(|i| options.reach_proofs && reach[i].excludes(&targets[i]));
+        let order = leg_order(&proven);
         let limits = options.limits.as_ref();
         let mut frames = LegFrames::default();
         let mut failed_cond = [f64::INFINITY; 6];
@@ -457,9 +481,9 @@ impl AssemblyWorkspace {
                 random_start(&mut stream.stream(1, 0), limits)
             };
             let mut leg1 = None;
-            for i in 0..6 {
+            for i in order {
                 let q0 = if i == 0 || s == 0 { draw } else { leg1.unwrap_or(draw) };
-                match leg_ik_restarts(
+                match leg_ik_restarts_until(
                     &robot.legs[i],
                     &targets[i],
                     &q0,
@@ -467,6 +491,7 @@ impl AssemblyWorkspace {
                     &restarts,
                     i + 1,
                     &mut frames,
+                    || decisive_cond(proven[i]),
                 ) {
                     Ok(sol) => {
                         if i == 0 {
@@ -483,7 +508,19 @@ impl AssemblyWorkspace {
                                 leg: 1,
                                 failed_legs,
                                 early_exit: true,
+                                proven: proven[0],
                                 starts: 1,
+                                min_cond: f.min_cond,
+                                n_points: self.n_points,
+                            }));
+                        }
+                        if proven[i] && f.min_cond <= IK_ALL_SINGULAR_COND {
+                            return Err(AssemblyError::Discovery(DiscoveryFailure {
+                                leg: i + 1,
+                                failed_legs: proven,
+                                early_exit: false,
+                                proven: true,
+                                starts: s + 1,
                                 min_cond: f.min_cond,
                                 n_points: self.n_points,
                             }));
@@ -500,6 +537,7 @@ impl AssemblyWorkspace {
                 leg: leg + 1,
                 failed_legs,
                 early_exit: false,
+                proven: false,
                 starts: 1 + options.random_starts,
                 min_cond,
                 n_points: self.n_points,
@@ -543,13 +581,26 @@ impl AssemblyWorkspace {
         }
     }
 
-    fn follow_tracks(&mut self, robot: &Robot, points: &[Pose], seed: u64, options: &AssemblyOptions) {
+    fn follow_tracks(
+        &mut self,
+        robot: &Robot,
+        reach: &[LegReach; 6],
+        points: &[Pose],
+        seed: u64,
+        options: &AssemblyOptions,
+    ) {
         let mut frames = LegFrames::default();
         for (k, pose) in points.iter().enumerate().skip(1) {
             let t_0_p = robot.platform_pose(pose);
             for leg in 0..6 {
+                let branches = self.legs[leg].branches;
+                if (0..branches).all(|b| self.tracks[track_id(leg, b)].failure.is_some()) {
+                    continue;
+                }
                 let target = robot.leg_target(leg, &t_0_p);
-                for b in 0..self.legs[leg].branches {
+                // Evaluated at the first failed attempt of the leg at this point, once.
+                let mut proven = None;
+                for b in 0..branches {
                     let track = &mut self.tracks[track_id(leg, b)];
                     if track.failure.is_some() {
                         continue;
@@ -565,7 +616,7 @@ impl AssemblyWorkspace {
                         },
                     };
                     let q0 = track.q[k - 1];
-                    match leg_ik_restarts(
+                    match leg_ik_restarts_until(
                         &robot.legs[leg],
                         &target,
                         &q0,
@@ -573,6 +624,11 @@ impl AssemblyWorkspace {
                         &restarts,
                         leg + 1,
                         &mut frames,
+                        || {
+                            let p = *proven
+                                .get_or_insert_with(|| options.reach_proofs && reach[leg].excludes(&target));
+                            decisive_cond(p)
+                        },
                     ) {
                         Ok(sol) => {
                             track.q[k] = sol.q;
@@ -635,6 +691,26 @@ impl AssemblyWorkspace {
             self.n_modes += 1;
         }
     }
+}
+
+/// Order of the legs within a discovery start: leg 1 (its solution starts the others), then the
+/// legs proven unreachable (one of their failed attempts can decide the search), then the rest.
+/// Legs are independent within a start, so the order changes no result.
+fn leg_order(proven: &[bool; 6]) -> [usize; 6] {
+    let mut order = [0; 6];
+    let rest = (1..6).filter(|&i| proven[i]).chain((1..6).filter(|&i| !proven[i]));
+    for (slot, i) in order[1..].iter_mut().zip(rest) {
+        *slot = i;
+    }
+    order
+}
+
+/// Early-stop threshold of [`leg_ik_restarts_until`] for a leg IK whose failure is proven
+/// ([`LegReach::excludes`]): a failed attempt with `cond ≤ 1e10` settles `ref_ik_failed` against
+/// `ref_ik_all_singular`. Otherwise 0 (every attempt runs).
+#[inline]
+fn decisive_cond(proven: bool) -> f64 {
+    if proven { IK_ALL_SINGULAR_COND } else { 0.0 }
 }
 
 fn store_first(track: &mut Track, q: &[f64; 6], frames: &LegFrames) {
@@ -925,8 +1001,16 @@ mod tests {
         for id in 0..MAX_TRACKS {
             let t = ws.track(id).unwrap();
             let f = t.failure().unwrap();
-            assert_eq!((f.point, f.attempts, t.solved_points()), (2, 1 + RESTARTS_LATER_POINTS, 2));
+            assert_eq!((f.point, t.solved_points()), (2, 2));
+            // Proven out of reach: the first attempt with cond ≤ 1e10 settles the failure.
+            assert!(f.attempts < 1 + RESTARTS_LATER_POINTS && f.min_cond <= IK_ALL_SINGULAR_COND);
             assert!(t.q(1).is_some() && t.q(2).is_none() && t.frames(4).is_none());
+        }
+        let full = AssemblyOptions { reach_proofs: false, ..options };
+        let mut unproven = AssemblyWorkspace::new(5);
+        unproven.solve(&robot, &points, seed, &full).unwrap();
+        for id in 0..MAX_TRACKS {
+            assert_eq!(unproven.track(id).unwrap().failure().unwrap().attempts, 1 + RESTARTS_LATER_POINTS);
         }
         check_modes("Case A, point 3 unreachable", &robot, &points, &ws);
         // Only the last point unreachable: one failed point.
@@ -939,21 +1023,92 @@ mod tests {
         let Err(AssemblyError::Discovery(f)) = ws.solve(&robot, &points, seed, &options) else {
             panic!("discovery must fail")
         };
-        assert_eq!((f.leg, f.early_exit, f.starts, f.n_points), (1, true, 1, 5));
+        assert_eq!((f.leg, f.early_exit, f.proven, f.starts, f.n_points), (1, true, true, 1, 5));
         assert_eq!(f.failed_legs, [true, false, false, false, false, false]);
         assert!(f.min_cond.is_finite() && !f.all_singular());
         assert!(ws.modes().is_empty());
+        let Err(AssemblyError::Discovery(g)) = unproven.solve(&robot, &points, seed, &full) else {
+            panic!("discovery must fail")
+        };
+        assert_eq!((g.leg, g.early_exit, g.proven, g.starts, g.all_singular()), (1, true, false, 1, false));
+        assert!(g.min_cond <= f.min_cond);
         // A leg too short to reach its coupling point at the first point: no early exit.
         let mut short = robot.clone();
         short.legs[2].a = short.legs[2].a.map(|v| 0.2 * v);
         short.legs[2].d = short.legs[2].d.map(|v| 0.2 * v);
         let points = points_near(&CASE_A_POSE, 5);
-        let Err(AssemblyError::Discovery(f)) = ws.solve(&short, &points, seed, &options) else {
+        let Err(AssemblyError::Discovery(f)) = ws.solve(&short, &points, seed, &full) else {
             panic!("discovery must fail")
         };
-        assert_eq!((f.leg, f.early_exit, f.starts), (3, false, 5));
+        assert_eq!((f.leg, f.early_exit, f.proven, f.starts), (3, false, false, 5));
         assert_eq!(f.failed_legs, [false, false, true, false, false, false]);
+        // Proven: leg 3 right after leg 1 at the zero start, one attempt settles it.
+        let Err(AssemblyError::Discovery(p)) = ws.solve(&short, &points, seed, &options) else {
+            panic!("discovery must fail")
+        };
+        assert_eq!((p.leg, p.early_exit, p.proven, p.starts), (3, false, true, 1));
+        assert_eq!((p.failed_legs, p.all_singular()), (f.failed_legs, f.all_singular()));
         assert_eq!(ws.solve(&robot, &[], seed, &options), Err(AssemblyError::NoPoints));
+    }
+
+    /// [`snapshot`] without the statistics of proven failures (attempt counts, `min_cond`), with
+    /// each mode's `all_singular` instead.
+    fn outcome(ws: &AssemblyWorkspace) -> Vec<u64> {
+        let mut out = vec![ws.modes().len() as u64];
+        for m in ws.modes() {
+            out.extend([m.index as u64, m.n_failed as u64, u64::from(m.all_singular())]);
+            out.extend(m.failed_legs.map(u64::from));
+        }
+        for id in 0..MAX_TRACKS {
+            let Some(t) = ws.track(id) else { continue };
+            out.extend([id as u64, t.solved_points() as u64, t.elbow_sign() as u64]);
+            for k in 0..t.solved_points() {
+                out.extend(t.q(k).unwrap().map(f64::to_bits));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn reach_proofs_change_no_outcome() {
+        // Point lists that leave the workspace: with and without the reach conditions the same
+        // modes (joint angles bit for bit, failed points, all-singular flags) or the same failure.
+        let options = AssemblyOptions { random_starts: 6, ..Default::default() };
+        let full = AssemblyOptions { reach_proofs: false, ..options };
+        let (mut a, mut b) = (AssemblyWorkspace::new(6), AssemblyWorkspace::new(6));
+        let mut proven = 0;
+        for name in CHAIN_STRUCTURES {
+            let robot = chain_robot(name);
+            let (x0, _) = assemble(&robot).expect("reachable test pose");
+            let l = robot.legs[0].reach();
+            for (n, step) in [0.0, 0.15, 0.3, 0.6, 1.2].into_iter().enumerate() {
+                let points: Vec<Pose> = (0..6)
+                    .map(|k| {
+                        let mut x = pose_path(&x0, 0.3 * k as f64);
+                        x[n % 3] += step * l * k as f64 / 5.0 + if n == 4 { step * l } else { 0.0 };
+                        Pose::from_xyz_euler(&x)
+                    })
+                    .collect();
+                let seed = particle_seed(name, &[step]);
+                match (a.solve(&robot, &points, seed, &options), b.solve(&robot, &points, seed, &full)) {
+                    (Ok(m), Ok(n)) => {
+                        assert_eq!(m, n, "{name} step {step}");
+                        assert_eq!(outcome(&a), outcome(&b), "{name} step {step}");
+                        proven += (0..MAX_TRACKS)
+                            .filter_map(|id| a.track(id).and_then(Track::failure))
+                            .filter(|f| f.attempts < 1 + RESTARTS_LATER_POINTS)
+                            .count();
+                    }
+                    (Err(AssemblyError::Discovery(f)), Err(AssemblyError::Discovery(g))) => {
+                        assert_eq!((f.all_singular(), f.n_points), (g.all_singular(), g.n_points), "{name}");
+                        assert!(!g.proven && (f.proven || f == g), "{name} step {step}");
+                        proven += usize::from(f.proven);
+                    }
+                    (x, y) => panic!("{name} step {step}: {x:?} vs {y:?}"),
+                }
+            }
+        }
+        assert!(proven > 0, "some failure was proven");
     }
 
     #[test]

@@ -109,16 +109,93 @@ fn inf_norms(e: &Vector6<f64>) -> (f64, f64) {
     (t, r)
 }
 
+/// Partial-pivot LU of a 6×6 matrix on the stack, with the floating-point operations of
+/// nalgebra's `LU` in the same order (first largest pivot, reciprocal scaling of the column,
+/// `a − l·u` updates, zero pivot columns skipped), so solutions agree bit for bit.
+struct Lu6 {
+    /// `L` (unit diagonal, below) and `U` (on and above the diagonal), `m[row][column]`.
+    m: [[f64; 6]; 6],
+    /// Row swaps `(i, pivot row)` in elimination order.
+    swaps: [(usize, usize); 6],
+    n_swaps: usize,
+}
+
+impl Lu6 {
+    fn new(a: &Matrix6<f64>) -> Self {
+        let mut m: [[f64; 6]; 6] = std::array::from_fn(|r| std::array::from_fn(|c| a[(r, c)]));
+        let (mut swaps, mut n_swaps) = ([(0, 0); 6], 0);
+        for i in 0..6 {
+            let mut piv = i;
+            let mut best = m[i][i].abs();
+            for r in i + 1..6 {
+                let v = m[r][i].abs();
+                if v > best {
+                    best = v;
+                    piv = r;
+                }
+            }
+            let diag = m[piv][i];
+            if diag == 0.0 {
+                continue;
+            }
+            if piv != i {
+                swaps[n_swaps] = (i, piv);
+                n_swaps += 1;
+                m.swap(i, piv);
+            }
+            let inv_diag = 1.0 / diag;
+            for r in i + 1..6 {
+                m[r][i] *= inv_diag;
+            }
+            for c in i + 1..6 {
+                let u = m[i][c];
+                for r in i + 1..6 {
+                    m[r][c] += -u * m[r][i];
+                }
+            }
+        }
+        Self { m, swaps, n_swaps }
+    }
+
+    /// `(min, max)` of the pivot magnitudes `|U_ii|`.
+    fn pivot_range(&self) -> (f64, f64) {
+        (0..6).fold((f64::INFINITY, 0.0_f64), |(lo, hi), i| {
+            let p = self.m[i][i].abs();
+            (lo.min(p), hi.max(p))
+        })
+    }
+
+    /// Solution of `A x = b`; `None` at a zero pivot.
+    fn solve(&self, b: &Vector6<f64>) -> Option<Vector6<f64>> {
+        let mut x = *b;
+        for &(i, p) in &self.swaps[..self.n_swaps] {
+            x.swap_rows(i, p);
+        }
+        for i in 0..5 {
+            let coeff = x[i];
+            for r in i + 1..6 {
+                x[r] += -coeff * self.m[r][i];
+            }
+        }
+        for i in (0..6).rev() {
+            let diag = self.m[i][i];
+            if diag == 0.0 {
+                return None;
+            }
+            let coeff = x[i] / diag;
+            x[i] = coeff;
+            for r in 0..i {
+                x[r] += -coeff * self.m[r][i];
+            }
+        }
+        Some(x)
+    }
+}
+
 /// Newton step `J Δq = −e` by partial-pivot LU; `None` if the pivots indicate `cond > 1e8`.
 fn newton_step(jac: &Matrix6<f64>, e: &Vector6<f64>) -> Option<Vector6<f64>> {
-    let lu = jac.lu();
-    let u = lu.u();
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
-    for i in 0..6 {
-        let p = u[(i, i)].abs();
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
+    let lu = Lu6::new(jac);
+    let (lo, hi) = lu.pivot_range();
     // `!(a <= b)` also rejects NaN pivots.
     if !(lo > 0.0 && hi <= LM_COND * lo) {
         return None;
@@ -325,7 +402,7 @@ impl IkRestarts {
 pub struct LegIkRestartFailure {
     /// Failure of the last attempt.
     pub last: LegIkFailure,
-    /// Attempts made (1 + restarts).
+    /// Attempts made (1 + restarts, fewer after an early stop of [`leg_ik_restarts_until`]).
     pub attempts: usize,
     /// Smallest `cond(Φ_q,i)` over all failed attempts: `> 1e10` means every attempt failed near a
     /// singularity (`ref_ik_all_singular`, docs/model.md §5.2).
@@ -380,9 +457,32 @@ pub fn leg_ik_restarts(
     leg: usize,
     frames: &mut LegFrames,
 ) -> Result<LegIkSolution, LegIkRestartFailure> {
+    leg_ik_restarts_until(dh, target, q0, max_iter, restarts, leg, frames, || 0.0)
+}
+
+/// [`leg_ik_restarts`] that also stops at the first failed attempt with `cond(Φ_q,i) ≤ stop_cond()`
+/// (`stop_cond` is called once, at the first failure).
+///
+/// For a target that no attempt can meet ([`super::reach::LegReach::excludes`]) only whether every
+/// attempt fails near a singularity matters (`ref_ik_all_singular` iff all `cond > 1e10`,
+/// docs/model.md §5.2), and such an attempt decides it: the failure then holds the attempts made
+/// and their smallest `cond`. A threshold of 0 never stops early (`cond ≥ 1`).
+#[allow(clippy::too_many_arguments)]
+pub fn leg_ik_restarts_until(
+    dh: &LegDh,
+    target: &Pose,
+    q0: &[f64; 6],
+    max_iter: usize,
+    restarts: &IkRestarts,
+    leg: usize,
+    frames: &mut LegFrames,
+    stop_cond: impl FnOnce() -> f64,
+) -> Result<LegIkSolution, LegIkRestartFailure> {
     let limits = restarts.limits.as_ref();
     let mut min_cond = f64::INFINITY;
     let mut last = None;
+    let mut stop_cond = Some(stop_cond);
+    let mut threshold = 0.0;
     for attempt in 0..=restarts.count {
         let start =
             if attempt == 0 { *q0 } else { random_start(&mut restarts.seed.stream(leg, attempt), limits) };
@@ -408,6 +508,12 @@ pub fn leg_ik_restarts(
         };
         min_cond = min_cond.min(failure.cond);
         last = Some(failure);
+        if let Some(f) = stop_cond.take() {
+            threshold = f();
+        }
+        if failure.cond <= threshold {
+            return Err(LegIkRestartFailure { last: failure, attempts: attempt + 1, min_cond });
+        }
     }
     let last = last.unwrap_or(LegIkFailure {
         kind: LegIkFailureKind::NonFinite,
@@ -516,6 +622,37 @@ mod tests {
         assert!((jac * dq + e).dot(&(jac * dq + e)) < e.dot(&e));
         assert!(dq[5].abs() < 1e-3);
         assert!(newton_step(&Matrix6::repeat(f64::NAN), &e).is_none());
+    }
+
+    #[test]
+    fn stack_lu_matches_nalgebra_bit_for_bit() {
+        // Random, permuted, ill-conditioned, rank-deficient and non-finite matrices: the same
+        // pivots and solutions as nalgebra's LU, bit for bit.
+        let mut rng = SplitMix64::new(42);
+        for n in 0..3000 {
+            let mut a = Matrix6::from_fn(|_, _| rng.uniform(-2.0, 2.0));
+            match n % 6 {
+                1 => a.set_column(3, &(a.column(1) * 1e-9 + a.column(2))),
+                2 => a.set_row(4, &(a.row(0) * 3.0)),
+                3 => a.fill_column(5, 0.0),
+                4 => a[(2, 2)] = f64::NAN,
+                5 => a = Matrix6::from_fn(|r, c| if (r + n) % 6 == c { 1.0 + r as f64 } else { 0.0 }),
+                _ => {}
+            }
+            let b = Vector6::from_fn(|_, _| rng.uniform(-1.0, 1.0));
+            let (lu, reference) = (Lu6::new(&a), a.lu());
+            let u = reference.u();
+            for i in 0..6 {
+                assert_eq!(lu.m[i][i].to_bits(), u[(i, i)].to_bits(), "pivot {i} of {a}");
+            }
+            match (lu.solve(&b), reference.solve(&b)) {
+                (Some(x), Some(y)) => {
+                    assert_eq!(x.map(f64::to_bits), y.map(f64::to_bits), "{a}");
+                }
+                (None, None) => {}
+                (x, y) => panic!("{x:?} vs {y:?} for {a}"),
+            }
+        }
     }
 
     #[test]

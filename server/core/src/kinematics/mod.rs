@@ -11,6 +11,7 @@ pub mod leg_ik;
 pub mod motion;
 pub mod pkm_ik;
 pub mod rank_check;
+pub mod reach;
 pub mod trajectory_ik;
 
 pub use assembly::{
@@ -32,4 +33,5 @@ pub use motion::{
 };
 pub use pkm_ik::{PkmIkFailure, PkmIkSolution, pkm_ik};
 pub use rank_check::{RankCheckReport, RankVerdict, numeric_rank_check};
+pub use reach::LegReach;
 pub use trajectory_ik::{TrajEvent, TrajEventLog, TrajEvents, TrajIkLimits, TrajIkState};
