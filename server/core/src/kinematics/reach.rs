@@ -260,10 +260,12 @@ fn projection_bounds(dh: &LegDh) -> (f64, f64) {
     for j in (2..6).rev() {
         // z_j → z_{j+1} turns by α_{j+1} about x_j.
         let alpha = dh.alpha[j];
-        relation[j] = match (relation[j + 1], alpha) {
-            (r, a) if a == 0.0 => r,
-            (AxisRelation::Parallel, a) if a == FRAC_PI_2 => AxisRelation::Perpendicular,
-            _ => AxisRelation::Free,
+        relation[j] = if alpha == 0.0 {
+            relation[j + 1]
+        } else if alpha == FRAC_PI_2 && relation[j + 1] == AxisRelation::Parallel {
+            AxisRelation::Perpendicular
+        } else {
+            AxisRelation::Free
         };
     }
     let (mut centre, mut slack) = (0.0, 0.0);
