@@ -58,6 +58,32 @@ impl CollisionSample {
     }
 }
 
+/// Bounding sphere of a body axis `p → q` for the pair pre-test of
+/// [`CollisionModel::self_collision`]: a pair's `d ≥ |c₁ − c₂| − h₁ − h₂ − (r₁ + r₂)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AxisSphere {
+    /// Midpoint of the axis (m, frame 0).
+    pub centre: Vector3<f64>,
+    /// Half the axis length (m).
+    pub half: f64,
+}
+
+impl AxisSphere {
+    /// The sphere of the axis `p → q`.
+    #[inline]
+    pub fn of(p: &Vector3<f64>, q: &Vector3<f64>) -> Self {
+        Self { centre: (p + q) * 0.5, half: 0.5 * (q - p).norm() }
+    }
+
+    /// Whether a pair of this body and `other` with radius sum `radius_sum` (m) certainly has a
+    /// distance `d > max(bound, 0)` (m): it then neither collides nor lowers a minimum `bound`.
+    #[inline]
+    pub fn pair_beyond(&self, other: &Self, radius_sum: f64, bound: f64) -> bool {
+        let reach = self.half + other.half + radius_sum + bound.max(0.0) + PRETEST_MARGIN;
+        (self.centre - other.centre).norm_squared() > reach * reach
+    }
+}
+
 /// f3 data of one inter-leg pair in one configuration (docs/model.md §5.3): closest axis points of the
 /// two link capsules (each leg's last segment shortened at the platform end) and
 /// `d = ‖c1 − c2‖ − 2r_c`.
@@ -94,24 +120,26 @@ impl CollisionModel {
     /// pairs that can neither collide nor lower the minimum; the result is identical to
     /// evaluating every pair in order.
     pub fn self_collision(&self, points: &CollisionPoints) -> CollisionSample {
-        let mut centre = [Vector3::zeros(); MAX_BODIES];
-        let mut half = [0.0; MAX_BODIES];
-        for (k, body) in self.bodies.iter().enumerate() {
-            let (p, q) = body.axis(points);
-            centre[k] = (p + q) * 0.5;
-            half[k] = 0.5 * (q - p).norm();
-        }
+        let mut spheres = [AxisSphere::default(); MAX_BODIES];
+        self.axis_spheres(points, &mut spheres);
         let mut out = CollisionSample::EMPTY;
         for (k, pair) in self.pairs.iter().enumerate() {
             let (i, j) = (pair.first as usize, pair.second as usize);
-            // d ≥ |c_i − c_j| − h_i − h_j − (r_i + r_j): skip if that bound exceeds max(d_min, 0).
-            let reach = half[i] + half[j] + pair.radius_sum + out.min_distance.max(0.0) + PRETEST_MARGIN;
-            if (centre[i] - centre[j]).norm_squared() > reach * reach {
+            if spheres[i].pair_beyond(&spheres[j], pair.radius_sum, out.min_distance) {
                 continue;
             }
             out.add_pair(k, self.pair_distance(pair, points), pair.radius_sum);
         }
         out
+    }
+
+    /// The [`AxisSphere`] of every body in configuration `points` into `out[..bodies().len()]`.
+    #[inline]
+    pub fn axis_spheres(&self, points: &CollisionPoints, out: &mut [AxisSphere; MAX_BODIES]) {
+        for (sphere, body) in out.iter_mut().zip(&self.bodies) {
+            let (p, q) = body.axis(points);
+            *sphere = AxisSphere::of(p, q);
+        }
     }
 
     /// (b) Distance `d` of every pair into `out[k]` (pair order of [`Self::pairs`], m), e.g. to
@@ -203,14 +231,21 @@ impl CollisionMeasure {
     /// Adds one configuration.
     #[inline]
     pub fn add(&mut self, sample: &CollisionSample) {
-        if sample.collides() {
+        self.add_parts(sample.penetration, sample.collides(), sample.min_distance, sample.finite);
+    }
+
+    /// Adds one configuration from the parts of its [`CollisionSample`]: penetration sum,
+    /// whether some pair collides, smallest pair distance (m) and finiteness.
+    #[inline]
+    pub fn add_parts(&mut self, penetration: f64, collides: bool, min_distance: f64, finite: bool) {
+        if collides {
             self.colliding_samples += 1;
             self.first_colliding_sample.get_or_insert(self.samples);
         }
         self.samples += 1;
-        self.penetration_sum += sample.penetration;
-        self.min_distance = self.min_distance.min(sample.min_distance);
-        self.finite &= sample.finite;
+        self.penetration_sum += penetration;
+        self.min_distance = self.min_distance.min(min_distance);
+        self.finite &= finite;
     }
 
     /// The measure `c` for a model with `n_pairs` pairs (docs/model.md §6.3).

@@ -23,8 +23,8 @@ pub use bodies::{
     ENLARGED_LINK_COVER, F3_PLATFORM_CLEARANCE, platform_sphere_radius,
 };
 pub use measure::{
-    CONSTANT_PAIR_TOLERANCE, CollisionMeasure, CollisionSample, DistanceRange, F3Distance, collision_measure,
-    min_dropping_constant,
+    AxisSphere, CONSTANT_PAIR_TOLERANCE, CollisionMeasure, CollisionSample, DistanceRange, F3Distance,
+    collision_measure, min_dropping_constant,
 };
 pub use pairs::{CollisionModel, MAX_BODIES, MAX_INTER_LEG_PAIRS, MAX_LEG_LINKS, MAX_PAIRS, Pair, PairKind};
 pub use segment::{

@@ -32,11 +32,6 @@ impl GeometryChecks {
             obstacles: !spaces.obstacles().is_empty(),
         }
     }
-
-    /// Whether any check is enabled.
-    pub(super) fn any(&self) -> bool {
-        self.collide || self.install || self.obstacles
-    }
 }
 
 /// Decides self-collision, installation space and obstacles in this order from their measures

@@ -18,12 +18,14 @@ use super::geometry::{
 use super::model::Model;
 use super::particle::{ModeValues, Particle};
 use super::stage::{NumericErrorGroup, Penalty};
-use super::workspace::{TrackData, Workspace};
+use super::workspace::{GroupDistance, RefGeometry, TrackData, Workspace};
 use crate::collision::{
-    CollisionConfig, CollisionMeasure, CollisionPoints, CollisionSample, distance_segment_segment,
+    AxisSphere, CollisionConfig, CollisionMeasure, CollisionPoints, MAX_BODIES, distance_segment_segment,
 };
 use crate::dynamics::RobotInertia;
-use crate::kinematics::assembly::{AssemblyError, AssemblyMode, AssemblyOptions, MAX_TRACKS, Track};
+use crate::kinematics::assembly::{
+    AssemblyError, AssemblyMode, AssemblyOptions, AssemblyWorkspace, MAX_BRANCHES, MAX_TRACKS, Track,
+};
 use crate::kinematics::{ACTUATOR_RESOLUTION, TrajIkLimits, particle_seed, track_id};
 use crate::kinematics::{ee_coupling_point, phi_q, phi_x, position_error};
 use crate::math::fold::max_propagating_nan;
@@ -178,23 +180,27 @@ pub(super) fn mode_checks(
     if mode.n_mismatch > 0 {
         return Err(Penalty::ref_assembly_mode(mode.n_mismatch));
     }
-    // 25, 24, 23: self-collision, installation space, obstacles at the points.
-    let checks = GeometryChecks::of(pt.task.options(), &ws.spaces);
-    if !checks.any() {
-        return Ok(());
-    }
-    prepare_geometry(pt, ws)?;
-    let (measure, excess, depth) = mode_geometry(pt, ws, mode);
+    // 25, 24, 23: self-collision, installation space, obstacles at the points, each table filled
+    // when the first mode reaches its check.
+    let GeometryChecks { collide, install, obstacles } = GeometryChecks::of(pt.task.options(), &ws.spaces);
     let n_pairs = ws.collision.n_pairs();
-    geometry_verdict(
-        v,
-        checks.collide.then_some(&measure),
-        n_pairs,
-        checks.install.then_some(excess),
-        checks.obstacles.then_some(depth),
-        [Penalty::ref_self_collision, Penalty::ref_installation_space, Penalty::ref_obstacle],
-        numeric(),
-    )
+    let penalties = [Penalty::ref_self_collision, Penalty::ref_installation_space, Penalty::ref_obstacle];
+    if collide {
+        prepare_collision(pt, ws);
+        let measure = mode_collision(ws, mode);
+        geometry_verdict(v, Some(&measure), n_pairs, None, None, penalties, numeric())?;
+    }
+    if install {
+        prepare_installation(pt, ws);
+        let excess = mode_excess(ws, mode);
+        geometry_verdict(v, None, n_pairs, Some(excess), None, penalties, numeric())?;
+    }
+    if obstacles {
+        prepare_obstacles(pt, ws);
+        let depth = mode_depth(ws, mode);
+        geometry_verdict(v, None, n_pairs, None, Some(depth), penalties, numeric())?;
+    }
+    Ok(())
 }
 
 /// `cond(J_qa_x)` and the position error of `tracks` at the IK points (docs/model.md §2.5): the number
@@ -252,47 +258,70 @@ fn conditioning(
     (n_act, n_cond, cond_max, pe_max)
 }
 
-/// Self-collision measure, installation excess and obstacle depth of `mode` over the IK points,
-/// composed from the per-track tables of [`super::workspace::RefGeometry`] (the same values as
-/// evaluating each configuration with [`crate::collision::CollisionModel::self_collision`],
-/// [`super::geometry::installation_excess`] and [`super::geometry::obstacle_depth`]).
-fn mode_geometry(pt: &Particle<'_>, ws: &Workspace, mode: &AssemblyMode) -> (CollisionMeasure, f64, f64) {
-    let GeometryChecks { collide, install, obstacles } = GeometryChecks::of(pt.task.options(), &ws.spaces);
-    let n = ws.assembly.n_points();
-    let tracks = mode.tracks();
+/// Self-collision measure of `mode` over the IK points, composed from the per-slot tables of
+/// [`RefGeometry`]: per point the smallest distance over the mode's slots and, if it is negative,
+/// the penetration terms of the mode's colliding pairs in pair order (the same measure as
+/// evaluating each configuration with [`crate::collision::CollisionModel::self_collision`]).
+fn mode_collision(ws: &Workspace, mode: &AssemblyMode) -> CollisionMeasure {
     let cache = &ws.ref_geometry;
-    let pairs = ws.collision.pairs();
-    let n_pairs = pairs.len();
-    let combo = |legs: &[u8; 2]| -> usize {
-        let branch = |l: u8| if l == NOT_A_LEG { 0 } else { usize::from(mode.branches[usize::from(l)]) };
-        branch(legs[0]) + 2 * branch(legs[1])
-    };
+    let slots = RefGeometry::mode_slots(&mode.branches);
+    let mut active = [false; RefGeometry::SLOTS];
+    for &s in &slots {
+        active[s] = true;
+    }
     let mut measure = CollisionMeasure::new();
-    let (mut excess, mut depth) = (0.0_f64, 0.0_f64);
-    for k in 0..n {
-        if collide {
-            // The §6.3 sample of this mode from the cached pair distances, in pair order.
-            let mut sample = CollisionSample::EMPTY;
-            for (j, pair) in pairs.iter().enumerate() {
-                let d = cache.pair_distance[(k * n_pairs + j) * 4 + combo(&cache.pair_legs[j])];
-                sample.add_pair(j, d, pair.radius_sum);
+    for k in 0..ws.assembly.n_points() {
+        let groups = &cache.group_distance[k * RefGeometry::SLOTS..(k + 1) * RefGeometry::SLOTS];
+        let (mut min_distance, mut finite) = (f64::INFINITY, true);
+        for &s in &slots {
+            let g = groups[s];
+            if g.min < min_distance {
+                min_distance = g.min;
             }
-            measure.add(&sample);
+            finite &= g.finite;
         }
-        if install {
-            excess = max_propagating_nan(excess, cache.base_excess[k]);
-            for &t in &tracks {
-                excess = max_propagating_nan(excess, cache.leg_excess[k * MAX_TRACKS + t]);
+        let mut penetration = 0.0;
+        if min_distance < 0.0 {
+            let colliding = &cache.colliding[cache.colliding_start[k]..cache.colliding_start[k + 1]];
+            for &(slot, term) in colliding {
+                if active[usize::from(slot)] {
+                    penetration += term;
+                }
             }
         }
-        if obstacles {
-            depth = max_propagating_nan(depth, cache.other_depth[k]);
-            for &t in &tracks {
-                depth = max_propagating_nan(depth, cache.leg_depth[k * MAX_TRACKS + t]);
-            }
+        measure.add_parts(penetration, min_distance < 0.0, min_distance, finite);
+    }
+    measure
+}
+
+/// Installation excess of `mode` over the IK points from the per-track tables (the value of
+/// [`super::geometry::installation_excess`] over the mode's configurations).
+fn mode_excess(ws: &Workspace, mode: &AssemblyMode) -> f64 {
+    let cache = &ws.ref_geometry;
+    let tracks = mode.tracks();
+    let mut excess = 0.0_f64;
+    for k in 0..ws.assembly.n_points() {
+        excess = max_propagating_nan(excess, cache.base_excess[k]);
+        for &t in &tracks {
+            excess = max_propagating_nan(excess, cache.leg_excess[k * MAX_TRACKS + t]);
         }
     }
-    (measure, excess, depth)
+    excess
+}
+
+/// Obstacle depth of `mode` over the IK points from the per-track tables (the value of
+/// [`super::geometry::obstacle_depth`] over the mode's configurations).
+fn mode_depth(ws: &Workspace, mode: &AssemblyMode) -> f64 {
+    let cache = &ws.ref_geometry;
+    let tracks = mode.tracks();
+    let mut depth = 0.0_f64;
+    for k in 0..ws.assembly.n_points() {
+        depth = max_propagating_nan(depth, cache.other_depth[k]);
+        for &t in &tracks {
+            depth = max_propagating_nan(depth, cache.leg_depth[k * MAX_TRACKS + t]);
+        }
+    }
+    depth
 }
 
 /// Fills [`TrackData`] of track `t` (leg `leg`, 0-based) once per particle: per IK point the
@@ -373,87 +402,146 @@ pub(super) fn circular_span(angles: &mut [f64]) -> f64 {
     (TAU - gap).max(0.0)
 }
 
-/// Fills [`super::workspace::RefGeometry`] for the current particle (once, when the first mode reaches code 25).
-fn prepare_geometry(pt: &Particle<'_>, ws: &mut Workspace) -> Result<(), Penalty> {
-    if ws.ref_geometry.ready {
-        return Ok(());
+/// Per leg and branch: whether a complete mode uses the track (only those reach the geometry
+/// checks).
+fn used_tracks(assembly: &AssemblyWorkspace) -> [[bool; MAX_BRANCHES]; 6] {
+    let mut used = [[false; MAX_BRANCHES]; 6];
+    for mode in assembly.modes().iter().filter(|m| m.is_complete()) {
+        for (leg, &b) in mode.branches.iter().enumerate() {
+            used[leg][usize::from(b)] = true;
+        }
     }
-    let robot = &pt.robot;
-    let options = pt.task.options();
-    let n = ws.assembly.n_points();
+    used
+}
+
+/// The configurations at IK point `k`: `points[b]` has every leg on branch b (on its only branch
+/// if it has one; only `A_i` for a leg without frames there) and the platform at `pose`.
+fn branch_points(
+    robot: &Robot,
+    assembly: &AssemblyWorkspace,
+    pose: &Pose,
+    k: usize,
+    points: &mut [CollisionPoints; MAX_BRANCHES],
+) {
+    let t_0_p = robot.platform_pose(pose);
+    for (b, pts) in points.iter_mut().enumerate() {
+        for leg in 0..6 {
+            let branches = (0..MAX_BRANCHES).filter(|&b| assembly.track(track_id(leg, b)).is_some()).count();
+            let t = track_id(leg, b.min(branches.max(1) - 1));
+            match assembly.track(t).and_then(|tr| tr.frames(k)) {
+                Some(f) => pts.set_leg(robot, leg, f),
+                None => pts.pos[CollisionPoints::leg(leg, 0)] = robot.base_frames[leg].pos,
+            }
+        }
+        pts.set_platform(robot, &t_0_p);
+    }
+}
+
+/// Fills the self-collision tables of [`RefGeometry`] for the current particle (once, when the
+/// first mode reaches code 25): per point and slot the smallest pair distance, and the colliding
+/// pairs. Only branch combinations of complete modes are evaluated, and within a slot a pair is
+/// skipped when its bounding spheres prove it neither collides nor lowers the slot's minimum
+/// ([`AxisSphere::pair_beyond`]), which leaves both exact.
+fn prepare_collision(pt: &Particle<'_>, ws: &mut Workspace) {
+    if ws.ref_geometry.collision_ready {
+        return;
+    }
+    let used = used_tracks(&ws.assembly);
+    let serves = |l: u8, b: usize| if l == NOT_A_LEG { b == 0 } else { used[usize::from(l)][b] };
     let model = &ws.collision;
     let cache = &mut ws.ref_geometry;
-    let pairs = model.pairs();
-    let bodies = model.bodies();
+    let (pairs, bodies) = (model.pairs(), model.bodies());
     cache.pair_legs.clear();
     cache.pair_legs.extend(pairs.iter().map(|p| {
         [body_leg(&bodies[usize::from(p.first)].kind), body_leg(&bodies[usize::from(p.second)].kind)]
     }));
-    let n_pairs = pairs.len();
-    let branches: [usize; 6] =
-        std::array::from_fn(|leg| (0..2).filter(|&b| ws.assembly.track(track_id(leg, b)).is_some()).count());
-    let branches_of = |l: u8| if l == NOT_A_LEG { 1 } else { branches[usize::from(l)] };
-    let GeometryChecks { collide, install, obstacles } = GeometryChecks::of(options, &ws.spaces);
-    // points[b]: every leg on branch b (on its only branch if it has one). Tracks that failed
-    // before point k serve no complete mode there and are skipped (`solved[b][leg]`).
-    let mut points = [CollisionPoints::default(); 2];
-    let mut solved = [[false; 6]; 2];
+    cache.colliding.clear();
+    let mut points = [CollisionPoints::default(); MAX_BRANCHES];
+    let mut spheres = [[AxisSphere::default(); MAX_BODIES]; MAX_BRANCHES];
+    let n = ws.assembly.n_points();
     for k in 0..n {
-        let t_0_p = robot.platform_pose(&ws.ik_poses[k]);
-        for (b, pts) in points.iter_mut().enumerate() {
-            for leg in 0..6 {
-                let t = track_id(leg, b.min(branches[leg].max(1) - 1));
-                let frames = ws.assembly.track(t).and_then(|tr| tr.frames(k));
-                solved[b][leg] = frames.is_some();
-                match frames {
-                    Some(f) => pts.set_leg(robot, leg, f),
-                    None => pts.pos[CollisionPoints::leg(leg, 0)] = robot.base_frames[leg].pos,
-                }
-            }
-            pts.set_platform(robot, &t_0_p);
+        branch_points(&pt.robot, &ws.assembly, &ws.ik_poses[k], k, &mut points);
+        for (s, pts) in spheres.iter_mut().zip(&points) {
+            model.axis_spheres(pts, s);
         }
-        let usable = |b: usize, l: u8| l == NOT_A_LEG || solved[b][usize::from(l)];
-        if collide {
-            for (j, pair) in pairs.iter().enumerate() {
-                let legs = cache.pair_legs[j];
-                let (first, second) = (&bodies[usize::from(pair.first)], &bodies[usize::from(pair.second)]);
-                for b1 in 0..branches_of(legs[0]) {
-                    for b2 in 0..branches_of(legs[1]) {
-                        if (legs[0] == legs[1] && b1 != b2) || !usable(b1, legs[0]) || !usable(b2, legs[1]) {
-                            continue;
-                        }
-                        let (p1, q1) = first.axis(&points[b1]);
-                        let (p2, q2) = second.axis(&points[b2]);
-                        cache.pair_distance[(k * n_pairs + j) * 4 + b1 + 2 * b2] =
-                            distance_segment_segment(p1, q1, p2, q2) - pair.radius_sum;
+        let groups = &mut cache.group_distance[k * RefGeometry::SLOTS..(k + 1) * RefGeometry::SLOTS];
+        groups.fill(GroupDistance::EMPTY);
+        cache.colliding_start[k] = cache.colliding.len();
+        for (j, pair) in pairs.iter().enumerate() {
+            let legs = cache.pair_legs[j];
+            let (i1, i2) = (usize::from(pair.first), usize::from(pair.second));
+            for b1 in (0..MAX_BRANCHES).filter(|&b| serves(legs[0], b)) {
+                for b2 in (0..MAX_BRANCHES).filter(|&b| serves(legs[1], b)) {
+                    if legs[0] == legs[1] && b1 != b2 {
+                        continue;
                     }
-                }
-            }
-        }
-        if install {
-            cache.base_excess[k] = installation_base_excess(&ws.spaces, &points[0]);
-        }
-        if obstacles {
-            cache.other_depth[k] = bodies_depth(&ws.spaces, model, &points[0], |b| body_leg(b) == NOT_A_LEG);
-        }
-        for leg in 0..6 {
-            for b in (0..branches[leg]).filter(|&b| solved[b][leg]) {
-                let t = track_id(leg, b);
-                if install {
-                    cache.leg_excess[k * MAX_TRACKS + t] =
-                        installation_leg_excess(&ws.spaces, robot, &points[b], leg, options);
-                }
-                if obstacles {
-                    cache.leg_depth[k * MAX_TRACKS + t] =
-                        bodies_depth(&ws.spaces, model, &points[b], |kind| {
-                            usize::from(body_leg(kind)) == leg
-                        });
+                    let slot = RefGeometry::slot(legs, [b1 as u8, b2 as u8]);
+                    let group = &mut groups[slot];
+                    if spheres[b1][i1].pair_beyond(&spheres[b2][i2], pair.radius_sum, group.min) {
+                        continue;
+                    }
+                    let (p1, q1) = bodies[i1].axis(&points[b1]);
+                    let (p2, q2) = bodies[i2].axis(&points[b2]);
+                    let d = distance_segment_segment(p1, q1, p2, q2) - pair.radius_sum;
+                    if d < 0.0 {
+                        cache.colliding.push((slot as u8, d / -pair.radius_sum));
+                    }
+                    if d < group.min {
+                        group.min = d;
+                    }
+                    group.finite &= !d.is_nan();
                 }
             }
         }
     }
-    cache.ready = true;
-    Ok(())
+    cache.colliding_start[n] = cache.colliding.len();
+    cache.collision_ready = true;
+}
+
+/// Fills the installation-space tables of [`RefGeometry`] (once, when the first mode reaches
+/// code 24): per point the base excess and per used track the excess of its leg bodies.
+fn prepare_installation(pt: &Particle<'_>, ws: &mut Workspace) {
+    if ws.ref_geometry.installation_ready {
+        return;
+    }
+    let used = used_tracks(&ws.assembly);
+    let options = pt.task.options();
+    let cache = &mut ws.ref_geometry;
+    let mut points = [CollisionPoints::default(); MAX_BRANCHES];
+    for k in 0..ws.assembly.n_points() {
+        branch_points(&pt.robot, &ws.assembly, &ws.ik_poses[k], k, &mut points);
+        cache.base_excess[k] = installation_base_excess(&ws.spaces, &points[0]);
+        for (leg, used) in used.iter().enumerate() {
+            for b in (0..MAX_BRANCHES).filter(|&b| used[b]) {
+                cache.leg_excess[k * MAX_TRACKS + track_id(leg, b)] =
+                    installation_leg_excess(&ws.spaces, &pt.robot, &points[b], leg, options);
+            }
+        }
+    }
+    cache.installation_ready = true;
+}
+
+/// Fills the obstacle tables of [`RefGeometry`] (once, when the first mode reaches code 23): per
+/// point the depth of the base and platform bodies and per used track that of its leg bodies.
+fn prepare_obstacles(pt: &Particle<'_>, ws: &mut Workspace) {
+    if ws.ref_geometry.obstacles_ready {
+        return;
+    }
+    let used = used_tracks(&ws.assembly);
+    let model = &ws.collision;
+    let cache = &mut ws.ref_geometry;
+    let mut points = [CollisionPoints::default(); MAX_BRANCHES];
+    for k in 0..ws.assembly.n_points() {
+        branch_points(&pt.robot, &ws.assembly, &ws.ik_poses[k], k, &mut points);
+        cache.other_depth[k] = bodies_depth(&ws.spaces, model, &points[0], |b| body_leg(b) == NOT_A_LEG);
+        for (leg, used) in used.iter().enumerate() {
+            for b in (0..MAX_BRANCHES).filter(|&b| used[b]) {
+                cache.leg_depth[k * MAX_TRACKS + track_id(leg, b)] =
+                    bodies_depth(&ws.spaces, model, &points[b], |kind| usize::from(body_leg(kind)) == leg);
+            }
+        }
+    }
+    cache.obstacles_ready = true;
 }
 
 #[cfg(test)]
@@ -465,22 +553,23 @@ mod tests {
     use crate::task::hrc::hrc_definition;
     use crate::task::{Shape, Sphere, Task};
 
-    /// The per-track tables give bitwise the same measures as evaluating every configuration of
-    /// every mode, and the bounded SVD scheme the exact largest condition number.
-    #[test]
-    fn composed_mode_checks_equal_direct_evaluation() {
+    /// The HRC task with an obstacle among the legs (exercises the obstacle tables).
+    fn obstacle_model(structure: &str) -> Model {
         let mut def = hrc_definition();
-        // An obstacle among the legs exercises the obstacle tables.
         def.obstacles.push(Shape::Sphere(Sphere::new(Vector3::new(0.25, 0.0, 1.9), 0.25).unwrap()));
-        let model = Model::compile("6-RUS:G6P4", Task::new(def).unwrap(), "test").unwrap();
-        let mut ws = Workspace::new(&model);
-        let mut rng = SplitMix64::new(11);
-        let mut particles: Vec<Vec<f64>> = VALID.iter().map(|p| p.to_vec()).collect();
-        particles.extend((0..40).map(|_| biased_particle(&mut rng)));
+        Model::compile(structure, Task::new(def).unwrap(), "test").unwrap()
+    }
+
+    /// Composes every complete mode of `particles` from the tables and compares with the direct
+    /// evaluation of each configuration; returns (modes checked, colliding, penetrating).
+    fn check_composed_modes(model: &Model, particles: &[Vec<f64>]) -> (usize, usize, usize) {
+        let mut ws = Workspace::new(model);
         let (mut checked_modes, mut colliding, mut penetrating) = (0, 0, 0);
-        for p in &particles {
-            let Some(pt) = particle_with_modes(&model, p, &mut ws) else { continue };
-            prepare_geometry(&pt, &mut ws).unwrap();
+        for p in particles {
+            let Some(pt) = particle_with_modes(model, p, &mut ws) else { continue };
+            prepare_collision(&pt, &mut ws);
+            prepare_installation(&pt, &mut ws);
+            prepare_obstacles(&pt, &mut ws);
             let options = pt.task.options();
             let n = ws.assembly.n_points();
             for m in 0..ws.assembly.modes().len() {
@@ -492,7 +581,8 @@ mod tests {
                 for (leg, &t) in tracks.iter().enumerate() {
                     prepare_track(&pt, &mut ws, leg, t).unwrap();
                 }
-                let (measure, excess, depth) = mode_geometry(&pt, &ws, &mode);
+                let (measure, excess, depth) =
+                    (mode_collision(&ws, &mode), mode_excess(&ws, &mode), mode_depth(&ws, &mode));
                 let (mut direct, mut d_excess, mut d_depth) = (CollisionMeasure::new(), 0.0_f64, 0.0_f64);
                 let mut points = CollisionPoints::default();
                 let (mut conds, mut pes) = (Vec::new(), Vec::new());
@@ -506,9 +596,11 @@ mod tests {
                     d_depth = d_depth.max(obstacle_depth(&ws.spaces, &ws.collision, &points));
                     let j = Matrix6::from_fn(|r, c| ws.tracks[tracks[r]].actuation_row[k][c]);
                     conds.push(cond6(&j));
-                    pes.push(position_error(&j.try_inverse().unwrap()) * pt.encoder_scale);
+                    pes.push(
+                        j.try_inverse().map_or(f64::INFINITY, |inv| position_error(&inv)) * pt.encoder_scale,
+                    );
                 }
-                assert_eq!(measure, direct);
+                assert_eq!(measure, direct, "{p:?} mode {}", mode.index);
                 assert_eq!((excess.to_bits(), depth.to_bits()), (d_excess.to_bits(), d_depth.to_bits()));
                 let limit = 80.0;
                 let (n_act, n_cond, cond_max, pe_max) = conditioning(&pt, &mut ws, &tracks, Some(limit));
@@ -521,9 +613,49 @@ mod tests {
                 penetrating += usize::from(depth > 0.0);
             }
         }
+        (checked_modes, colliding, penetrating)
+    }
+
+    /// The per-slot and per-track tables give bitwise the same measures as evaluating every
+    /// configuration of every mode, and the bounded SVD scheme the exact largest condition number.
+    #[test]
+    fn composed_mode_checks_equal_direct_evaluation() {
+        let model = obstacle_model("6-RUS:G6P4");
+        let mut rng = SplitMix64::new(11);
+        let mut particles: Vec<Vec<f64>> = VALID.iter().map(|p| p.to_vec()).collect();
+        particles.extend((0..40).map(|_| biased_particle(&mut rng)));
+        let (checked_modes, colliding, penetrating) = check_composed_modes(&model, &particles);
         assert!(checked_modes >= 64, "{checked_modes} modes");
         assert!(colliding > 0 && colliding < checked_modes, "{colliding} of {checked_modes} collide");
         assert!(penetrating > 0, "the obstacle is hit");
+    }
+
+    /// The same on chains with three capsules per leg (intra-leg pairs) and two branches on
+    /// several legs, particles near the committed valid ones.
+    #[test]
+    fn composed_mode_checks_on_other_chains() {
+        let mut rng = SplitMix64::new(5);
+        for set in crate::fixtures::valid::VALID.iter().filter(|s| !s.structure.starts_with("6-RUS")) {
+            let model = obstacle_model(set.structure);
+            let params = model.layout().parameters();
+            let particles: Vec<Vec<f64>> = (0..12)
+                .map(|n| {
+                    let base = set.particles[n % set.particles.len()];
+                    let step = if n < set.particles.len() { 0.0 } else { 0.05 };
+                    params
+                        .iter()
+                        .zip(base)
+                        .map(|(i, &x)| {
+                            let d = step * (i.upper - i.lower);
+                            (x + rng.uniform(-d, d)).clamp(i.lower, i.upper)
+                        })
+                        .collect()
+                })
+                .collect();
+            let (checked_modes, colliding, _) = check_composed_modes(&model, &particles);
+            assert!(checked_modes >= 2, "{}: {checked_modes} modes", set.structure);
+            assert!(colliding < checked_modes, "{}", set.structure);
+        }
     }
 
     #[test]

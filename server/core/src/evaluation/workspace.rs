@@ -53,18 +53,46 @@ impl TrackData {
     }
 }
 
+/// Smallest §6.3 pair distance of one pair group at one IK point (m, `+∞` without pairs) and
+/// whether every distance of the group was a number.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct GroupDistance {
+    /// Smallest distance `d` (m).
+    pub min: f64,
+    /// False once a distance was NaN.
+    pub finite: bool,
+}
+
+impl GroupDistance {
+    /// No pair yet.
+    pub(super) const EMPTY: Self = Self { min: f64::INFINITY, finite: true };
+}
+
 /// Geometry at the IK points that depends on at most two legs' tracks, computed once per particle
-/// for every branch combination and composed per mode (docs/model.md §2.3, per-track checks):
-/// every §6.2 pair distance, and the installation-space excess and obstacle depth per leg track.
+/// for every branch combination that a complete mode uses and composed per mode (docs/model.md
+/// §2.3, per-track checks). Each table is filled when the first mode reaches its check.
+///
+/// The §6.2 pairs fall into groups by the legs of their bodies, the **slots**
+/// ([`RefGeometry::slot`]): slot 0 base–platform pairs, then per leg and branch the pairs with
+/// bodies of that leg only (intra-leg, leg–base, leg–platform), then per leg pair and branch
+/// combination the inter-leg pairs — a mode's configuration at a point is the union of
+/// [`RefGeometry::MODE_SLOTS`] slots.
 #[derive(Clone, Debug)]
 pub(super) struct RefGeometry {
-    /// Whether the tables hold the current particle.
-    pub ready: bool,
+    /// Whether the self-collision tables hold the current particle.
+    pub collision_ready: bool,
+    /// Whether the installation-space tables hold the current particle.
+    pub installation_ready: bool,
+    /// Whether the obstacle tables hold the current particle.
+    pub obstacles_ready: bool,
     /// Per pair the legs of its two bodies (`NOT_A_LEG` of `geometry` for base and platform bodies).
     pub pair_legs: Vec<[u8; 2]>,
-    /// `d` of pair j at point k for the branches `(b₁, b₂)` of its bodies' legs:
-    /// index `(k·n_pairs + j)·4 + b₁ + 2b₂` (m).
-    pub pair_distance: Vec<f64>,
+    /// Smallest distance per slot at point k: index `k·SLOTS + slot`.
+    pub group_distance: Vec<GroupDistance>,
+    /// The colliding pairs (`d < 0`) in pair order at every point: `(slot, d/−(r₁ + r₂))`.
+    pub colliding: Vec<(u8, f64)>,
+    /// `colliding[colliding_start[k]..colliding_start[k + 1]]` are the pairs of point k.
+    pub colliding_start: Vec<usize>,
     /// Installation excess of the base points (body 0) at point k (m).
     pub base_excess: Vec<f64>,
     /// Installation excess of the bodies 1..6 of track t at point k: index `k·12 + t` (m).
@@ -76,13 +104,62 @@ pub(super) struct RefGeometry {
 }
 
 impl RefGeometry {
+    /// Slots per point: base–platform, 6 legs × 2 branches, 15 leg pairs × 4 branch combinations.
+    pub(super) const SLOTS: usize = 1 + 6 * 2 + 15 * 4;
+    /// Slots of one mode at one point: base–platform, one per leg, one per leg pair.
+    pub(super) const MODE_SLOTS: usize = 1 + 6 + 15;
+
+    /// Slot of the pairs whose bodies belong to legs `legs` (each 0..5 or `NOT_A_LEG` of
+    /// `geometry`) on the branches `branches` of those legs.
+    pub(super) fn slot(legs: [u8; 2], branches: [u8; 2]) -> usize {
+        let leg = |k: usize| usize::from(legs[k]);
+        let branch = |k: usize| usize::from(branches[k]);
+        match (leg(0) < 6, leg(1) < 6) {
+            (false, false) => 0,
+            (true, false) => 1 + 2 * leg(0) + branch(0),
+            (false, true) => 1 + 2 * leg(1) + branch(1),
+            (true, true) if leg(0) == leg(1) => 1 + 2 * leg(0) + branch(0),
+            (true, true) => {
+                let ((a, ba), (b, bb)) = if leg(0) < leg(1) {
+                    ((leg(0), branch(0)), (leg(1), branch(1)))
+                } else {
+                    ((leg(1), branch(1)), (leg(0), branch(0)))
+                };
+                // Leg pairs (a, b), a < b, in lexicographic order.
+                let pair = a * (9 - a) / 2 + b - 1;
+                13 + 4 * pair + ba + 2 * bb
+            }
+        }
+    }
+
+    /// The [`Self::MODE_SLOTS`] slots of the mode with leg branches `branches`.
+    pub(super) fn mode_slots(branches: &[u8; 6]) -> [usize; Self::MODE_SLOTS] {
+        let mut slots = [0; Self::MODE_SLOTS];
+        let mut n = 1;
+        for leg in 0..6u8 {
+            slots[n] = Self::slot([leg, leg], [branches[usize::from(leg)]; 2]);
+            n += 1;
+        }
+        for a in 0..6u8 {
+            for b in a + 1..6 {
+                slots[n] = Self::slot([a, b], [branches[usize::from(a)], branches[usize::from(b)]]);
+                n += 1;
+            }
+        }
+        slots
+    }
+
     /// Tables for `n_points` IK points, or the [`AllocError`].
     pub(super) fn try_new(n_points: usize) -> Result<Self, AllocError> {
-        let (per_pair, per_track) = Self::table_lens(n_points);
+        let (per_pair, per_track, per_slot) = Self::table_lens(n_points);
         Ok(Self {
-            ready: false,
+            collision_ready: false,
+            installation_ready: false,
+            obstacles_ready: false,
             pair_legs: try_with_capacity("pair legs", MAX_PAIRS)?,
-            pair_distance: try_vec("reference pair distances", per_pair, f64::NAN)?,
+            group_distance: try_vec("reference group distances", per_slot, GroupDistance::EMPTY)?,
+            colliding: try_with_capacity("reference colliding pairs", per_pair)?,
+            colliding_start: try_vec("reference colliding pairs", n_points + 1, 0)?,
             base_excess: try_vec("reference installation excess", n_points, 0.0)?,
             leg_excess: try_vec("reference installation excess", per_track, 0.0)?,
             other_depth: try_vec("reference obstacle depth", n_points, 0.0)?,
@@ -92,14 +169,29 @@ impl RefGeometry {
 
     /// Heap bytes of the tables for `n_points` IK points.
     pub(super) fn heap_bytes(n_points: usize) -> u64 {
-        let (per_pair, per_track) = Self::table_lens(n_points);
-        bytes_of::<[u8; 2]>(MAX_PAIRS) + bytes_of::<f64>(per_pair + 2 * n_points + 2 * per_track)
+        let (per_pair, per_track, per_slot) = Self::table_lens(n_points);
+        bytes_of::<[u8; 2]>(MAX_PAIRS)
+            + bytes_of::<GroupDistance>(per_slot)
+            + bytes_of::<(u8, f64)>(per_pair)
+            + bytes_of::<usize>(n_points + 1)
+            + bytes_of::<f64>(2 * n_points + 2 * per_track)
     }
 
-    /// Lengths of the per-pair table (`n_points · MAX_PAIRS · 4` branch combinations) and of the
-    /// per-track tables (`n_points · MAX_TRACKS`).
-    fn table_lens(n_points: usize) -> (usize, usize) {
-        (n_points.saturating_mul(MAX_PAIRS * 4), n_points.saturating_mul(MAX_TRACKS))
+    /// Lengths of the colliding-pair list (`n_points · MAX_PAIRS · 4` branch combinations), of
+    /// the per-track tables (`n_points · MAX_TRACKS`) and of the per-slot table.
+    fn table_lens(n_points: usize) -> (usize, usize, usize) {
+        (
+            n_points.saturating_mul(MAX_PAIRS * 4),
+            n_points.saturating_mul(MAX_TRACKS),
+            n_points.saturating_mul(Self::SLOTS),
+        )
+    }
+
+    /// Forgets the tables of the previous particle.
+    fn reset(&mut self) {
+        self.collision_ready = false;
+        self.installation_ready = false;
+        self.obstacles_ready = false;
     }
 }
 
@@ -351,8 +443,9 @@ impl Workspace {
     /// * fixed: the struct itself, two collision models, `MAX_MODES` mode records and
     ///   summaries, the f3 and pair tables, the structure name and the task's shapes;
     /// * per IK point `N`: the point poses, `MAX_TRACKS` assembly tracks (joint angles and leg
-    ///   frames) and track data, the reference geometry (`4·MAX_PAIRS` pair distances and
-    ///   `2·MAX_TRACKS + 2` excess/depth values), conditions and span angles;
+    ///   frames) and track data, the reference geometry (`4·MAX_PAIRS` colliding-pair entries,
+    ///   [`RefGeometry::SLOTS`] group distances and `2·MAX_TRACKS + 2` excess/depth values),
+    ///   conditions and span angles;
     /// * per trajectory sample `M`: the end-effector motion in frame 0;
     /// * per evaluated sample `max(M, N)`: `q`, `q̇`, `q̈` and the affine design data (36 cut
     ///   wrenches, `τ_a`, `M_x`).
@@ -396,7 +489,7 @@ impl Workspace {
         for t in &mut self.tracks {
             t.ready = false;
         }
-        self.ref_geometry.ready = false;
+        self.ref_geometry.reset();
         self.modes.clear();
         self.summaries.clear();
         self.trajectory_frame = TrajectoryFrame::Pending;
@@ -459,12 +552,58 @@ mod tests {
         assert_eq!(ws.trajectory_frame, TrajectoryFrame::Ready);
         ws.reset();
         assert!(ws.modes.is_empty() && ws.summaries.is_empty() && ws.samples.len == 0);
-        assert!(ws.tracks.iter().all(|t| !t.ready) && !ws.ref_geometry.ready);
+        assert!(ws.tracks.iter().all(|t| !t.ready) && !ws.ref_geometry.collision_ready);
         assert_eq!(ws.trajectory_frame, TrajectoryFrame::Pending);
         // Another model's workspace is rebuilt by the pipeline, not misindexed.
         let mut wrong = Workspace::new(&other);
         assert_eq!(evaluate(&model, &VALID[0], &mut wrong).stage, Stage::Valid);
         assert!(wrong.fits(&model));
+    }
+
+    /// Every leg set and branch combination has its own slot, and a mode's slots are the ones
+    /// of its pairs' legs on its branches.
+    #[test]
+    fn pair_group_slots() {
+        const NOT: u8 = u8::MAX;
+        let mut seen = [false; RefGeometry::SLOTS];
+        let mut mark = |legs: [u8; 2], branches: [u8; 2]| {
+            let s = RefGeometry::slot(legs, branches);
+            assert!(!seen[s], "slot {s} twice: {legs:?} {branches:?}");
+            seen[s] = true;
+        };
+        mark([NOT, NOT], [0, 0]);
+        for leg in 0..6 {
+            for b in 0..2 {
+                mark([leg, leg], [b, b]);
+            }
+        }
+        for a in 0..6 {
+            for b in a + 1..6 {
+                for (ba, bb) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    mark([a, b], [ba, bb]);
+                }
+            }
+        }
+        assert!(seen.iter().all(|&s| s));
+        // A leg with a base or platform body shares the leg's slot; pair order does not matter.
+        assert_eq!(RefGeometry::slot([3, NOT], [1, 0]), RefGeometry::slot([3, 3], [1, 1]));
+        assert_eq!(RefGeometry::slot([NOT, 3], [0, 1]), RefGeometry::slot([3, 3], [1, 1]));
+        assert_eq!(RefGeometry::slot([4, 1], [1, 0]), RefGeometry::slot([1, 4], [0, 1]));
+        for index in 0..64u8 {
+            let branches: [u8; 6] = std::array::from_fn(|i| (index >> i) & 1);
+            let slots = RefGeometry::mode_slots(&branches);
+            let mut expect = vec![0];
+            for a in 0..6u8 {
+                for b in a..6u8 {
+                    let (ba, bb) = (branches[usize::from(a)], branches[usize::from(b)]);
+                    expect.push(RefGeometry::slot([a, b], [ba, bb]));
+                }
+            }
+            let (mut got, mut expect) = (slots.to_vec(), expect);
+            got.sort_unstable();
+            expect.sort_unstable();
+            assert_eq!(got, expect, "mode {index}");
+        }
     }
 
     #[test]
@@ -540,10 +679,7 @@ mod tests {
         let need = Workspace::memory_need(&model, 1);
         let n = need.samples;
         assert_eq!((ws.samples.q.capacity(), ws.design.cuts.capacity(), ws.trajectory.capacity()), (n, n, n));
-        assert_eq!(
-            ws.ref_geometry.pair_distance.capacity(),
-            need.ik_points * crate::collision::MAX_PAIRS * 4
-        );
+        assert_eq!(ws.ref_geometry.colliding.capacity(), need.ik_points * crate::collision::MAX_PAIRS * 4);
         let sample_bytes = 3 * bytes_of_slice(&ws.samples.q)
             + bytes_of_slice(&ws.design.cuts)
             + bytes_of_slice(&ws.design.tau)
