@@ -19,6 +19,16 @@ pub fn leg_mass_matrix(dh: &LegDh, bodies: &[BodyInertia; 6], q: &[f64; 6]) -> M
     for j in 0..6 {
         (rot[j], pos[j]) = mdh_step(dh, j, q[j]);
     }
+    leg_mass_matrix_with(&rot, &pos, bodies)
+}
+
+/// [`leg_mass_matrix`] from the MDH steps of the joint angles, `rot[k − 1] = R_{k−1,k}` and
+/// `pos[k − 1] = O_k` in frame k − 1 (e.g. of [`super::rnea::LegKinematics`]).
+pub fn leg_mass_matrix_with(
+    rot: &[Matrix3<f64>; 6],
+    pos: &[Vector3<f64>; 6],
+    bodies: &[BodyInertia; 6],
+) -> Matrix6<f64> {
     let mut composite = *bodies;
     for j in (0..5).rev() {
         let child = composite[j + 1].transformed(&Pose::new(rot[j + 1], pos[j + 1]));

@@ -19,21 +19,26 @@ pub mod projection;
 pub mod rnea;
 pub mod stress;
 
-pub use crba::leg_mass_matrix;
+pub use crba::{leg_mass_matrix, leg_mass_matrix_with};
 pub use inertia::{
     BodyInertia, InertialModel, Payload, RobotInertia, TubeCoefficients, TubeSection, leg_inertia,
     platform_inertia, tube_inertia,
 };
-pub use pkm::{PkmDynamics, pkm_inverse_dynamics, pkm_mass_matrix};
+pub use pkm::{
+    PkmDynamics, pkm_inverse_dynamics, pkm_inverse_dynamics_with, pkm_leg_kinematics, pkm_mass_matrix,
+    pkm_mass_matrix_with,
+};
 pub use platform::{platform_inverse_dynamics, platform_mass_matrix};
 pub use projection::{
     actuation_jacobian, actuator_torques, cartesian_mass_matrix, effective_mass, generalized_platform_force,
     platform_wrench, reduced_mass_matrix,
 };
-pub use rnea::{LegState, Wrench, leg_inverse_dynamics, leg_rnea};
+pub use rnea::{
+    LegKinematics, LegState, Wrench, leg_inverse_dynamics, leg_kinematics, leg_rnea, leg_rnea_with,
+};
 pub use stress::{
-    coupling_wrench, cut_consistency_residual, cuts_consistent, leg_cut_wrenches, leg_max_stress,
-    leg_stress_ratio,
+    coupling_wrench, cut_consistency_residual, cuts_consistent, leg_cut_wrenches, leg_cut_wrenches_with,
+    leg_max_stress, leg_stress_ratio,
 };
 
 /// Failure of a dynamics computation on numerically singular or non-finite input.

@@ -4,13 +4,13 @@
 use nalgebra::{Matrix6, Vector6};
 
 use super::DynamicsError;
-use super::crba::leg_mass_matrix;
+use super::crba::{leg_mass_matrix, leg_mass_matrix_with};
 use super::inertia::RobotInertia;
 use super::platform::{platform_inverse_dynamics, platform_mass_matrix};
 use super::projection::{
     actuator_torques, cartesian_mass_matrix, generalized_platform_force, platform_wrench,
 };
-use super::rnea::{LegState, leg_inverse_dynamics};
+use super::rnea::{LegKinematics, LegState, Wrench, leg_kinematics, leg_rnea_with};
 use crate::kinematics::FrameMotion;
 use crate::robot::Robot;
 
@@ -37,9 +37,27 @@ pub fn pkm_inverse_dynamics(
     legs: &[LegState; 6],
     platform: &FrameMotion,
 ) -> Result<PkmDynamics, DynamicsError> {
-    let tau_leg: [Vector6<f64>; 6] = std::array::from_fn(|i| {
-        leg_inverse_dynamics(&robot.legs[i], &inertia.legs[i], &legs[i], &robot.gravity_legs[i])
-    });
+    pkm_inverse_dynamics_with(robot, inertia, j_p, &pkm_leg_kinematics(robot, legs), platform)
+}
+
+/// The outward Newton–Euler pass of every leg ([`leg_kinematics`], gravity `g_i`), shared by
+/// [`pkm_inverse_dynamics_with`], [`pkm_mass_matrix_with`] and the cut wrenches of any inertial
+/// parameters.
+pub fn pkm_leg_kinematics(robot: &Robot, legs: &[LegState; 6]) -> [LegKinematics; 6] {
+    std::array::from_fn(|i| leg_kinematics(&robot.legs[i], &legs[i], &robot.gravity_legs[i]))
+}
+
+/// [`pkm_inverse_dynamics`] over the legs' outward passes `kin` ([`pkm_leg_kinematics`]).
+pub fn pkm_inverse_dynamics_with(
+    robot: &Robot,
+    inertia: &RobotInertia,
+    j_p: &[Matrix6<f64>; 6],
+    kin: &[LegKinematics; 6],
+    platform: &FrameMotion,
+) -> Result<PkmDynamics, DynamicsError> {
+    let mut cuts = [Wrench::ZERO; 6];
+    let tau_leg: [Vector6<f64>; 6] =
+        std::array::from_fn(|i| leg_rnea_with(&kin[i], &inertia.legs[i], &Wrench::ZERO, &mut cuts));
     let tau_plf = platform_inverse_dynamics(
         &inertia.platform,
         &platform.x,
@@ -64,6 +82,28 @@ pub fn pkm_mass_matrix(
 ) -> Result<Matrix6<f64>, DynamicsError> {
     let m_leg: [Matrix6<f64>; 6] =
         std::array::from_fn(|i| leg_mass_matrix(&robot.legs[i], &inertia.legs[i], &q[i]));
+    projected_mass_matrix(inertia, j_p, &m_leg, x_p)
+}
+
+/// [`pkm_mass_matrix`] from the MDH steps of the legs' outward passes `kin`.
+pub fn pkm_mass_matrix_with(
+    inertia: &RobotInertia,
+    j_p: &[Matrix6<f64>; 6],
+    kin: &[LegKinematics; 6],
+    x_p: &[f64; 6],
+) -> Result<Matrix6<f64>, DynamicsError> {
+    let m_leg: [Matrix6<f64>; 6] =
+        std::array::from_fn(|i| leg_mass_matrix_with(&kin[i].rot, &kin[i].pos, &inertia.legs[i]));
+    projected_mass_matrix(inertia, j_p, &m_leg, x_p)
+}
+
+/// `M_x` from the leg mass matrices `m_leg` and the platform's at `x_p`.
+fn projected_mass_matrix(
+    inertia: &RobotInertia,
+    j_p: &[Matrix6<f64>; 6],
+    m_leg: &[Matrix6<f64>; 6],
+    x_p: &[f64; 6],
+) -> Result<Matrix6<f64>, DynamicsError> {
     let m_plf = platform_mass_matrix(&inertia.platform, x_p);
-    cartesian_mass_matrix(j_p, &m_leg, &m_plf, x_p)
+    cartesian_mass_matrix(j_p, m_leg, &m_plf, x_p)
 }

@@ -129,7 +129,8 @@ pub fn leg_inverse_dynamics(
     leg_rnea(dh, bodies, state, gravity, &Wrench::ZERO, &mut cuts)
 }
 
-/// Recursive Newton–Euler of one leg with a load at its end (docs/model.md §3.2, §3.5).
+/// Recursive Newton–Euler of one leg with a load at its end (docs/model.md §3.2, §3.5):
+/// [`leg_kinematics`] then [`leg_rnea_with`].
 ///
 /// * `tip`: the child wrench of body 6 — the wrench the leg end exerts on what it carries
 ///   (force; moment about `O_6`; leg base frame). An external wrench `w` acting on body 6
@@ -137,9 +138,7 @@ pub fn leg_inverse_dynamics(
 /// * `cuts[k − 1]` receives the cut wrench `(f_k, n_k)` that body k − 1 exerts on body k, at
 ///   `O_k`, in frame k, so `τ_k = n_k·e_z`.
 ///
-/// Body wrench about the frame origin: `F_k = m_k a_k + ω̇_k × h_k + ω_k × (ω_k × h_k)`,
-/// `N_k = I_O,k ω̇_k + ω_k × (I_O,k ω_k) + h_k × a_k`, with `a_k` the acceleration of `O_k`
-/// including the base acceleration `−g` that models gravity. Returns `τ` (N·m).
+/// Returns `τ` (N·m).
 pub fn leg_rnea(
     dh: &LegDh,
     bodies: &[BodyInertia; 6],
@@ -148,13 +147,42 @@ pub fn leg_rnea(
     tip: &Wrench,
     cuts: &mut [Wrench; 6],
 ) -> Vector6<f64> {
-    let mut rot = [Matrix3::identity(); 6];
-    let mut pos = [Vector3::zeros(); 6];
-    let mut w = [Vector3::zeros(); 6];
-    let mut wd = [Vector3::zeros(); 6];
-    let mut acc = [Vector3::zeros(); 6];
+    leg_rnea_with(&leg_kinematics(dh, state, gravity), bodies, tip, cuts)
+}
+
+/// The outward pass of the Newton–Euler recursion of one leg (docs/model.md §3.2): the MDH
+/// steps and the velocity state of every body, which do not depend on the inertial parameters
+/// or the load, so one pass serves the free-leg torques, the cut wrenches (§3.5) and the mass
+/// matrix of any inertial parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LegKinematics {
+    /// `R_{k−1,k}` of body k at `[k − 1]` ([`mdh_step`]).
+    pub rot: [Matrix3<f64>; 6],
+    /// `O_k` in frame k − 1 (m) at `[k − 1]`.
+    pub pos: [Vector3<f64>; 6],
+    /// `ω_k` (rad/s, frame k).
+    pub w: [Vector3<f64>; 6],
+    /// `ω̇_k` (rad/s², frame k).
+    pub wd: [Vector3<f64>; 6],
+    /// Acceleration of `O_k` including the base acceleration `−g` (m/s², frame k).
+    pub acc: [Vector3<f64>; 6],
+    /// `R_0_6 = R_01 ⋯ R_56` (leg base frame to frame 6).
+    pub rot_0_6: Matrix3<f64>,
+}
+
+/// [`LegKinematics`] of a leg with MDH table `dh` in the joint state `state`, gravity `g_i` in the
+/// leg base frame (m/s²) entering as the base acceleration `−g_i`.
+#[inline]
+pub fn leg_kinematics(dh: &LegDh, state: &LegState, gravity: &Vector3<f64>) -> LegKinematics {
+    let mut k = LegKinematics {
+        rot: [Matrix3::identity(); 6],
+        pos: [Vector3::zeros(); 6],
+        w: [Vector3::zeros(); 6],
+        wd: [Vector3::zeros(); 6],
+        acc: [Vector3::zeros(); 6],
+        rot_0_6: Matrix3::identity(),
+    };
     let (mut w_prev, mut wd_prev, mut a_prev) = (Vector3::zeros(), Vector3::zeros(), -gravity);
-    let mut rot_0_6 = Matrix3::identity();
     for j in 0..6 {
         let (r, p) = mdh_step(dh, j, state.q[j]);
         let rt = r.transpose();
@@ -163,26 +191,41 @@ pub fn leg_rnea(
         let (qd, qdd) = (state.qd[j], state.qdd[j]);
         let wj = wr + Vector3::new(0.0, 0.0, qd);
         let wdj = rt * wd_prev + Vector3::new(wr[1] * qd, -wr[0] * qd, qdd);
-        rot[j] = r;
-        pos[j] = p;
-        w[j] = wj;
-        wd[j] = wdj;
-        acc[j] = a;
-        rot_0_6 *= r;
+        k.rot[j] = r;
+        k.pos[j] = p;
+        k.w[j] = wj;
+        k.wd[j] = wdj;
+        k.acc[j] = a;
+        k.rot_0_6 *= r;
         (w_prev, wd_prev, a_prev) = (wj, wdj, a);
     }
-    let rt06 = rot_0_6.transpose();
+    k
+}
+
+/// The inward pass of the Newton–Euler recursion (docs/model.md §3.2, §3.5) over the outward pass
+/// `kin`, with the bodies `bodies` (`[k − 1]` = body k in frame k) and the leg-end load `tip` of
+/// [`leg_rnea`]; fills `cuts` and returns `τ` (N·m).
+///
+/// Body wrench about the frame origin: `F_k = m_k a_k + ω̇_k × h_k + ω_k × (ω_k × h_k)`,
+/// `N_k = I_O,k ω̇_k + ω_k × (I_O,k ω_k) + h_k × a_k`.
+pub fn leg_rnea_with(
+    kin: &LegKinematics,
+    bodies: &[BodyInertia; 6],
+    tip: &Wrench,
+    cuts: &mut [Wrench; 6],
+) -> Vector6<f64> {
+    let rt06 = kin.rot_0_6.transpose();
     let (mut f, mut n) = (rt06 * tip.force, rt06 * tip.moment);
     let mut tau = Vector6::zeros();
     for j in (0..6).rev() {
         if j < 5 {
             // Child wrench from frame j + 1 (at O_{j+1}) to frame j (at O_j).
-            let fc = rot[j + 1] * f;
-            n = rot[j + 1] * n + pos[j + 1].cross(&fc);
+            let fc = kin.rot[j + 1] * f;
+            n = kin.rot[j + 1] * n + kin.pos[j + 1].cross(&fc);
             f = fc;
         }
         let b = &bodies[j];
-        let (wj, wdj, a) = (&w[j], &wd[j], &acc[j]);
+        let (wj, wdj, a) = (&kin.w[j], &kin.wd[j], &kin.acc[j]);
         let iw = b.i_o * wj;
         f += a * b.mass + wdj.cross(&b.h) + wj.cross(&wj.cross(&b.h));
         n += b.i_o * wdj + wj.cross(&iw) + b.h.cross(a);
@@ -291,6 +334,30 @@ pub(crate) mod tests {
         assert!((loaded - expected).norm() < 1e-12 * expected.norm());
         for k in 0..6 {
             assert_eq!(cuts[k].moment[2], loaded[k]);
+        }
+    }
+
+    /// One outward pass serves the inward passes of different bodies and loads, bit for bit,
+    /// and the mass matrix from its MDH steps.
+    #[test]
+    fn shared_outward_pass_equals_separate_recursions() {
+        let dh = test_leg();
+        let mut rng = SplitMix64::new(23);
+        let g = Vector3::new(0.1, -0.2, -9.81);
+        let s = random_motion(&mut rng);
+        let kin = leg_kinematics(&dh, &s, &g);
+        for _ in 0..3 {
+            let bodies = random_bodies(&mut rng);
+            let tip = Wrench::new(
+                Vector3::from_fn(|_, _| rng.uniform(-5.0, 5.0)),
+                Vector3::from_fn(|_, _| rng.uniform(-1.0, 1.0)),
+            );
+            let (mut a, mut b) = ([Wrench::ZERO; 6], [Wrench::ZERO; 6]);
+            let shared = leg_rnea_with(&kin, &bodies, &tip, &mut a);
+            assert_eq!(shared, leg_rnea(&dh, &bodies, &s, &g, &tip, &mut b));
+            assert_eq!(a, b);
+            let m = crate::dynamics::leg_mass_matrix(&dh, &bodies, &s.q);
+            assert_eq!(crate::dynamics::leg_mass_matrix_with(&kin.rot, &kin.pos, &bodies), m);
         }
     }
 

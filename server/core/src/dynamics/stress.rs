@@ -9,7 +9,7 @@
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use super::inertia::{BodyInertia, TubeSection};
-use super::rnea::{LegState, Wrench, leg_rnea};
+use super::rnea::{LegKinematics, LegState, Wrench, leg_kinematics, leg_rnea_with};
 use super::{DynamicsError, solve6};
 use crate::robot::LegDh;
 
@@ -42,8 +42,20 @@ pub fn leg_cut_wrenches(
     w: &Wrench,
     cuts: &mut [Wrench; 6],
 ) -> Vector6<f64> {
+    leg_cut_wrenches_with(&leg_kinematics(dh, state, gravity), bodies, rot_0_a, w, cuts)
+}
+
+/// [`leg_cut_wrenches`] over the leg's outward Newton–Euler pass `kin` (shared with the free-leg
+/// torques and the mass matrix).
+pub fn leg_cut_wrenches_with(
+    kin: &LegKinematics,
+    bodies: &[BodyInertia; 6],
+    rot_0_a: &Matrix3<f64>,
+    w: &Wrench,
+    cuts: &mut [Wrench; 6],
+) -> Vector6<f64> {
     let tip = -w.rotated(&rot_0_a.transpose());
-    leg_rnea(dh, bodies, state, gravity, &tip, cuts)
+    leg_rnea_with(kin, bodies, &tip, cuts)
 }
 
 /// Relative residual of the cut-wrench consistency test (docs/model.md §3.5):
@@ -88,8 +100,8 @@ pub fn leg_stress_ratio(dh: &LegDh, cuts: &[Wrench; 6], section: &TubeSection, y
 mod tests {
     use super::*;
     use crate::dynamics::inertia::{InertialModel, leg_inertia};
-    use crate::dynamics::rnea::leg_inverse_dynamics;
     use crate::dynamics::rnea::tests::{random_bodies, random_motion, test_leg};
+    use crate::dynamics::rnea::{leg_inverse_dynamics, leg_rnea};
     use crate::kinematics::{LegFrames, leg_fk, leg_jacobian};
     use crate::math::{SplitMix64, rot_xyz};
     use crate::robot::LegChain;

@@ -2,13 +2,12 @@
 //! recomputed on request by [`super::evaluate_detail`] instead of being stored for every mode.
 
 use super::particle::{ModeRecord, Particle};
-use super::samples::{sample_dynamics, sample_frames};
+use super::samples::{sample_dynamics, sample_motion};
 use super::stage::Stage;
 use super::trajectory::{follow, store_points};
 use super::workspace::Workspace;
 use crate::dynamics::RobotInertia;
 use crate::kinematics::assembly::AssemblyMode;
-use crate::kinematics::{LegFrames, PkmJacobians};
 
 /// One sample of the chosen mode.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,14 +60,13 @@ pub(super) fn mode_detail(
         None => pt.inertia,
     };
     let times = pt.task.trajectory().map(|t| t.samples());
-    let mut frames = [LegFrames::default(); 6];
     let mut samples = Vec::with_capacity(ws.samples.len);
     for k in 0..ws.samples.len {
-        let ee = sample_frames(pt, ws, k, &mut frames);
+        let ee = sample_motion(pt, ws, k);
         let states = ws.samples.states(k);
-        let tau = PkmJacobians::new(&pt.robot, &ee.x, &frames)
-            .ok()
-            .and_then(|jac| sample_dynamics(pt, &inertia, &jac, &ee, &states))
+        let tau = ws.samples.jac[k]
+            .as_ref()
+            .and_then(|jac| sample_dynamics(pt, &inertia, jac, &ee, &states))
             .map_or([f64::NAN; 6], |d| std::array::from_fn(|j| d.tau_a[j]));
         let t = times.map_or(f64::NAN, |s| s[k].t);
         samples.push(DetailSample { t, x: ee.x, q: ws.samples.q[k], tau });

@@ -9,12 +9,14 @@ use super::design::{
     DesignOutcome, DesignSearch, SectionAffine, UNIT_MASS_PER_LENGTH, UNIT_RADIAL_PER_LENGTH,
 };
 use super::particle::Particle;
-use super::samples::{DynamicsTotals, SampleDynamics, dynamics_with, sample_frames};
+use super::samples::{DynamicsTotals, SampleDynamics, dynamics_with, sample_motion};
 use super::workspace::Workspace;
 use crate::collision::{CollisionMeasure, CollisionPoints};
-use crate::dynamics::{RobotInertia, TubeCoefficients, TubeSection, Wrench, leg_stress_ratio};
+use crate::dynamics::{
+    RobotInertia, TubeCoefficients, TubeSection, Wrench, leg_stress_ratio, pkm_leg_kinematics,
+};
 use crate::kinematics::assembly::AssemblyMode;
-use crate::kinematics::{LegFrames, PkmJacobians, leg_fk, platform_motion};
+use crate::kinematics::platform_motion;
 use crate::math::Pose;
 use crate::math::fold::max_propagating_nan;
 
@@ -31,17 +33,15 @@ pub(super) fn design_search(
     let robot = &pt.robot;
     let parts = [TubeCoefficients::ZERO, UNIT_MASS_PER_LENGTH, UNIT_RADIAL_PER_LENGTH]
         .map(|c| RobotInertia::with_tube(robot, &pt.inertial, &c));
-    let mut frames = [LegFrames::default(); 6];
     for k in 0..ws.samples.len {
-        let ee = sample_frames(pt, ws, k, &mut frames);
-        let q = ws.samples.q[k];
-        let jac = PkmJacobians::new(robot, &ee.x, &frames).ok()?;
+        let ee = sample_motion(pt, ws, k);
+        let jac = ws.samples.jac[k].as_ref()?;
         let platform = platform_motion(robot, &ee)?;
         let j_p = jac.platform_blocks(robot, &platform.x);
-        let states = ws.samples.states(k);
+        let kin = pkm_leg_kinematics(robot, &ws.samples.states(k));
         let mut out: [Option<SampleDynamics>; 3] = [None, None, None];
         for (o, inertia) in out.iter_mut().zip(&parts) {
-            *o = dynamics_with(pt, inertia, &jac, &platform, &j_p, &states, &q);
+            *o = dynamics_with(pt, inertia, jac, &platform, &j_p, &kin);
         }
         let [Some(d0), Some(dl), Some(dk)] = out else { return Some(DesignOutcome::Error) };
         for i in 0..6 {
@@ -93,13 +93,9 @@ pub(super) fn design_search(
             points.set_platform(robot, &robot.platform_pose(pose));
             measure.add(&model.self_collision(&points));
         }
-        let mut frames = [LegFrames::default(); 6];
         for k in 0..samples.len {
-            for i in 0..6 {
-                leg_fk(&robot.legs[i], &samples.q[k][i], &mut frames[i]);
-            }
             let x = if points_only { ik_x[k] } else { trajectory[k].x };
-            points.set(robot, &frames, &robot.platform_pose(&Pose::from_xyz_euler(&x)));
+            points.set(robot, &samples.frames[k], &robot.platform_pose(&Pose::from_xyz_euler(&x)));
             measure.add(&model.self_collision(&points));
         }
         if measure.finite { measure.value(model.n_pairs()) } else { f64::NAN }

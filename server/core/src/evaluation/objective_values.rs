@@ -159,19 +159,19 @@ pub(super) fn sample_pass(pt: &Particle<'_>, ws: &mut Workspace) -> SampleTotals
             let n = ws.collision.pair_distances(&points, &mut ws.pair_distances);
             DistanceRange::update_all(&mut ws.pair_ranges[..n], &ws.pair_distances[..n]);
         }
-        let Ok(jac) = PkmJacobians::new(robot, &motion.x, &frames) else {
+        let Some(jac) = ws.samples.jac[k].as_ref() else {
             f1 = f64::NAN;
             dynamics = None;
             continue;
         };
         if interaction.is_some() {
-            let (value, n) = detection_torque(pt, ws, &jac, &frames, &points, inside);
+            let (value, n) = detection_torque(pt, ws, jac, &frames, &points, inside);
             f1 = min_propagating_nan(f1, value);
             f1_points += n;
         }
         if let Some(d) = dynamics.as_mut() {
             let states = ws.samples.states(k);
-            match sample_dynamics(pt, &pt.inertia, &jac, &motion, &states) {
+            match sample_dynamics(pt, &pt.inertia, jac, &motion, &states) {
                 Some(s) => {
                     d.add(&s.tau_a, &qd_a, &s.m_x, ts);
                     for i in 0..6 {

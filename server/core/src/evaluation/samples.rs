@@ -9,10 +9,10 @@ use super::particle::Particle;
 use super::workspace::Workspace;
 use crate::collision::CollisionPoints;
 use crate::dynamics::{
-    LegState, RobotInertia, Wrench, coupling_wrench, effective_mass, leg_cut_wrenches, pkm_inverse_dynamics,
-    pkm_mass_matrix,
+    LegKinematics, LegState, RobotInertia, Wrench, coupling_wrench, effective_mass, leg_cut_wrenches_with,
+    pkm_inverse_dynamics_with, pkm_leg_kinematics, pkm_mass_matrix_with,
 };
-use crate::kinematics::{FrameMotion, LegFrames, PkmJacobians, leg_fk, platform_motion};
+use crate::kinematics::{FrameMotion, LegFrames, PkmJacobians, platform_motion};
 use crate::math::Pose;
 use crate::math::fold::max_propagating_nan;
 
@@ -27,18 +27,15 @@ pub(super) fn sample_motion(pt: &Particle<'_>, ws: &Workspace, k: usize) -> Fram
 }
 
 /// The end-effector motion of stored sample `k` and the leg frames of its joint angles (leg base
-/// frames).
+/// frames, as stored by the trajectory group).
 pub(super) fn sample_frames(
     pt: &Particle<'_>,
     ws: &Workspace,
     k: usize,
     frames: &mut [LegFrames; 6],
 ) -> FrameMotion {
-    let motion = sample_motion(pt, ws, k);
-    for i in 0..6 {
-        leg_fk(&pt.robot.legs[i], &ws.samples.q[k][i], &mut frames[i]);
-    }
-    motion
+    *frames = ws.samples.frames[k];
+    sample_motion(pt, ws, k)
 }
 
 /// The configuration of stored sample `k`: leg frames (leg base frames) and the collision points
@@ -79,35 +76,28 @@ pub(super) fn sample_dynamics(
     let robot = &pt.robot;
     let platform = platform_motion(robot, ee)?;
     let j_p = jac.platform_blocks(robot, &platform.x);
-    let q: [[f64; 6]; 6] = std::array::from_fn(|i| states[i].q);
-    dynamics_with(pt, inertia, jac, &platform, &j_p, states, &q)
+    dynamics_with(pt, inertia, jac, &platform, &j_p, &pkm_leg_kinematics(robot, states))
 }
 
-/// [`sample_dynamics`] with the platform motion and `J_P` given.
+/// [`sample_dynamics`] with the platform motion, `J_P` and the legs' outward Newton–Euler passes
+/// ([`pkm_leg_kinematics`]) given: one pass per leg serves the free-leg torques, the mass matrix
+/// and the cut wrenches of any inertial parameters.
 pub(super) fn dynamics_with(
     pt: &Particle<'_>,
     inertia: &RobotInertia,
     jac: &PkmJacobians,
     platform: &FrameMotion,
     j_p: &[Matrix6<f64>; 6],
-    states: &[LegState; 6],
-    q: &[[f64; 6]; 6],
+    kin: &[LegKinematics; 6],
 ) -> Option<SampleDynamics> {
     let robot = &pt.robot;
-    let d = pkm_inverse_dynamics(robot, inertia, j_p, states, platform).ok()?;
-    let m_x = pkm_mass_matrix(robot, inertia, j_p, q, &platform.x).ok()?;
+    let d = pkm_inverse_dynamics_with(robot, inertia, j_p, kin, platform).ok()?;
+    let m_x = pkm_mass_matrix_with(inertia, j_p, kin, &platform.x).ok()?;
     let mut cuts = [[Wrench::ZERO; 6]; 6];
     for i in 0..6 {
         let w = coupling_wrench(&jac.phi_q[i], &d.tau_leg[i], d.tau_a[i]).ok()?;
-        leg_cut_wrenches(
-            &robot.legs[i],
-            &inertia.legs[i],
-            &states[i],
-            &robot.gravity_legs[i],
-            &robot.base_frames[i].rot,
-            &w,
-            &mut cuts[i],
-        );
+        let rot_0_a = &robot.base_frames[i].rot;
+        leg_cut_wrenches_with(&kin[i], &inertia.legs[i], rot_0_a, &w, &mut cuts[i]);
     }
     Some(SampleDynamics { tau_a: d.tau_a, m_x, cuts })
 }
@@ -147,5 +137,42 @@ impl DynamicsTotals {
         );
         self.effective_mass = max_propagating_nan(self.effective_mass, effective_mass(m_x));
         self.energy += tau.dot(qd_a).max(0.0) * ts;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::{leg_cut_wrenches, pkm_inverse_dynamics, pkm_mass_matrix};
+    use crate::evaluation::testing::{VALID, chosen_mode, hrc_model, mode_after_trajectory};
+
+    /// The dynamics of the stored samples over one outward Newton–Euler pass per leg are bit for
+    /// bit the separate compositions: free-leg torques and `τ_a`, `M_x` by the CRBA of `q`, and
+    /// the cut wrenches of a second Newton–Euler pass with the coupling wrench.
+    #[test]
+    fn shared_leg_passes_give_the_separate_dynamics() {
+        let model = hrc_model();
+        let index = chosen_mode(&model, &VALID[0]);
+        let m = mode_after_trajectory(&model, &VALID[0], index).expect("mode passes groups 3-4");
+        let (pt, ws) = (&m.pt, &m.ws);
+        let robot = &pt.robot;
+        for k in (0..ws.samples.len).step_by(37) {
+            let ee = sample_motion(pt, ws, k);
+            let states = ws.samples.states(k);
+            let jac = ws.samples.jac[k].as_ref().unwrap();
+            let shared = sample_dynamics(pt, &pt.inertia, jac, &ee, &states).unwrap();
+            let platform = platform_motion(robot, &ee).unwrap();
+            let j_p = jac.platform_blocks(robot, &platform.x);
+            let d = pkm_inverse_dynamics(robot, &pt.inertia, &j_p, &states, &platform).unwrap();
+            let m_x = pkm_mass_matrix(robot, &pt.inertia, &j_p, &ws.samples.q[k], &platform.x).unwrap();
+            assert_eq!((shared.tau_a, shared.m_x), (d.tau_a, m_x), "sample {k}");
+            for i in 0..6 {
+                let w = coupling_wrench(&jac.phi_q[i], &d.tau_leg[i], d.tau_a[i]).unwrap();
+                let mut cuts = [Wrench::ZERO; 6];
+                let (dh, bodies, g) = (&robot.legs[i], &pt.inertia.legs[i], &robot.gravity_legs[i]);
+                leg_cut_wrenches(dh, bodies, &states[i], g, &robot.base_frames[i].rot, &w, &mut cuts);
+                assert_eq!(shared.cuts[i], cuts, "sample {k} leg {i}");
+            }
+        }
     }
 }

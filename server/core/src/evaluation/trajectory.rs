@@ -19,7 +19,9 @@ use super::stage::{NumericErrorGroup, Penalty};
 use super::workspace::{TrajectoryFrame, Workspace};
 use crate::collision::{CollisionMeasure, CollisionPoints};
 use crate::kinematics::assembly::AssemblyMode;
-use crate::kinematics::{FrameMotion, LegFrames, TrajEvent, TrajEvents};
+use crate::kinematics::{
+    FrameMotion, LegFrames, PkmJacobians, TrajEvent, TrajEvents, leg_fk, max_actuation_cond,
+};
 use crate::math::fold::{max_ignoring_nan, max_propagating_nan};
 use crate::task::limits::INACTIVE_JOINT_TOLERANCE;
 
@@ -82,7 +84,7 @@ pub(super) fn follow(
     let first_key = pt.task.reference_points().len();
     let q0 = ws.assembly.mode_q(mode, first_key).ok_or_else(numeric)?;
     let ts = pt.ts();
-    let (mut cond_max, mut pe_max) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let mut pe_max = f64::NEG_INFINITY;
     for k in 0..n {
         let state = &mut ws.ik_state;
         let events = if k == 0 {
@@ -94,7 +96,6 @@ pub(super) fn follow(
             return Err(penalty);
         }
         let Some(jac) = state.jac.as_ref() else { return Err(numeric()) };
-        cond_max = max_propagating_nan(cond_max, state.cond);
         pe_max = max_propagating_nan(pe_max, jac.position_error() * pt.encoder_scale);
         let s = &mut ws.samples;
         s.q[k] = state.q;
@@ -102,8 +103,17 @@ pub(super) fn follow(
             s.qd[k][i] = vector_array(&state.motion[i].qd);
             s.qdd[k][i] = vector_array(&state.motion[i].qdd);
         }
+        s.frames[k] = state.frames;
+        s.jac[k] = Some(jac.clone());
+        s.cond_bound[k] = state.cond;
         s.len = k + 1;
     }
+    let s = &ws.samples;
+    let cond_max = max_actuation_cond(
+        n,
+        |k| s.cond_bound[k],
+        |k| s.jac[k].as_ref().map_or(f64::NAN, PkmJacobians::cond),
+    );
     if cond_max.is_nan() || pe_max.is_nan() {
         return Err(numeric());
     }
@@ -128,17 +138,23 @@ fn vector_array(v: &Vector6<f64>) -> [f64; 6] {
     std::array::from_fn(|j| v[j])
 }
 
-/// Points-only task: the mode's solutions at the IK points, at rest.
+/// Points-only task: the mode's solutions at the IK points, at rest, with their frames and
+/// Jacobians.
 pub(super) fn store_points(
     pt: &Particle<'_>,
     ws: &mut Workspace,
     mode: &AssemblyMode,
 ) -> Result<(), Penalty> {
     let n = pt.n_samples();
+    let s = &mut ws.samples;
     for k in 0..n {
-        ws.samples.q[k] = ws.assembly.mode_q(mode, k).ok_or_else(numeric)?;
-        ws.samples.qd[k] = [[0.0; 6]; 6];
-        ws.samples.qdd[k] = [[0.0; 6]; 6];
+        s.q[k] = ws.assembly.mode_q(mode, k).ok_or_else(numeric)?;
+        s.qd[k] = [[0.0; 6]; 6];
+        s.qdd[k] = [[0.0; 6]; 6];
+        for i in 0..6 {
+            leg_fk(&pt.robot.legs[i], &s.q[k][i], &mut s.frames[k][i]);
+        }
+        s.jac[k] = PkmJacobians::new(&pt.robot, &ws.ik_x[k], &s.frames[k]).ok();
     }
     ws.samples.len = n;
     Ok(())
@@ -270,6 +286,54 @@ mod tests {
         assert!(v.traj_span_ratio > 0.0 && v.traj_span_ratio <= 1.0 && v.traj_span_critical > 0.0);
         assert!(v.velocity_ratio <= 1.0 && v.acceleration_ratio <= 1.0);
         assert!(v.joint_range_ratio >= v.traj_span_ratio);
+    }
+
+    /// The stored frames and Jacobians of every sample are bit for bit those of the stored joint
+    /// angles at the sample's pose (what a later pass would recompute), and the condition maximum
+    /// equals an SVD at every sample.
+    #[test]
+    fn stored_kinematics_equal_the_direct_computation() {
+        let model = hrc_model();
+        let index = chosen_mode(&model, &VALID[0]);
+        let m = mode_after_trajectory(&model, &VALID[0], index).expect("mode passes groups 3-4");
+        let s = &m.ws.samples;
+        let mut cond_max = f64::NEG_INFINITY;
+        for k in 0..s.len {
+            let mut frames = [LegFrames::default(); 6];
+            for i in 0..6 {
+                leg_fk(&m.pt.robot.legs[i], &s.q[k][i], &mut frames[i]);
+            }
+            assert_eq!(frames, s.frames[k], "sample {k}");
+            let direct = PkmJacobians::new(&m.pt.robot, &m.ws.trajectory[k].x, &frames).unwrap();
+            let stored = s.jac[k].as_ref().unwrap();
+            assert_eq!((direct.phi_q, direct.j_qx), (stored.phi_q, stored.j_qx), "sample {k}");
+            assert_eq!((direct.j_qa_x, direct.j_x_qa), (stored.j_qa_x, stored.j_x_qa), "sample {k}");
+            for i in 0..6 {
+                assert_eq!(direct.lu[i].u(), stored.lu[i].u());
+            }
+            let cond = direct.cond();
+            assert!(s.cond_bound[k] >= cond);
+            cond_max = cond_max.max(cond);
+        }
+        assert_eq!(m.values.sample_cond_max.to_bits(), cond_max.to_bits());
+    }
+
+    /// A points-only task stores the IK points at rest with their frames and Jacobians.
+    #[test]
+    fn points_only_samples_have_frames_and_jacobians() {
+        let model = custom_model(|d| d.trajectory = None);
+        let mut ws = Workspace::new(&model);
+        let pt = particle_with_modes(&model, &VALID[0], &mut ws).expect("modes");
+        let mode = ws.assembly.modes()[0];
+        store_points(&pt, &mut ws, &mode).unwrap();
+        let s = &ws.samples;
+        assert_eq!(s.len, pt.n_samples());
+        for k in 0..s.len {
+            let jac = s.jac[k].as_ref().expect("regular IK point");
+            let direct = PkmJacobians::new(&pt.robot, &ws.ik_x[k], &s.frames[k]).unwrap();
+            assert_eq!(jac.j_qx, direct.j_qx);
+            assert_eq!(s.qd[k], [[0.0; 6]; 6]);
+        }
     }
 
     /// A configuration-jump limit no step can meet ends the mode at sample 1 with the samples

@@ -15,7 +15,7 @@ use super::selection::ModeSummary;
 use crate::collision::{CollisionModel, DistanceRange, F3Distance, MAX_INTER_LEG_PAIRS, MAX_PAIRS};
 use crate::dynamics::{LegState, Wrench};
 use crate::kinematics::assembly::{MAX_MODES, MAX_TRACKS};
-use crate::kinematics::{AssemblyWorkspace, FrameMotion, TrajIkState};
+use crate::kinematics::{AssemblyWorkspace, FrameMotion, LegFrames, PkmJacobians, TrajIkState};
 use crate::math::Pose;
 use crate::memory::{AllocError, MemoryNeed, bytes_of, try_vec, try_with_capacity};
 use crate::task::{Spaces, Task, WorldToBase};
@@ -103,8 +103,13 @@ impl RefGeometry {
     }
 }
 
-/// Joint state of the current mode at every evaluated sample (trajectory samples, or the IK
-/// points of a points-only task).
+/// Kinematics of the current mode at every evaluated sample (trajectory samples, or the IK
+/// points of a points-only task), formed once by the trajectory group (docs/model.md §2.4, §2.5)
+/// for every later use of the sample: the joint states, the legs' frames, and the Jacobians with
+/// one LU of each leg block `Φ_q,i` — the one that gave `q̇`, `q̈` and the leg blocks `J_q,x,i` —,
+/// `J_qa_x` (rows = legs) and its inverse `J_x_qa`; `J_qi_qa = J_q,x,i·J_x_qa` is
+/// [`PkmJacobians::j_qi_qa`] and the platform blocks `J_P` reuse the same LUs
+/// ([`PkmJacobians::platform_blocks`]). Bit for bit what the kinematics of the stored `q` give.
 #[derive(Clone, Debug)]
 pub(super) struct SampleStore {
     /// Samples stored (from 0).
@@ -115,17 +120,35 @@ pub(super) struct SampleStore {
     pub qd: Vec<Joints>,
     /// `q̈` (rad/s²).
     pub qdd: Vec<Joints>,
+    /// Leg frames of `q` (leg base frames, [`crate::kinematics::leg_fk`]).
+    pub frames: Vec<[LegFrames; 6]>,
+    /// Jacobians at the sample's end-effector pose (`None` where they cannot be formed: a
+    /// singular `Φ_q,i` or non-finite values at an IK point; trajectory samples always have them).
+    pub jac: Vec<Option<PkmJacobians>>,
+    /// Upper bound of `cond(J_qa_x)` per trajectory sample ([`TrajIkState::cond`]).
+    pub cond_bound: Vec<f64>,
 }
 
 impl SampleStore {
     fn try_new(n: usize) -> Result<Self, AllocError> {
         let joints = || try_vec("sample joint states", n, [[0.0; 6]; 6]);
-        Ok(Self { len: 0, q: joints()?, qd: joints()?, qdd: joints()? })
+        Ok(Self {
+            len: 0,
+            q: joints()?,
+            qd: joints()?,
+            qdd: joints()?,
+            frames: try_vec("sample leg frames", n, [LegFrames::default(); 6])?,
+            jac: try_vec("sample Jacobians", n, None)?,
+            cond_bound: try_vec("sample condition bounds", n, f64::NAN)?,
+        })
     }
 
-    /// Heap bytes for `n` samples: `q`, `q̇`, `q̈`.
+    /// Heap bytes for `n` samples: `q`, `q̇`, `q̈`, frames, Jacobians and condition bounds.
     fn heap_bytes(n: usize) -> u64 {
         3 * bytes_of::<Joints>(n)
+            + bytes_of::<[LegFrames; 6]>(n)
+            + bytes_of::<Option<PkmJacobians>>(n)
+            + bytes_of::<f64>(n)
     }
 
     /// Leg states (`q`, `q̇`, `q̈` per leg) of stored sample `k`.
@@ -354,8 +377,8 @@ impl Workspace {
     ///   frames) and track data, the reference geometry (`4·MAX_PAIRS` pair distances and
     ///   `2·MAX_TRACKS + 2` excess/depth values), conditions and span angles;
     /// * per trajectory sample `M`: the end-effector motion in frame 0;
-    /// * per evaluated sample `max(M, N)`: `q`, `q̇`, `q̈` and the affine design data (36 cut
-    ///   wrenches, `τ_a`, `M_x`).
+    /// * per evaluated sample `max(M, N)`: `q`, `q̇`, `q̈`, the leg frames, the Jacobians, the
+    ///   condition bound and the affine design data (36 cut wrenches, `τ_a`, `M_x`).
     ///
     /// Modes do not multiply it: the per-mode data is kept for the mode being evaluated only.
     pub fn bytes_for(task: &Task) -> u64 {
@@ -415,6 +438,9 @@ mod tests {
     fn sample_buffer_bytes(ws: &Workspace) -> u64 {
         let s = &ws.samples;
         bytes_of::<Joints>(s.q.capacity() + s.qd.capacity() + s.qdd.capacity())
+            + bytes_of::<[LegFrames; 6]>(s.frames.capacity())
+            + bytes_of::<Option<PkmJacobians>>(s.jac.capacity())
+            + bytes_of::<f64>(s.cond_bound.capacity())
             + bytes_of::<[[SectionAffine<Wrench>; 6]; 6]>(ws.design.cuts.capacity())
             + bytes_of::<SectionAffine<Vector6<f64>>>(ws.design.tau.capacity())
             + bytes_of::<SectionAffine<Matrix3<f64>>>(ws.design.mass.capacity())
@@ -545,6 +571,9 @@ mod tests {
             need.ik_points * crate::collision::MAX_PAIRS * 4
         );
         let sample_bytes = 3 * bytes_of_slice(&ws.samples.q)
+            + bytes_of_slice(&ws.samples.frames)
+            + bytes_of_slice(&ws.samples.jac)
+            + bytes_of_slice(&ws.samples.cond_bound)
             + bytes_of_slice(&ws.design.cuts)
             + bytes_of_slice(&ws.design.tau)
             + bytes_of_slice(&ws.design.mass)

@@ -32,4 +32,4 @@ pub use motion::{
 };
 pub use pkm_ik::{PkmIkFailure, PkmIkSolution, pkm_ik};
 pub use rank_check::{RankCheckReport, RankVerdict, numeric_rank_check};
-pub use trajectory_ik::{TrajEvent, TrajEventLog, TrajEvents, TrajIkLimits, TrajIkState};
+pub use trajectory_ik::{TrajEvent, TrajEventLog, TrajEvents, TrajIkLimits, TrajIkState, max_actuation_cond};

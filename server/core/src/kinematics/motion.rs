@@ -79,22 +79,10 @@ pub fn leg_joint_motion(
     xd: &[f64; 6],
     xdd: &[f64; 6],
 ) -> LegMotion {
-    let phid = Vector3::new(xd[3], xd[4], xd[5]);
-    let phidd = Vector3::new(xdd[3], xdd[4], xdd[5]);
-    let v = Vector3::new(xd[0], xd[1], xd[2]);
-    let a = Vector3::new(xdd[0], xdd[1], xdd[2]);
-    let w = jac.t * phid;
-    let alpha = jac.t * phidd + euler_xyz_dot_matrix(&jac.phi, &phid) * phid;
-    let r = jac.r[leg];
-    let vb = v + w.cross(&r);
-    let qd = jac.solve_phi_q(leg, &stack(&vb, &w));
-    let pqd = phi_q_dot(robot, leg, frames, &qd);
-    let ab = a + alpha.cross(&r) + w.cross(&w.cross(&r));
-    let qdd = jac.solve_phi_q(leg, &(stack(&ab, &alpha) - pqd * qd));
-    LegMotion { qd, qdd, phi_q_dot: pqd }
+    leg_motion(robot, jac, leg, frames, &EeRates::new(jac, xd, xdd))
 }
 
-/// [`leg_joint_motion`] for all legs.
+/// [`leg_joint_motion`] for all legs, with the end-effector twist formed once.
 pub fn pkm_joint_motion(
     robot: &Robot,
     jac: &PkmJacobians,
@@ -102,7 +90,44 @@ pub fn pkm_joint_motion(
     xd: &[f64; 6],
     xdd: &[f64; 6],
 ) -> [LegMotion; 6] {
-    std::array::from_fn(|i| leg_joint_motion(robot, jac, i, &frames[i], xd, xdd))
+    let rates = EeRates::new(jac, xd, xdd);
+    std::array::from_fn(|i| leg_motion(robot, jac, i, &frames[i], &rates))
+}
+
+/// The end-effector twist `(v, ω = Tφ̇)` and its derivative `(a, α = Tφ̈ + Ṫφ̇)` (frame 0), which
+/// every leg's joint motion shares.
+struct EeRates {
+    v: Vector3<f64>,
+    w: Vector3<f64>,
+    a: Vector3<f64>,
+    alpha: Vector3<f64>,
+}
+
+impl EeRates {
+    #[inline]
+    fn new(jac: &PkmJacobians, xd: &[f64; 6], xdd: &[f64; 6]) -> Self {
+        let phid = Vector3::new(xd[3], xd[4], xd[5]);
+        let phidd = Vector3::new(xdd[3], xdd[4], xdd[5]);
+        Self {
+            v: Vector3::new(xd[0], xd[1], xd[2]),
+            w: jac.t * phid,
+            a: Vector3::new(xdd[0], xdd[1], xdd[2]),
+            alpha: jac.t * phidd + euler_xyz_dot_matrix(&jac.phi, &phid) * phid,
+        }
+    }
+}
+
+/// [`leg_joint_motion`] from the shared end-effector rates.
+#[inline]
+fn leg_motion(robot: &Robot, jac: &PkmJacobians, leg: usize, frames: &LegFrames, e: &EeRates) -> LegMotion {
+    let (w, alpha) = (e.w, e.alpha);
+    let r = jac.r[leg];
+    let vb = e.v + w.cross(&r);
+    let qd = jac.solve_phi_q(leg, &stack(&vb, &w));
+    let pqd = phi_q_dot(robot, leg, frames, &qd);
+    let ab = e.a + alpha.cross(&r) + w.cross(&w.cross(&r));
+    let qdd = jac.solve_phi_q(leg, &(stack(&ab, &alpha) - pqd * qd));
+    LegMotion { qd, qdd, phi_q_dot: pqd }
 }
 
 /// `[u; w]`.

@@ -8,16 +8,19 @@
 //! accelerations of the sample are formed and the events of §2.4 steps 4–5 are detected. No
 //! allocation; results are bitwise reproducible.
 //!
-//! Condition numbers of the leg blocks are only needed against their limits: they are bounded
-//! by the Frobenius condition number `κ_F = ‖A‖_F‖A⁻¹‖_F` (`cond₂ ≤ κ_F ≤ 6·cond₂`), and the SVD
-//! runs only when `κ_F` exceeds the limit, so the decision is exactly `cond₂ > limit`.
+//! Condition numbers are only needed against their limits: they are bounded by the Frobenius
+//! condition number `κ_F = ‖A‖_F‖A⁻¹‖_F` (`cond₂ ≤ κ_F ≤ 6·cond₂`), and the SVD runs only when
+//! `κ_F` exceeds the limit, so the decision is exactly `cond₂ > limit`. This holds for the leg
+//! blocks and for `J_qa_x`, whose exact maximum over a trajectory needs the SVD only where the
+//! bound exceeds the largest exact value ([`max_actuation_cond`]).
 
 use nalgebra::{Matrix6, Vector6};
 
 use super::jacobian::{JacobianError, PkmJacobians};
 use super::leg_fk::{LegFrames, leg_fk};
 use super::leg_ik::{LEG_IK_MAX_ITER, LegIkFailure, TRAJ_IK_MAX_ITER, leg_ik};
-use super::motion::{FrameMotion, LegMotion, leg_joint_motion};
+use super::motion::{FrameMotion, LegMotion, pkm_joint_motion};
+use crate::math::fold::max_propagating_nan;
 use crate::math::linalg::cond6;
 use crate::math::{Pose, skew};
 use crate::robot::Robot;
@@ -173,7 +176,7 @@ pub struct TrajIkState {
     pub q: [[f64; 6]; 6],
     /// Prediction `q_pre` the sample started from (= `q` at sample 0).
     pub q_pre: [[f64; 6]; 6],
-    /// `q̇_i`, `q̈_i` and `Φ̇_q,i` per leg ([`leg_joint_motion`]).
+    /// `q̇_i`, `q̈_i` and `Φ̇_q,i` per leg ([`pkm_joint_motion`]).
     pub motion: [LegMotion; 6],
     /// Leg forward kinematics (leg base frames).
     pub frames: [LegFrames; 6],
@@ -181,7 +184,8 @@ pub struct TrajIkState {
     /// are zero and the condition numbers NaN, except ∞ for that leg's `Φ_q,i`) or the sample
     /// failed. `J_P` follows from [`PkmJacobians::platform_blocks`].
     pub jac: Option<PkmJacobians>,
-    /// `cond(J_qa_x) = σ_max/σ_min` (SVD; ∞ if singular).
+    /// `cond(J_qa_x) = σ_max/σ_min` (SVD; ∞ if singular) if its bound `κ_F` exceeds the
+    /// actuation limit, else the bound (≤ 6·cond₂); [`max_actuation_cond`] gives exact maxima.
     pub cond: f64,
     /// Per leg: `cond(Φ_q,i)` if it exceeds the limit, else its bound `κ_F` (≤ 6·cond₂).
     pub cond_phi_q: [f64; 6],
@@ -355,15 +359,14 @@ impl TrajIkState {
                 return events;
             }
         };
-        for i in 0..6 {
-            self.motion[i] = leg_joint_motion(robot, &jac, i, &self.frames[i], &ee.xd, &ee.xdd);
-        }
+        self.motion = pkm_joint_motion(robot, &jac, &self.frames, &ee.xd, &ee.xdd);
         let finite = self.motion.iter().all(|m| m.qd.iter().chain(m.qdd.iter()).all(|v| v.is_finite()));
         if !finite {
             return self.invalidate(events, TrajEvent::NumericError);
         }
-        self.cond = jac.cond();
-        if exceeds(self.cond, limits.actuation_singularity) {
+        let (c, hit) = actuation_cond_above(&jac, limits.actuation_singularity);
+        self.cond = c;
+        if hit {
             events.insert(TrajEvent::ActuationSingularity);
         }
         // Inverse of the leg rows of J_q,x: −Φ_x,i⁻¹Φ_q,i = [[I, [r]×], [0, T⁻¹]]·Φ_q,i.
@@ -410,6 +413,46 @@ fn cond_above(a: &Matrix6<f64>, a_inv: &Matrix6<f64>, limit: f64) -> (f64, bool)
     }
     let c = cond6(a);
     (c, exceeds(c, limit))
+}
+
+/// `(value, value > limit)` for `cond(J_qa_x)` as [`cond_above`] does for a leg block, with
+/// `J_x_qa`; a singular `J_qa_x` (no inverse) takes the SVD.
+#[inline]
+fn actuation_cond_above(jac: &PkmJacobians, limit: f64) -> (f64, bool) {
+    match jac.j_x_qa.as_ref() {
+        Some(inv) => cond_above(&jac.j_qa_x, inv, limit),
+        None => {
+            let c = jac.cond();
+            (c, exceeds(c, limit))
+        }
+    }
+}
+
+/// Bounds below which [`max_actuation_cond`] trusts `κ_F` to decide against an exact value: with
+/// `cond₂ < 1e4` the rounding of the SVD and of `J_x_qa` (≈ 1e-12 relative) stays far below the
+/// slack of `1e-9`, which again is below the gap `κ_F ≥ √(cond₂² + 6)`.
+const TRUSTED_BOUND: f64 = 1e4;
+/// Relative slack of a bound against the maximum so far (see [`TRUSTED_BOUND`]).
+const BOUND_SLACK: f64 = 1e-9;
+
+/// `max_k cond(J_qa_x,k)` (NaN propagating) over samples given as their upper bounds
+/// `bound(k) ≥ cond(J_qa_x,k)` (e.g. [`TrajIkState::cond`]) and their exact value
+/// `exact(k)` (an SVD, [`PkmJacobians::cond`]): the SVD runs at the sample of the largest bound and
+/// then only where a bound is not below the maximum so far, so the result is the maximum of an
+/// SVD at every sample, bit for bit.
+pub fn max_actuation_cond(n: usize, bound: impl Fn(usize) -> f64, exact: impl Fn(usize) -> f64) -> f64 {
+    let Some(first) = (0..n).reduce(|a, b| if bound(b) > bound(a) || bound(b).is_nan() { b } else { a })
+    else {
+        return f64::NEG_INFINITY;
+    };
+    let mut max = exact(first);
+    for k in (0..n).filter(|&k| k != first) {
+        let b = bound(k);
+        if !(b < TRUSTED_BOUND && b * (1.0 + BOUND_SLACK) <= max) {
+            max = max_propagating_nan(max, exact(k));
+        }
+    }
+    max
 }
 
 /// `value > limit`, with NaN counting as exceeded.
@@ -639,6 +682,59 @@ mod tests {
         assert_eq!(log.earliest(), Some((7, TrajEvent::IkSingularity)));
         log.clear();
         assert_eq!(log.earliest(), None);
+    }
+
+    /// Along a path of every test robot the maximum of `cond(J_qa_x)` from the stored bounds is
+    /// the maximum of an SVD at every sample, bit for bit, with fewer SVDs; each bound holds.
+    #[test]
+    fn actuation_cond_maximum_from_bounds_is_exact() {
+        let (ts, limits) = (0.005, TrajIkLimits::DEFAULT);
+        for (name, robot, x0, q0) in assembled_robots() {
+            let mut state = TrajIkState::new();
+            let (mut bounds, mut jacs) = (Vec::new(), Vec::new());
+            for k in 0..60 {
+                let ee = path_motion(&x0, k as f64 * ts);
+                let ev = if k == 0 {
+                    state.start(&robot, &ee, &q0, &limits)
+                } else {
+                    state.step(&robot, &ee, ts, &limits)
+                };
+                assert!(ev.is_empty(), "{name}");
+                bounds.push(state.cond);
+                jacs.push(state.jac.clone().unwrap());
+            }
+            let exact: Vec<f64> = jacs.iter().map(PkmJacobians::cond).collect();
+            for (b, e) in bounds.iter().zip(&exact) {
+                assert!(*b >= *e && *b <= 6.0 * e, "{name}: bound {b} vs {e}");
+            }
+            let naive = exact.iter().fold(f64::NEG_INFINITY, |m, &c| max_propagating_nan(m, c));
+            let svds = std::cell::Cell::new(0);
+            let max = max_actuation_cond(
+                bounds.len(),
+                |k| bounds[k],
+                |k| {
+                    svds.set(svds.get() + 1);
+                    exact[k]
+                },
+            );
+            assert_eq!(max.to_bits(), naive.to_bits(), "{name}");
+            assert!(svds.get() >= 1 && svds.get() <= bounds.len(), "{name}");
+        }
+        // No samples; a NaN bound or exact value poisons the maximum.
+        assert_eq!(max_actuation_cond(0, |_| 1.0, |_| 1.0), f64::NEG_INFINITY);
+        assert!(max_actuation_cond(3, |k| [2.0, f64::NAN, 3.0][k], |k| [1.5, 1.0, 2.5][k]) == 2.5);
+        assert!(max_actuation_cond(3, |k| [2.0, 5.0, 3.0][k], |k| [1.5, f64::NAN, 2.5][k]).is_nan());
+        // A bound below the maximum skips the SVD; one above it does not.
+        let calls = std::cell::Cell::new(0);
+        let max = max_actuation_cond(
+            3,
+            |k| [10.0, 3.0, 9.0][k],
+            |k| {
+                calls.set(calls.get() + 1);
+                [8.0, 2.0, 7.0][k]
+            },
+        );
+        assert_eq!((max, calls.get()), (8.0, 2));
     }
 
     #[test]
