@@ -3,8 +3,10 @@
 //!
 //! The search only sees two caller callbacks, so it is independent of how the dynamics
 //! and the collision re-check are evaluated:
-//! * `stress_ratio(section)` = `f_ms/f_lim` with the dynamics re-evaluated for the link
-//!   masses of `section` (docs/model.md §3.5; e.g. from a [`SectionAffine`] decomposition);
+//! * `stress_ratio(section, precision)` = `f_ms/f_lim` with the dynamics re-evaluated for the
+//!   link masses of `section` (docs/model.md §3.5; e.g. from a [`SectionAffine`] decomposition);
+//!   with [`StressPrecision::Feasibility`] a ratio above [`MAX_STRESS_RATIO`] may be any value
+//!   above it (the search only needs to know that the section is infeasible);
 //! * `collision_measure(section)` = the §6 measure `c` with the link capsules enlarged to
 //!   `max(r_c, D/2 + 10 mm)` over the IK points and the trajectory; `c = 0` means free.
 //!
@@ -85,6 +87,16 @@ pub enum DesignOutcome {
     Error,
 }
 
+/// What the search needs from one `stress_ratio` call.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StressPrecision {
+    /// The exact ratio `f_ms/f_lim`.
+    Exact,
+    /// The exact ratio if it is at most [`MAX_STRESS_RATIO`]; otherwise any value above it (a
+    /// caller may stop at the first sample that exceeds the limit). NaN still for a NaN ratio.
+    Feasibility,
+}
+
 /// The stress callback returned NaN.
 struct NanRatio;
 
@@ -135,15 +147,18 @@ impl DesignSearch {
     ///
     /// Deterministic and allocation-free. With the docs/model.md §7 constants from the default section
     /// it costs ≤ 54·13 stress calls.
+    ///
+    /// The solid rods are evaluated [`StressPrecision::Exact`] (their ratio is `r_min`), the
+    /// walls of the bisection [`StressPrecision::Feasibility`].
     pub fn run<S, C>(&self, mut stress_ratio: S, mut collision_measure: C) -> DesignOutcome
     where
-        S: FnMut(&TubeSection) -> f64,
+        S: FnMut(&TubeSection, StressPrecision) -> f64,
         C: FnMut(&TubeSection) -> f64,
     {
         let mut evaluations = DesignEvaluations::default();
-        let mut stress = |section: &TubeSection| {
+        let mut stress = |section: &TubeSection, precision: StressPrecision| {
             evaluations.stress += 1;
-            let r = stress_ratio(section);
+            let r = stress_ratio(section, precision);
             if r.is_nan() { Err(NanRatio) } else { Ok(r) }
         };
         let empty = Candidate { section: self.initial, stress_ratio: f64::NAN, area: f64::NAN };
@@ -194,7 +209,7 @@ impl DesignSearch {
     fn minimal_thickness(
         &self,
         d: f64,
-        stress: &mut impl FnMut(&TubeSection) -> Result<f64, NanRatio>,
+        stress: &mut impl FnMut(&TubeSection, StressPrecision) -> Result<f64, NanRatio>,
     ) -> Result<Result<Candidate, f64>, NanRatio> {
         let section = |e: f64| TubeSection { outer_diameter: d, wall_thickness: e };
         let candidate = |e: f64, stress_ratio: f64| {
@@ -202,13 +217,13 @@ impl DesignSearch {
             Candidate { section, stress_ratio, area: section.area() }
         };
         let solid = 0.5 * d;
-        let mut hi = (solid, stress(&section(solid))?);
+        let mut hi = (solid, stress(&section(solid), StressPrecision::Exact)?);
         if hi.1 > MAX_STRESS_RATIO {
             return Ok(Err(hi.1));
         }
         let mut lo = self.initial.wall_thickness.min(solid);
         if lo < solid {
-            let r = stress(&section(lo))?;
+            let r = stress(&section(lo), StressPrecision::Feasibility)?;
             if r <= MAX_STRESS_RATIO {
                 return Ok(Ok(candidate(lo, r)));
             }
@@ -218,7 +233,7 @@ impl DesignSearch {
                 if !(mid > lo && mid < hi.0) {
                     break; // bracket at the floating-point resolution
                 }
-                let r = stress(&section(mid))?;
+                let r = stress(&section(mid), StressPrecision::Feasibility)?;
                 if r <= MAX_STRESS_RATIO {
                     hi = (mid, r);
                 } else {
@@ -305,6 +320,11 @@ mod tests {
         move |s: &TubeSection| w_star / s.section_modulus()
     }
 
+    /// [`bending`] as a stress callback that answers every precision exactly.
+    fn bending_exact(w_star: f64) -> impl Fn(&TubeSection, StressPrecision) -> f64 {
+        move |s: &TubeSection, _| bending(w_star)(s)
+    }
+
     /// Analytic minimal wall of diameter `d` for `W ≥ W*`, clamped to `e₀`; `None` if even
     /// the solid rod is too weak. `W = π(R_o⁴ − R_i⁴)/(4R_o)` gives `R_i⁴ = R_o⁴ − 4R_oW*/π`.
     fn analytic_wall(d: f64, w_star: f64) -> Option<f64> {
@@ -333,7 +353,7 @@ mod tests {
         assert_eq!(above.grid_len(), 1);
         let nan = DesignSearch::new(TubeSection { outer_diameter: f64::NAN, wall_thickness: 0.002 });
         assert_eq!(nan.grid_len(), 1);
-        assert_eq!(nan.run(bending(1e-6), |_| 0.0), DesignOutcome::Error);
+        assert_eq!(nan.run(bending_exact(1e-6), |_| 0.0), DesignOutcome::Error);
     }
 
     #[test]
@@ -357,7 +377,7 @@ mod tests {
         let calls = Cell::new(0);
         let ratio = bending(w_star);
         let outcome = search.run(
-            |s| {
+            |s, _| {
                 calls.set(calls.get() + 1);
                 ratio(s)
             },
@@ -373,7 +393,7 @@ mod tests {
         // ≤ 1 solid + 1 e₀ + ⌈log₂((D/2 − e₀)/0.01 mm)⌉ ≤ 12 per diameter.
         assert!(evaluations.stress <= 54 * 13, "{evaluations:?}");
         // Deterministic: a second run is bitwise identical.
-        assert_eq!(search.run(bending(w_star), |_| 0.0), outcome);
+        assert_eq!(search.run(bending_exact(w_star), |_| 0.0), outcome);
     }
 
     #[test]
@@ -382,7 +402,7 @@ mod tests {
         // the bisection resolution above the analytic wall and is feasible.
         let w_star = 3e-6;
         let search = DesignSearch { max_outer_diameter: 0.040, ..DesignSearch::default() };
-        let outcome = search.run(bending(w_star), |_| 0.0);
+        let outcome = search.run(bending_exact(w_star), |_| 0.0);
         let DesignOutcome::Feasible { section, stress_ratio, .. } = outcome else { panic!("{outcome:?}") };
         let d = section.outer_diameter;
         let e_star = analytic_wall(d, w_star).unwrap();
@@ -399,6 +419,24 @@ mod tests {
         }
     }
 
+    /// A callback that answers a feasibility query above the limit with a mere bound gives the
+    /// outcome of the exact one, bit for bit.
+    #[test]
+    fn feasibility_bounds_give_the_exact_outcome() {
+        for (w_star, max_d) in [(3e-6, MAX_OUTER_DIAMETER), (3e-6, 0.040), (1e-4, MAX_OUTER_DIAMETER)] {
+            let search = DesignSearch { max_outer_diameter: max_d, ..DesignSearch::default() };
+            let bounded = |s: &TubeSection, precision| match (precision, bending(w_star)(s)) {
+                (StressPrecision::Feasibility, r) if r > MAX_STRESS_RATIO => MAX_STRESS_RATIO.next_up(),
+                (_, r) => r,
+            };
+            assert_eq!(
+                search.run(bounded, |_| 0.0),
+                search.run(bending_exact(w_star), |_| 0.0),
+                "W* {w_star}"
+            );
+        }
+    }
+
     #[test]
     fn infeasible_everywhere_reports_the_best_solid_rod() {
         // Larger than W of the 79.667 mm solid rod (π·R³/4 ≈ 4.9e-5 m³).
@@ -406,8 +444,9 @@ mod tests {
         let search = DesignSearch::default();
         let calls = Cell::new(0);
         let outcome = search.run(
-            |s| {
+            |s, precision| {
                 calls.set(calls.get() + 1);
+                assert_eq!(precision, StressPrecision::Exact, "only solid rods are evaluated");
                 bending(w_star)(s)
             },
             |_| panic!("no collision check without a feasible section"),
@@ -426,19 +465,20 @@ mod tests {
         let w_star = 3e-6;
         let search = DesignSearch::default();
         let collide = |s: &TubeSection| if s.outer_diameter > 0.045 { 0.01 * s.outer_diameter } else { 0.0 };
-        let outcome = search.run(bending(w_star), collide);
+        let outcome = search.run(bending_exact(w_star), collide);
         let DesignOutcome::Feasible { section, evaluations, .. } = outcome else { panic!("{outcome:?}") };
         assert!(section.outer_diameter <= 0.045);
         assert!(evaluations.collision > 1);
-        let free = DesignSearch { max_outer_diameter: 0.045, ..search }.run(bending(w_star), |_| 0.0);
+        let free = DesignSearch { max_outer_diameter: 0.045, ..search }.run(bending_exact(w_star), |_| 0.0);
         let DesignOutcome::Feasible { section: expected, .. } = free else { panic!("{free:?}") };
         assert_eq!(section, expected);
 
         // Everything collides: c of the lightest feasible section (the unconstrained optimum).
-        let DesignOutcome::Feasible { section: lightest, .. } = search.run(bending(w_star), |_| 0.0) else {
+        let DesignOutcome::Feasible { section: lightest, .. } = search.run(bending_exact(w_star), |_| 0.0)
+        else {
             panic!()
         };
-        let all = search.run(bending(w_star), |s| 0.01 * s.outer_diameter);
+        let all = search.run(bending_exact(w_star), |s| 0.01 * s.outer_diameter);
         assert_eq!(all, DesignOutcome::SelfCollision { c: 0.01 * lightest.outer_diameter });
     }
 
@@ -446,13 +486,14 @@ mod tests {
     fn nan_from_either_callback_is_a_design_error() {
         let search = DesignSearch::default();
         let w_star = 3e-6;
-        let nan_at_50 = |s: &TubeSection| if s.outer_diameter > 0.05 { f64::NAN } else { bending(w_star)(s) };
+        let nan_at_50 =
+            |s: &TubeSection, _| if s.outer_diameter > 0.05 { f64::NAN } else { bending(w_star)(s) };
         assert_eq!(search.run(nan_at_50, |_| 0.0), DesignOutcome::Error);
-        assert_eq!(search.run(bending(w_star), |_| f64::NAN), DesignOutcome::Error);
+        assert_eq!(search.run(bending_exact(w_star), |_| f64::NAN), DesignOutcome::Error);
         // A feasible default wall needs no bisection: 2 calls per feasible diameter.
         let calls = Cell::new(0);
         let outcome = search.run(
-            |_| {
+            |_, _| {
                 calls.set(calls.get() + 1);
                 0.5
             },

@@ -6,17 +6,19 @@
 use nalgebra::{Matrix3, Matrix6};
 
 use super::design::{
-    DesignOutcome, DesignSearch, SectionAffine, UNIT_MASS_PER_LENGTH, UNIT_RADIAL_PER_LENGTH,
+    DesignOutcome, DesignSearch, MAX_STRESS_RATIO, SectionAffine, StressPrecision, UNIT_MASS_PER_LENGTH,
+    UNIT_RADIAL_PER_LENGTH,
 };
 use super::particle::Particle;
 use super::samples::{DynamicsTotals, SampleDynamics, dynamics_with, sample_frames};
-use super::workspace::Workspace;
+use super::workspace::{DesignStore, Workspace};
 use crate::collision::{CollisionMeasure, CollisionPoints};
 use crate::dynamics::{RobotInertia, TubeCoefficients, TubeSection, Wrench, leg_stress_ratio};
 use crate::kinematics::assembly::AssemblyMode;
 use crate::kinematics::{LegFrames, PkmJacobians, leg_fk, platform_motion};
 use crate::math::Pose;
 use crate::math::fold::max_propagating_nan;
+use crate::robot::LegDh;
 
 /// The link-strength design search of docs/model.md §7 for the stored samples of `mode`: fills the
 /// affine section decomposition (§7.3) of the cut wrenches, actuator torques and the translational
@@ -53,25 +55,9 @@ pub(super) fn design_search(
         let block = |m: &Matrix6<f64>| -> Matrix3<f64> { m.fixed_view::<3, 3>(0, 0).into_owned() };
         ws.design.mass[k] = affine(block(&d0.m_x), block(&dl.m_x), block(&dk.m_x));
     }
-    let limits = pt.task.limits();
-    let f_lim = limits.material_stress.value;
-    let (density, yield_strength) = (pt.inertial.density, pt.inertial.yield_strength);
     let n = ws.samples.len;
-    let design = &ws.design;
-    let stress_ratio = |section: &TubeSection| {
-        let tube = section.coefficients(density);
-        let mut f_ms = 0.0_f64;
-        for k in 0..n {
-            for i in 0..6 {
-                let cuts: [Wrench; 6] = std::array::from_fn(|c| design.cuts[k][i][c].at(&tube));
-                f_ms = max_propagating_nan(
-                    f_ms,
-                    leg_stress_ratio(&robot.legs[i], &cuts, section, yield_strength),
-                );
-            }
-        }
-        f_ms / f_lim
-    };
+    let mut stress = StressScan::new(pt, &ws.design, n);
+    let stress_ratio = |section: &TubeSection, precision| stress.ratio(section, precision);
     let self_collision = pt.task.options().self_collision;
     let (assembly, samples, model) = (&ws.assembly, &ws.samples, &mut ws.design_collision);
     let (ik_poses, trajectory, ik_x) = (&ws.ik_poses, &ws.trajectory, &ws.ik_x);
@@ -107,6 +93,103 @@ pub(super) fn design_search(
     Some(DesignSearch::new(pt.inertial.section).run(stress_ratio, collision_measure))
 }
 
+/// Largest magnitude of a stored affine cut component, and of `λ`, `κ`, for which the fast
+/// scan applies: no sum of three products can overflow to `±∞`, so no stress is NaN.
+const CUT_BOUND: f64 = 1e100;
+
+/// The stress ratio `f_ms/f_lim` of candidate sections over the stored affine cuts (docs/model.md
+/// §3.5, §7.3), bit-identical to [`leg_stress_ratio`] over the composed cuts.
+///
+/// Without a possible NaN it rates only the cuts of segment ends and, for a
+/// [`StressPrecision::Feasibility`] query, stops at the first sample that exceeds the limit,
+/// starting at the sample that did so last.
+struct StressScan<'a> {
+    pt: &'a Particle<'a>,
+    design: &'a DesignStore,
+    n: usize,
+    /// Per leg, the cuts that [`leg_stress_ratio`] rates.
+    rated: [[bool; 6]; 6],
+    /// Every stored component is at most [`CUT_BOUND`] in magnitude.
+    bounded: bool,
+    /// The sample that exceeded the limit in the last feasibility query.
+    first: usize,
+}
+
+impl<'a> StressScan<'a> {
+    fn new(pt: &'a Particle<'a>, design: &'a DesignStore, n: usize) -> Self {
+        let bounded_wrench = |w: &Wrench| w.force.iter().chain(w.moment.iter()).all(|x| x.abs() <= CUT_BOUND);
+        let bounded = design.cuts[..n]
+            .iter()
+            .flatten()
+            .flatten()
+            .all(|a| [a.fixed, a.per_mass, a.per_radial].iter().all(bounded_wrench));
+        let rated = std::array::from_fn(|i| rated_cuts(&pt.robot.legs[i]));
+        Self { pt, design, n, rated, bounded, first: 0 }
+    }
+
+    /// `f_ms/f_lim` of `section`; above [`MAX_STRESS_RATIO`] a lower bound for a feasibility
+    /// query.
+    fn ratio(&mut self, section: &TubeSection, precision: StressPrecision) -> f64 {
+        let (density, yield_strength) = (self.pt.inertial.density, self.pt.inertial.yield_strength);
+        let f_lim = self.pt.task.limits().material_stress.value;
+        let tube = section.coefficients(density);
+        let (inv_a, inv_w) = (1.0 / section.area(), 1.0 / section.section_modulus());
+        let nan_free = self.bounded
+            && [tube.mass_per_length, tube.radial_per_length].iter().all(|x| x.abs() <= CUT_BOUND)
+            && [inv_a, inv_w, yield_strength, f_lim].iter().all(|x| x.is_finite() && *x > 0.0);
+        if !nan_free {
+            return self.composed_ratio(section) / f_lim;
+        }
+        // No stress is NaN: the maximum over the rated cuts is `leg_max_stress`'s, and it does
+        // not depend on the order of the samples.
+        let sigma = |c: &SectionAffine<Wrench>| {
+            let w = c.at(&tube);
+            w.force.norm() * inv_a + w.moment.norm() * inv_w
+        };
+        let early = precision == StressPrecision::Feasibility;
+        let mut f_ms = 0.0_f64;
+        for step in 0..self.n {
+            let k = if early { (self.first + step) % self.n } else { step };
+            for (cuts, rated) in self.design.cuts[k].iter().zip(&self.rated) {
+                let sigma_max = (0..6).filter(|&c| rated[c]).fold(0.0_f64, |m, c| m.max(sigma(&cuts[c])));
+                f_ms = f_ms.max(sigma_max / yield_strength);
+            }
+            if early && f_ms / f_lim > MAX_STRESS_RATIO {
+                self.first = k;
+                break;
+            }
+        }
+        f_ms / f_lim
+    }
+
+    /// `f_ms` of `section` by [`leg_stress_ratio`] over the composed cuts (NaN as it gives it).
+    fn composed_ratio(&self, section: &TubeSection) -> f64 {
+        let tube = section.coefficients(self.pt.inertial.density);
+        let mut f_ms = 0.0_f64;
+        for k in 0..self.n {
+            for (i, dh) in self.pt.robot.legs.iter().enumerate() {
+                let cuts: [Wrench; 6] = std::array::from_fn(|c| self.design.cuts[k][i][c].at(&tube));
+                f_ms = max_propagating_nan(
+                    f_ms,
+                    leg_stress_ratio(dh, &cuts, section, self.pt.inertial.yield_strength),
+                );
+            }
+        }
+        f_ms
+    }
+}
+
+/// The cuts `(f_k, n_k)` the stress of a leg rates: both ends of every segment body k, i.e.
+/// `cuts[k − 1]` and `cuts[k]` (docs/model.md §3.5, [`crate::dynamics::leg_max_stress`]).
+fn rated_cuts(dh: &LegDh) -> [bool; 6] {
+    let mut rated = [false; 6];
+    for k in dh.segment_bodies() {
+        rated[k - 1] = true;
+        rated[k] = true;
+    }
+    rated
+}
+
 /// The affine decomposition from evaluations at `λ = κ = 0`, unit `λ` and unit `κ`.
 #[inline]
 fn affine<T: Copy + std::ops::Sub<Output = T>>(x0: T, xl: T, xk: T) -> SectionAffine<T> {
@@ -139,7 +222,8 @@ pub(super) fn section_dynamics(
 mod tests {
     use super::*;
     use crate::evaluation::objective_values::sample_pass;
-    use crate::evaluation::testing::{VALID, chosen_mode, hrc_model, mode_after_trajectory};
+    use crate::evaluation::testing::{VALID, chosen_mode, custom_model, hrc_model, mode_after_trajectory};
+    use crate::task::Limit;
 
     /// The affine decomposition (docs/model.md §7.3) evaluated at the default section reproduces the
     /// direct dynamics of the sample pass, and the search finds a feasible section for a valid
@@ -162,5 +246,34 @@ mod tests {
         // A heavier section moves more mass.
         let thick = TubeSection { wall_thickness: 2.0 * section.wall_thickness, ..section };
         assert!(section_dynamics(&m.pt, &m.ws, &thick, 0.0).moved_mass > direct.moved_mass);
+    }
+    /// The stress scan equals `leg_stress_ratio` over the composed cuts bit for bit; a
+    /// feasibility query above the limit gives a value above it, below the exact one.
+    #[test]
+    fn stress_scan_is_exact() {
+        let model = custom_model(|d| d.limits.material_stress = Limit::hard(0.05));
+        let index = chosen_mode(&hrc_model(), &VALID[1]);
+        let mut m = mode_after_trajectory(&model, &VALID[1], index).expect("mode passes groups 3-4");
+        design_search(&m.pt, &mut m.ws, &m.mode).expect("finite kinematics");
+        let f_lim = m.pt.task.limits().material_stress.value;
+        let mut scan = StressScan::new(&m.pt, &m.ws.design, m.ws.samples.len);
+        assert!(scan.bounded);
+        let (mut feasible, mut infeasible) = (0, 0);
+        for (d, e) in [(0.0266667, 0.0016667), (0.03, 0.002), (0.05, 0.01), (0.079, 0.0395), (0.027, 0.0001)]
+        {
+            let s = TubeSection { outer_diameter: d, wall_thickness: e };
+            let exact = scan.composed_ratio(&s) / f_lim;
+            assert_eq!(scan.ratio(&s, StressPrecision::Exact), exact, "{s:?}");
+            let bound = scan.ratio(&s, StressPrecision::Feasibility);
+            if exact <= MAX_STRESS_RATIO {
+                assert_eq!(bound, exact, "{s:?}");
+                feasible += 1;
+            } else {
+                assert!(bound > MAX_STRESS_RATIO && bound <= exact, "{s:?}: {bound} vs {exact}");
+                infeasible += 1;
+            }
+            assert_eq!(scan.ratio(&s, StressPrecision::Exact), exact, "{s:?} after a feasibility query");
+        }
+        assert!(feasible > 0 && infeasible > 0, "{feasible} feasible, {infeasible} infeasible");
     }
 }
