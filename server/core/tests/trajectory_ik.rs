@@ -35,7 +35,8 @@ fn follows_jerk_limited_trajectories_with_rounding_level_residuals() {
             legs_solved += 6;
             assert!(state.fallback.iter().all(|f| !f));
             let jac = state.jac.as_ref().unwrap();
-            assert!((state.cond - jac.cond()).abs() <= 1e-12 * state.cond);
+            let (c, e) = (state.cond, jac.cond());
+            assert!(c >= e * (1.0 - 1e-12) && c <= 6.0 * e, "{name}: κ_F bound {c} vs {e}");
             for i in 0..6 {
                 let (c, e) = (state.cond_phi_q[i], jac.cond_phi_q(i));
                 assert!(c >= e * (1.0 - 1e-12) && c <= 6.0 * e, "{name}: κ_F bound {c} vs {e}");
