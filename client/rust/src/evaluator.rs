@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use prfit_core::evaluation::batch::batch_len;
+use prfit_core::evaluation::batch::{BatchPart, batch_len, evaluate_parts, start_order};
 use prfit_core::evaluation::{BatchError, Model, evaluate_batch, evaluate_batch_in};
 use rayon::ThreadPool;
 
@@ -71,6 +71,16 @@ pub struct Evaluated {
     pub compute_ns: Option<u64>,
 }
 
+impl Evaluated {
+    /// Adds the report of another batch (compute times summed).
+    fn add(&mut self, other: Evaluated) {
+        self.compute_ns = match (self.compute_ns, other.compute_ns) {
+            (Some(a), Some(b)) => Some(a.saturating_add(b)),
+            (a, b) => a.or(b),
+        };
+    }
+}
+
 /// Evaluates batches of normalized parameter vectors of compiled models.
 pub trait BatchEvaluator {
     /// `server` or `in-process` (recorded in run settings and reports).
@@ -84,6 +94,23 @@ pub trait BatchEvaluator {
     /// order of `x`) into `out`, which must hold exactly `n × width` values
     /// ([`batch_len`]).
     fn evaluate(&mut self, model: &Model, x: &[f64], out: &mut [f64]) -> Result<Evaluated, EvaluatorError>;
+
+    /// Evaluates several batches of one model each (every part's records as
+    /// [`BatchEvaluator::evaluate`] writes them); [`BatchPart::cost`] orders the particles,
+    /// most expensive first. In-process all parts are one batch of the pool (no worker idles
+    /// while a particle of any part is unstarted); through the server every part is one request,
+    /// its particles sent in that order so that the server's chunks hold particles of similar
+    /// cost. This default evaluates the parts one after the other in row order.
+    fn evaluate_parts(&mut self, parts: &mut [BatchPart<'_>]) -> Result<Evaluated, EvaluatorError> {
+        for part in parts.iter() {
+            part.n_particles()?;
+        }
+        let mut total = Evaluated::default();
+        for part in parts.iter_mut() {
+            total.add(self.evaluate(part.model, part.params, part.out)?);
+        }
+        Ok(total)
+    }
 
     /// [`BatchEvaluator::evaluate`] into `out` resized to the batch (NaN before evaluation).
     fn evaluate_vec(
@@ -149,6 +176,11 @@ impl BatchEvaluator for InProcess {
         };
         Ok(Evaluated { compute_ns: None })
     }
+
+    fn evaluate_parts(&mut self, parts: &mut [BatchPart<'_>]) -> Result<Evaluated, EvaluatorError> {
+        self.install(|| evaluate_parts(parts))?;
+        Ok(Evaluated { compute_ns: None })
+    }
 }
 
 /// Evaluation through `prfit-server`: attaches to a running server or starts a private one.
@@ -163,6 +195,8 @@ pub struct ServerEvaluator {
     loaded: Vec<u64>,
     threads: usize,
     max_batch_particles: usize,
+    /// Rows and records of a part in cost order ([`BatchEvaluator::evaluate_parts`]).
+    sorted: (Vec<f64>, Vec<f64>),
     /// Dropped after `client`: the client detaches before its server stops.
     server: Option<SpawnedServer>,
 }
@@ -189,6 +223,7 @@ impl ServerEvaluator {
             loaded: Vec::new(),
             threads: info.threads as usize,
             max_batch_particles: (info.max_batch_particles as usize).max(1),
+            sorted: Default::default(),
             server: None,
         })
     }
@@ -280,6 +315,32 @@ impl BatchEvaluator for ServerEvaluator {
             compute_ns = compute_ns.saturating_add(info.compute_ns);
         }
         Ok(Evaluated { compute_ns: Some(compute_ns) })
+    }
+
+    fn evaluate_parts(&mut self, parts: &mut [BatchPart<'_>]) -> Result<Evaluated, EvaluatorError> {
+        for part in parts.iter() {
+            part.n_particles()?;
+        }
+        let mut total = Evaluated::default();
+        let (mut x, mut out) = std::mem::take(&mut self.sorted);
+        for part in parts.iter_mut() {
+            if part.cost.is_empty() {
+                total.add(self.evaluate(part.model, part.params, part.out)?);
+                continue;
+            }
+            let order = start_order(std::slice::from_ref(part))?;
+            let (d, w) = (part.model.dimension(), part.model.record().width());
+            x.clear();
+            x.extend(order.iter().flat_map(|&(_, i)| &part.params[i * d..(i + 1) * d]));
+            out.clear();
+            out.resize(order.len() * w, f64::NAN);
+            total.add(self.evaluate(part.model, &x, &mut out)?);
+            for (&(_, i), record) in order.iter().zip(out.chunks_exact(w)) {
+                part.out[i * w..(i + 1) * w].copy_from_slice(record);
+            }
+        }
+        self.sorted = (x, out);
+        Ok(total)
     }
 
     fn as_server(&mut self) -> Option<&mut ServerEvaluator> {

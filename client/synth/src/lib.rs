@@ -1,9 +1,9 @@
 //! `prfit-synth`: the combined structural and dimensional synthesis of `prfit synth`
 //! (docs/interfaces.md §5, docs/model.md §5.8).
 //!
-//! Data flows one way: [`run`] drives one [`mopso`] swarm per structure, evaluating each swarm
-//! as one batch through a [`prfit_client::BatchEvaluator`] (the server over shared memory, or
-//! in-process), and collects a [`data::SynthResult`]; [`checkpoint`] persists it between
+//! Data flows one way: [`run`] drives one [`mopso`] swarm per structure, evaluating the swarms'
+//! positions of an iteration as one batch through a [`prfit_client::BatchEvaluator`] (the server
+//! over shared memory, or in-process), and collects a [`data::SynthResult`]; [`checkpoint`] persists it between
 //! iterations; then [`figures`] draws the diagrams and [`artifacts`] writes the results folder
 //! and the report.
 

@@ -1,11 +1,19 @@
 //! The synthesis run (docs/model.md §5.8): one MOPSO swarm per structure on the built-in `hrc` task,
-//! each swarm evaluated as one batch per iteration, swarms advanced round-robin so that every
-//! structure has done the same number of iterations when the run stops (time limit, interrupt).
+//! advanced in rounds so that every structure has done the same number of iterations when the
+//! run stops (time limit, interrupt). A round evaluates the positions of every swarm as one batch
+//! of several models ([`BatchEvaluator::evaluate_parts`]), each particle's cost predicted by the
+//! `eval_us` of the particle at its index in the swarm's previous batch (a particle moves by at
+//! most 5 % of each range per iteration), so that the expensive particles start first and the
+//! round's tail is short; then each swarm takes its own records in the order of its positions,
+//! swarm after swarm as before. The records do not depend on the batch (docs/model.md §5.6), so
+//! the run is the one that evaluates swarm after swarm, bit for bit.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use prfit_client::prfit_schema::RecordLayout;
 use prfit_client::{BatchEvaluator, EvaluatorError};
+use prfit_core::evaluation::batch::BatchPart;
 use prfit_core::evaluation::{Evaluation, Model, ModelError};
 use prfit_core::math::{Fnv1a64, SplitMix64};
 use prfit_core::robot::LegChain;
@@ -174,6 +182,11 @@ struct Member {
     model: Model,
     swarm: Mopso,
     run: StructureRun,
+    /// Records of the swarm's last batch (`n × width`).
+    records: Vec<f64>,
+    /// Predicted cost of each position of the next batch: the `eval_us` of the last batch's
+    /// particle at the same index (empty before the first batch).
+    cost: Vec<f64>,
 }
 
 /// Runs (or resumes, if `checkpoint` holds a run with the same settings) the synthesis. The
@@ -219,18 +232,20 @@ pub fn run(
     let mut result = collect(settings, &members, previous_wall, false);
     observer.begin(&result);
     let mut outcome = Outcome::Completed;
-    let mut records = Vec::new();
     'rounds: for round in 0..=settings.iterations {
+        let batch = evaluate_round(evaluator, &mut members, round)?;
         for (k, m) in members.iter_mut().enumerate() {
             if m.swarm.iteration() > round {
                 continue;
             }
             let t0 = Instant::now();
-            evaluator.evaluate_vec(&m.model, m.swarm.positions(), &mut records)?;
-            let new = particles(&m.model, m.swarm.positions(), &records, round)?;
+            let new = particles(&m.model, m.swarm.positions(), &m.records, round)?;
             let fitness: Vec<f64> = new.iter().flat_map(|p| fitness(p, &m.run.selected)).collect();
             m.swarm.tell(&fitness)?;
-            m.run.wall_s += t0.elapsed().as_secs_f64();
+            m.cost.clear();
+            m.cost.extend(m.records.chunks_exact(m.model.record().width()).map(|r| r[RecordLayout::EVAL_US]));
+            let share = batch.share(m.cost.iter().sum());
+            m.run.wall_s += share + t0.elapsed().as_secs_f64();
             m.run.iterations = round;
             let state = StructureState {
                 swarm: m.swarm.clone(),
@@ -263,6 +278,49 @@ pub fn run(
     Ok((result, outcome))
 }
 
+/// The wall time of a round's batch and the CPU time its particles took.
+struct RoundBatch {
+    /// Wall time of the batch (s).
+    wall_s: f64,
+    /// Sum of the `eval_us` of every particle of the batch.
+    eval_us: f64,
+}
+
+impl RoundBatch {
+    /// The part of the batch's wall time (s) charged to a structure whose particles took
+    /// `eval_us` in all: its share of the CPU time.
+    fn share(&self, eval_us: f64) -> f64 {
+        if self.eval_us > 0.0 { self.wall_s * eval_us / self.eval_us } else { 0.0 }
+    }
+}
+
+/// Evaluates the positions of every swarm of `members` that has not done `round` yet into its
+/// `records`, as one batch of several models with the predicted costs.
+fn evaluate_round(
+    evaluator: &mut dyn BatchEvaluator,
+    members: &mut [Member],
+    round: u32,
+) -> Result<RoundBatch, RunError> {
+    let t0 = Instant::now();
+    let mut parts: Vec<BatchPart<'_>> = members
+        .iter_mut()
+        .filter(|m| m.swarm.iteration() <= round)
+        .map(|m| {
+            let n = m.swarm.n_particles();
+            m.records.clear();
+            m.records.resize(n * m.model.record().width(), f64::NAN);
+            BatchPart { cost: &m.cost, ..BatchPart::new(&m.model, m.swarm.positions(), &mut m.records) }
+        })
+        .collect();
+    evaluator.evaluate_parts(&mut parts)?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    let eval_us = parts
+        .iter()
+        .flat_map(|p| p.out.chunks_exact(p.model.record().width()).map(|r| r[RecordLayout::EVAL_US]))
+        .sum();
+    Ok(RoundBatch { wall_s, eval_us })
+}
+
 /// Compiles `name` for the `hrc` task and sets up its swarm, seeded by the run seed and the
 /// structure name (docs/model.md §5.8).
 fn member(settings: &SynthSettings, name: &str) -> Result<Member, RunError> {
@@ -277,7 +335,7 @@ fn member(settings: &SynthSettings, name: &str) -> Result<Member, RunError> {
         ..MopsoSettings::default()
     };
     let swarm = Mopso::new(mopso, &lower, &upper, run.selected.len(), seed)?;
-    Ok(Member { model, swarm, run })
+    Ok(Member { model, swarm, run, records: Vec::new(), cost: Vec::new() })
 }
 
 /// The metadata of `model` as a run with no particles yet.
@@ -411,4 +469,81 @@ fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<Str
         .or_else(|| differs("seed", saved.seed.to_string(), now.seed.to_string()))
         .or_else(|| differs("objectives", saved.objectives.join(","), now.objectives.join(",")))
         .or_else(|| differs("task", saved.task.clone(), now.task.clone()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prfit_client::{Evaluated, InProcess};
+
+    /// The in-process evaluator through the trait's default `evaluate_parts`: one batch per swarm,
+    /// its particles in row order.
+    struct SwarmBySwarm(InProcess);
+
+    impl BatchEvaluator for SwarmBySwarm {
+        fn kind(&self) -> &'static str {
+            "in-process"
+        }
+
+        fn threads(&self) -> usize {
+            self.0.threads()
+        }
+
+        fn evaluate(&mut self, model: &Model, x: &[f64], out: &mut [f64]) -> Result<Evaluated, EvaluatorError> {
+            self.0.evaluate(model, x, out)
+        }
+    }
+
+    fn settings() -> SynthSettings {
+        SynthSettings {
+            structures: vec!["6-RUS:G6P4".to_owned(), "6-RRRS:G6P4".to_owned()],
+            particles: 8,
+            iterations: 3,
+            time_limit_s: None,
+            seed: 5,
+            objectives: task_objectives(),
+            task: "hrc".to_owned(),
+            evaluator: "in-process".to_owned(),
+        }
+    }
+
+    /// Everything a run found except wall times, exactly (`Debug` prints every `f64` so that it
+    /// parses back to the same bits, NaN included).
+    fn found(result: &SynthResult) -> Vec<String> {
+        result
+            .structures
+            .iter()
+            .map(|r| format!("{:?} {:?} {}", r.particles, r.pareto, r.iterations))
+            .chain([format!("{:?}", result.combined_pareto)])
+            .collect()
+    }
+
+    fn run_with(evaluator: &mut dyn BatchEvaluator) -> SynthResult {
+        let dir = tempfile::tempdir().expect("temporary folder");
+        let checkpoint = Checkpoint::new(dir.path());
+        let (result, outcome) =
+            run(&settings(), evaluator, &checkpoint, &AtomicBool::new(false), &mut Silent).expect("run");
+        assert_eq!(outcome, Outcome::Completed);
+        result
+    }
+
+    #[test]
+    fn one_batch_per_round_is_the_run_of_one_batch_per_swarm() {
+        let swarm_by_swarm = run_with(&mut SwarmBySwarm(InProcess::with_threads(1).unwrap()));
+        let one_batch = run_with(&mut InProcess::with_threads(2).unwrap());
+        assert_eq!(found(&one_batch), found(&swarm_by_swarm));
+        let settings = settings();
+        for r in &one_batch.structures {
+            assert_eq!(r.particles.len(), settings.particles * (settings.iterations as usize + 1));
+            assert!(r.wall_s > 0.0, "{}: wall time charged", r.name);
+        }
+    }
+
+    #[test]
+    fn a_structure_is_charged_its_share_of_the_batch() {
+        let batch = RoundBatch { wall_s: 2.0, eval_us: 4000.0 };
+        assert_eq!(batch.share(1000.0), 0.5);
+        assert_eq!(batch.share(4000.0), 2.0);
+        assert_eq!(RoundBatch { wall_s: 2.0, eval_us: 0.0 }.share(0.0), 0.0);
+    }
 }

@@ -1,13 +1,19 @@
-//! Batch evaluation: many particles of one model across the threads of a rayon pool
+//! Batch evaluation: many particles of one or several models across the threads of a rayon pool
 //! (docs/model.md §5.6, §9.1, §10.2 rules 1 and 5).
 //!
-//! Particles are independent work items scheduled by rayon's work stealing (their costs differ
-//! by four orders of magnitude between an input abort and a valid particle). Every worker reuses
-//! one [`Workspace`] for all particles it takes from a split, and the pipeline resets it per
-//! particle, so records are bitwise identical whatever the thread count, batch composition or
-//! order; only `eval_us` (the wall time of the particle) varies. No pool is configured here: the
-//! batch runs in the caller's current pool (`pool.install(..)`), or use [`evaluate_batch_in`].
+//! Particles are independent work items (their costs differ by four orders of magnitude between
+//! an input abort and a valid particle), so a batch is a list scheduled one particle at a time:
+//! every worker takes the next particle of the list from a shared cursor until the list is empty,
+//! so no worker idles while another still holds unstarted particles. The list is ordered by the
+//! caller's predicted cost, most expensive first ([`BatchPart::cost`]), which keeps the tail
+//! short. Every worker allocates one [`Workspace`] per model it meets and reuses it for all its
+//! particles of that model; the pipeline resets it per particle, so records are bitwise identical
+//! whatever the thread count, batch composition or order; only `eval_us` (the wall time of the
+//! particle) varies. No pool is configured here: the batch runs in the caller's current pool
+//! (`pool.install(..)`), or use [`evaluate_batch_in`].
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
 use rayon::ThreadPool;
@@ -40,6 +46,14 @@ pub enum BatchError {
         /// `n_particles × width`.
         expected: usize,
     },
+    /// The cost hints are neither empty nor one per particle.
+    #[error("{len} cost hints for {n_particles} particles")]
+    Costs {
+        /// Hints given.
+        len: usize,
+        /// Particles in the parameter buffer.
+        n_particles: usize,
+    },
 }
 
 /// Number of particles of a batch with `params_len` parameter values and `out_len` record values
@@ -55,6 +69,37 @@ pub fn batch_len(model: &Model, params_len: usize, out_len: usize) -> Result<usi
         return Err(BatchError::Records { len: out_len, n_particles: n, expected });
     }
     Ok(n)
+}
+
+/// The particles of one model in a batch of several models ([`evaluate_parts`]).
+#[derive(Debug)]
+pub struct BatchPart<'a> {
+    /// The model of the particles.
+    pub model: &'a Model,
+    /// `n × d` normalized parameter vectors, row-major.
+    pub params: &'a [f64],
+    /// `n × width` records, row-major (docs/model.md §9.3), written by the batch.
+    pub out: &'a mut [f64],
+    /// Predicted cost per particle in any unit shared by the parts of a batch (e.g. the
+    /// `eval_us` of a nearby particle), or empty for none (cost 0). Only the order in which the
+    /// particles start depends on it, never a record.
+    pub cost: &'a [f64],
+}
+
+impl<'a> BatchPart<'a> {
+    /// The part of `params` → `out` of `model` without cost hints.
+    pub fn new(model: &'a Model, params: &'a [f64], out: &'a mut [f64]) -> Self {
+        BatchPart { model, params, out, cost: &[] }
+    }
+
+    /// Number of particles, or why the buffers do not describe a batch of the model.
+    pub fn n_particles(&self) -> Result<usize, BatchError> {
+        let n = batch_len(self.model, self.params.len(), self.out.len())?;
+        if !self.cost.is_empty() && self.cost.len() != n {
+            return Err(BatchError::Costs { len: self.cost.len(), n_particles: n });
+        }
+        Ok(n)
+    }
 }
 
 /// Evaluates one particle `p` with the scratch `ws` and writes its flat record (docs/model.md §9.3)
@@ -78,18 +123,52 @@ pub fn evaluate_record(model: &Model, p: &[f64], ws: &mut Workspace, out: &mut [
 /// Invalid particles (NaN, ±∞, bound excursions) get `invalid_input` records; they never fail
 /// the batch. Records do not depend on the pool size or the batch order (docs/model.md §5.6).
 pub fn evaluate_batch(model: &Model, params: &[f64], out: &mut [f64]) -> Result<usize, BatchError> {
-    let n = batch_len(model, params.len(), out.len())?;
-    if n == 0 {
+    evaluate_parts(&mut [BatchPart::new(model, params, out)])
+}
+
+/// Evaluates the particles of every part (one model each) in the **current** rayon pool as one
+/// batch and writes each part's records into its `out`. Returns the number of particles.
+///
+/// The particles start in the order of decreasing [`BatchPart::cost`] (ties in part and row
+/// order), one at a time, each on the next free worker; records do not depend on the order, the
+/// composition of the batch or the pool size (docs/model.md §5.6). Nothing is evaluated if a
+/// part's buffers do not fit its model.
+pub fn evaluate_parts(parts: &mut [BatchPart<'_>]) -> Result<usize, BatchError> {
+    let order = start_order(parts)?;
+    if order.is_empty() {
         return Ok(0);
     }
-    let (d, w) = (model.dimension(), model.record().width());
-    params.par_chunks_exact(d).zip(out.par_chunks_exact_mut(w)).for_each_init(
-        || Workspace::new(model),
-        |ws, (p, record)| {
-            evaluate_record(model, p, ws, record);
-        },
-    );
-    Ok(n)
+    let inputs: Vec<(&Model, &[f64])> = parts.iter().map(|p| (p.model, p.params)).collect();
+    // One lock per record: each is taken by exactly one worker, so none is ever contended.
+    let records: Vec<Vec<Mutex<&mut [f64]>>> = parts
+        .iter_mut()
+        .map(|p| p.out.chunks_exact_mut(p.model.record().width()).map(Mutex::new).collect())
+        .collect();
+    let next = AtomicUsize::new(0);
+    let workers = rayon::current_num_threads().clamp(1, order.len());
+    (0..workers).into_par_iter().with_max_len(1).for_each(|_| {
+        let mut scratch: Vec<Option<Workspace>> = inputs.iter().map(|_| None).collect();
+        loop {
+            let Some(&(j, i)) = order.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+            let (model, params) = inputs[j];
+            let d = model.dimension();
+            let ws = scratch[j].get_or_insert_with(|| Workspace::new(model));
+            let mut record = records[j][i].lock().unwrap_or_else(PoisonError::into_inner);
+            evaluate_record(model, &params[i * d..(i + 1) * d], ws, &mut record);
+        }
+    });
+    Ok(order.len())
+}
+
+/// `(part, row)` of every particle of `parts` in the order of decreasing cost hint, equal costs
+/// in part and row order (a stable sort), or why a part's buffers do not fit its model.
+pub fn start_order(parts: &[BatchPart<'_>]) -> Result<Vec<(usize, usize)>, BatchError> {
+    let lens = parts.iter().map(BatchPart::n_particles).collect::<Result<Vec<_>, _>>()?;
+    let mut order: Vec<(usize, usize)> =
+        lens.iter().enumerate().flat_map(|(j, &n)| (0..n).map(move |i| (j, i))).collect();
+    let cost = |&(j, i): &(usize, usize)| parts[j].cost.get(i).copied().unwrap_or(0.0);
+    order.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
+    Ok(order)
 }
 
 /// [`evaluate_batch`] on the threads of `pool`.
@@ -231,6 +310,70 @@ mod tests {
         for r in one.chunks_exact(w).chain(two.chunks_exact(w)) {
             assert!(r[EVAL_US].is_finite() && r[EVAL_US] >= 0.0, "eval_us {}", r[EVAL_US]);
         }
+    }
+
+    /// Two models in one batch, with cost hints that interleave them, give the records of two
+    /// separate batches on one and on two threads.
+    #[test]
+    fn parts_of_two_models_give_the_records_of_separate_batches() {
+        let (a, b) = (model("6-RUS:G6P4"), model("6-RRRS:G6P4"));
+        let (wa, wb) = (a.record().width(), b.record().width());
+        let (na, nb) = (14, 9);
+        let mut xa = mixed_batch(&a, na, 21);
+        xa[..a.dimension()].copy_from_slice(&VALID[0]);
+        let xb = mixed_batch(&b, nb, 22);
+        let mut expected_a = vec![f64::NAN; na * wa];
+        let mut expected_b = vec![f64::NAN; nb * wb];
+        evaluate_batch_in(&pool(1), &a, &xa, &mut expected_a).unwrap();
+        evaluate_batch_in(&pool(1), &b, &xb, &mut expected_b).unwrap();
+        let cost_a: Vec<f64> = (0..na).map(|i| (i % 5) as f64).collect();
+        let cost_b: Vec<f64> = (0..nb).map(|i| (i % 3) as f64 + 0.5).collect();
+        for threads in [1, 2] {
+            let mut out_a = vec![f64::NAN; na * wa];
+            let mut out_b = vec![f64::NAN; nb * wb];
+            let n = pool(threads).install(|| {
+                evaluate_parts(&mut [
+                    BatchPart { cost: &cost_a, ..BatchPart::new(&a, &xa, &mut out_a) },
+                    BatchPart { cost: &cost_b, ..BatchPart::new(&b, &xb, &mut out_b) },
+                ])
+            });
+            assert_eq!(n, Ok(na + nb));
+            assert_eq!(bits(&out_a, wa), bits(&expected_a, wa), "{threads} threads");
+            assert_eq!(bits(&out_b, wb), bits(&expected_b, wb), "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn particles_start_most_expensive_first() {
+        let m = model("6-RUS:G6P4");
+        let (d, w) = (m.dimension(), m.record().width());
+        let (x, mut out) = (vec![0.5; 4 * d], vec![0.0; 4 * w]);
+        let (y, mut out_y) = (vec![0.5; 3 * d], vec![0.0; 3 * w]);
+        let cost = [1.0, 7.0, f64::NAN, 7.0];
+        let parts = [
+            BatchPart { cost: &cost, ..BatchPart::new(&m, &x, &mut out) },
+            BatchPart::new(&m, &y, &mut out_y),
+        ];
+        // NaN sorts above every number (`total_cmp`); equal costs keep part and row order.
+        let expected = vec![(0, 2), (0, 1), (0, 3), (0, 0), (1, 0), (1, 1), (1, 2)];
+        assert_eq!(start_order(&parts), Ok(expected));
+    }
+
+    #[test]
+    fn parts_with_bad_lengths_evaluate_nothing() {
+        let m = model("6-RUS:G6P4");
+        let (d, w) = (m.dimension(), m.record().width());
+        let x = vec![0.5; 2 * d];
+        let (mut good, mut bad) = (vec![0.0; 2 * w], vec![0.0; 2 * w]);
+        let err = evaluate_parts(&mut [
+            BatchPart::new(&m, &x, &mut good),
+            BatchPart { cost: &[1.0], ..BatchPart::new(&m, &x, &mut bad) },
+        ]);
+        assert_eq!(err, Err(BatchError::Costs { len: 1, n_particles: 2 }));
+        let err = evaluate_parts(&mut [BatchPart::new(&m, &x[1..], &mut good)]);
+        assert_eq!(err, Err(BatchError::Params { len: 2 * d - 1, dimension: d }));
+        assert!(good.iter().chain(&bad).all(|&v| v == 0.0), "nothing written on error");
+        assert_eq!(evaluate_parts(&mut []), Ok(0));
     }
 
     #[test]
