@@ -489,7 +489,12 @@ mod tests {
             self.0.threads()
         }
 
-        fn evaluate(&mut self, model: &Model, x: &[f64], out: &mut [f64]) -> Result<Evaluated, EvaluatorError> {
+        fn evaluate(
+            &mut self,
+            model: &Model,
+            x: &[f64],
+            out: &mut [f64],
+        ) -> Result<Evaluated, EvaluatorError> {
             self.0.evaluate(model, x, out)
         }
     }
