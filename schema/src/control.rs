@@ -278,6 +278,39 @@ pub struct StatsReply {
     pub batch_status: Vec<StatusCount>,
     /// Particles per final stage (nonzero counts only, code order).
     pub stages: Vec<StageStats>,
+    /// Time per stage group for each model that evaluated particles (most recent first; added in
+    /// this version, absent from older servers).
+    #[serde(default)]
+    pub models: Vec<ModelStats>,
+}
+
+/// Particles and time per stage group of one model in [`StatsReply::models`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelStats {
+    /// Model id (16 lower-case hex digits).
+    pub model_id: String,
+    /// Structure: the first line of the model's description (`6-RUS:G6P4`, `null:17`).
+    pub structure: String,
+    /// Particles evaluated (including the finished prefixes of cancelled batches).
+    pub particles: u64,
+    /// Summed evaluation time of those particles (`eval_us`), µs.
+    pub total_us: f64,
+    /// Time per stage group in pipeline order (docs/model.md §5.1), groups never reached left
+    /// out; empty for a model without stage groups (`null:<d>`).
+    pub groups: Vec<GroupStats>,
+}
+
+/// Time of one stage group in [`ModelStats::groups`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupStats {
+    /// Group name: `parameter_checks`, `reference_points`, `trajectory`, `post` or
+    /// `design_search`.
+    pub group: String,
+    /// Particles that reached the group.
+    pub count: u64,
+    /// Time spent in the group summed over those particles, µs (the groups of a particle add up
+    /// to its `eval_us` but for the clock readings).
+    pub total_us: f64,
 }
 
 /// Converts a record into the `prfit eval --json` particle object (docs/interfaces.md §3); NaN → null.
@@ -383,6 +416,26 @@ mod tests {
         assert_eq!(parse_reply(&error_reply(&e)), Err(e));
         assert_eq!(parse_reply(b"[]").unwrap_err().code, BatchStatus::Malformed.code());
         assert_eq!(parse_reply(b"{").unwrap_err().code, BatchStatus::Malformed.code());
+    }
+
+    #[test]
+    fn stats_of_older_servers_parse_without_models() {
+        let old = r#"{"ok":true,"uptime_s":1.5,"batches":2,"particles":3,"compute_s":0.1,
+            "control_requests":4,"models_loaded":1,"batch_status":[],"stages":[]}"#;
+        let r: StatsReply = serde_json::from_value(parse_reply(old.as_bytes()).unwrap()).unwrap();
+        assert_eq!((r.particles, r.models.len()), (3, 0));
+        let group = GroupStats { group: "trajectory".into(), count: 2, total_us: 7.5 };
+        let model = ModelStats {
+            model_id: "0123456789abcdef".into(),
+            structure: "6-RUS:G6P4".into(),
+            particles: 3,
+            total_us: 9.0,
+            groups: vec![group],
+        };
+        let r = StatsReply { models: vec![model], ..r };
+        let v = serde_json::to_value(&r).unwrap();
+        assert_eq!(v["models"][0]["groups"][0]["group"], "trajectory");
+        assert_eq!(serde_json::from_value::<StatsReply>(v).unwrap(), r);
     }
 
     #[test]

@@ -17,7 +17,7 @@ use std::io::{self, Write};
 use std::num::NonZeroUsize;
 use std::time::{Duration, Instant};
 
-use prfit_client::prfit_schema::control::StatsReply;
+use prfit_client::prfit_schema::control::{ModelStats, StatsReply};
 use prfit_client::{BatchEvaluator, ClientError, EvaluatorError, ModelHandle};
 use prfit_core::evaluation::Model;
 use prfit_core::math::SplitMix64;
@@ -53,6 +53,18 @@ JSON output (--json): one object
     stage, code       stage name and code (docs/model.md §5.2)
     count             particles
     mean_us           mean evaluation time per particle, microseconds
+  server_groups     with --stats only: per model that evaluated particles during the run (including
+                    other clients' ones), in the order they were last used:
+    structure, model_id
+                      structure name and model id
+    particles         particles evaluated
+    mean_us           mean evaluation time per particle, microseconds
+    groups            the stage groups the particles reached, in pipeline order (docs/model.md
+                      §5.1; none for null:<d>):
+      group             parameter_checks, reference_points, trajectory, post or design_search
+      count             particles that reached the group
+      mean_us           mean time in the group per particle that reached it, microseconds
+      share             the group's part of the model's evaluation time (0..1)
 
 Exit status:
   0  success
@@ -120,8 +132,9 @@ pub struct BenchArgs {
     #[arg(long)]
     json: bool,
 
-    /// After the run, print the server's per-stage statistics of the run (control command
-    /// `stats`): particles and mean evaluation time per final stage.
+    /// After the run, print the server's statistics of the run (control command `stats`):
+    /// particles and mean evaluation time per final stage, and per model the mean time per stage
+    /// group (parameter checks, reference points, trajectory, post, design search).
     #[arg(long, requires = "server")]
     stats: bool,
 }
@@ -280,6 +293,25 @@ struct StageRow {
     mean_us: f64,
 }
 
+/// Particles and mean time of one stage group of a model during the run.
+#[derive(Debug, PartialEq, Serialize)]
+struct GroupRow {
+    group: String,
+    count: u64,
+    mean_us: f64,
+    share: f64,
+}
+
+/// The stage groups of one model during the run.
+#[derive(Debug, PartialEq, Serialize)]
+struct ModelGroups {
+    structure: String,
+    model_id: String,
+    particles: u64,
+    mean_us: f64,
+    groups: Vec<GroupRow>,
+}
+
 /// The whole report (`--json`).
 #[derive(Debug, Serialize)]
 struct Report {
@@ -291,6 +323,8 @@ struct Report {
     results: Vec<CaseResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
     server_stages: Option<Vec<StageRow>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    server_groups: Option<Vec<ModelGroups>>,
 }
 
 /// Runs `prfit bench`.
@@ -431,12 +465,12 @@ fn run_cases(args: &BenchArgs) -> Result<Report, CliError> {
         }
     }
 
-    let server = evaluator.as_server();
-    let server_stages = match (before, server) {
+    let (server_stages, server_groups) = match (before, evaluator.as_server()) {
         (Some(before), Some(server)) => {
-            Some(stage_rows(&before, &server.client().stats(false).map_err(server_error)?))
+            let after = server.client().stats(false).map_err(server_error)?;
+            (Some(stage_rows(&before, &after)), Some(group_rows(&before, &after)))
         }
-        _ => None,
+        _ => (None, None),
     };
     Ok(Report {
         mode: evaluator.kind(),
@@ -446,6 +480,7 @@ fn run_cases(args: &BenchArgs) -> Result<Report, CliError> {
         seed: args.seed,
         results,
         server_stages,
+        server_groups,
     })
 }
 
@@ -503,6 +538,42 @@ fn stage_rows(before: &StatsReply, after: &StatsReply) -> Vec<StageRow> {
         .collect()
 }
 
+/// Per model, particles and mean time per stage group between two `stats` replies (models without
+/// new particles are left out; least recently used first, so a run's structures come in their
+/// order). Counters reset in between count from zero.
+fn group_rows(before: &StatsReply, after: &StatsReply) -> Vec<ModelGroups> {
+    let reset = after.uptime_s < before.uptime_s;
+    let old = |m: &ModelStats| before.models.iter().find(|b| !reset && b.model_id == m.model_id).cloned();
+    after
+        .models
+        .iter()
+        .rev()
+        .filter_map(|m| {
+            let was = old(m);
+            let particles = m.particles.checked_sub(was.as_ref().map_or(0, |b| b.particles)).filter(|&n| n > 0)?;
+            let total_us = m.total_us - was.as_ref().map_or(0.0, |b| b.total_us);
+            let groups = m
+                .groups
+                .iter()
+                .filter_map(|g| {
+                    let g0 = was.as_ref().and_then(|b| b.groups.iter().find(|h| h.group == g.group));
+                    let count = g.count.checked_sub(g0.map_or(0, |h| h.count)).filter(|&c| c > 0)?;
+                    let us = g.total_us - g0.map_or(0.0, |h| h.total_us);
+                    let share = if total_us > 0.0 { us / total_us } else { 0.0 };
+                    Some(GroupRow { group: g.group.clone(), count, mean_us: us / count as f64, share })
+                })
+                .collect();
+            Some(ModelGroups {
+                structure: m.structure.clone(),
+                model_id: m.model_id.clone(),
+                particles,
+                mean_us: total_us / particles as f64,
+                groups,
+            })
+        })
+        .collect()
+}
+
 /// Microseconds with one decimal below 10⁵, else whole.
 fn us_text(us: f64) -> String {
     if us < 1e5 { format!("{us:.1}") } else { format!("{us:.0}") }
@@ -547,13 +618,29 @@ fn write_report(out: &mut impl Write, r: &Report) -> io::Result<()> {
             writeln!(out, "{:<w$}  {:>4}  {:>10}  {:>12}", s.stage, s.code, s.count, us_text(s.mean_us))?;
         }
     }
+    if let Some(models) = &r.server_groups {
+        writeln!(out, "\nserver time per stage group during the run (all clients of the server)")?;
+        let ws = models.iter().map(|m| m.structure.chars().count()).chain([9]).max().unwrap_or(9);
+        let wg = "parameter_checks".len();
+        let row = |out: &mut dyn Write, structure: &str, group: &str, count: u64, us: f64, share: f64| {
+            let share = format!("{:.1} %", share * 100.0);
+            writeln!(out, "{structure:<ws$}  {group:<wg$}  {count:>10}  {:>12}  {share:>8}", us_text(us))
+        };
+        writeln!(out, "{:<ws$}  {:<wg$}  {:>10}  {:>12}  {:>8}", "structure", "group", "particles", "mean µs", "share")?;
+        for m in models {
+            row(out, &m.structure, "all", m.particles, m.mean_us, 1.0)?;
+            for g in &m.groups {
+                row(out, "", &g.group, g.count, g.mean_us, g.share)?;
+            }
+        }
+    }
     Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use prfit_client::prfit_schema::control::StageStats;
+    use prfit_client::prfit_schema::control::{GroupStats, StageStats};
 
     #[test]
     fn nearest_rank_percentiles() {
@@ -646,7 +733,50 @@ mod tests {
                     total_us,
                 })
                 .collect(),
+            models: vec![],
         }
+    }
+
+    /// A `stats` model entry: (group, count, total_us) per group.
+    fn model(id: &str, particles: u64, total_us: f64, groups: &[(&str, u64, f64)]) -> ModelStats {
+        ModelStats {
+            model_id: id.to_owned(),
+            structure: format!("s{id}"),
+            particles,
+            total_us,
+            groups: groups
+                .iter()
+                .map(|&(group, count, total_us)| GroupStats { group: group.to_owned(), count, total_us })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn group_rows_are_the_difference_of_two_snapshots() {
+        let mut before = stats(1.0, &[]);
+        before.models = vec![model("a", 10, 100.0, &[("parameter_checks", 10, 10.0), ("trajectory", 2, 80.0)])];
+        let mut after = stats(2.0, &[]);
+        after.models = vec![
+            model("b", 4, 8.0, &[]),
+            model("a", 14, 200.0, &[("parameter_checks", 14, 14.0), ("reference_points", 3, 30.0), ("trajectory", 4, 140.0)]),
+            model("c", 1, 1.0, &[]),
+        ];
+        before.models.push(model("c", 1, 1.0, &[]));
+        let rows = group_rows(&before, &after);
+        // Least recently used first; `c` has no new particles.
+        assert_eq!(rows.iter().map(|m| m.model_id.as_str()).collect::<Vec<_>>(), ["a", "b"]);
+        let a = &rows[0];
+        assert_eq!((a.structure.as_str(), a.particles, a.mean_us), ("sa", 4, 25.0));
+        let groups: Vec<(&str, u64, f64, f64)> =
+            a.groups.iter().map(|g| (g.group.as_str(), g.count, g.mean_us, g.share)).collect();
+        assert_eq!(
+            groups,
+            [("parameter_checks", 4, 1.0, 0.04), ("reference_points", 3, 10.0, 0.3), ("trajectory", 2, 30.0, 0.6)]
+        );
+        assert!(rows[1].groups.is_empty());
+        // A reset in between: the second snapshot counts alone.
+        let rows = group_rows(&after, &StatsReply { uptime_s: 0.5, ..before.clone() });
+        assert_eq!((rows.len(), rows[0].model_id.as_str(), rows[0].particles), (2, "c", 1));
     }
 
     #[test]
@@ -686,6 +816,13 @@ mod tests {
             seed: 1,
             results: vec![case("null:17", 64), case("6-RUS:G6P4:mirror", 1024)],
             server_stages: Some(vec![StageRow { stage: "valid".into(), code: 0, count: 3, mean_us: 0.3 }]),
+            server_groups: Some(vec![ModelGroups {
+                structure: "6-RUS:G6P4".into(),
+                model_id: "00000000000000ab".into(),
+                particles: 3,
+                mean_us: 2.0,
+                groups: vec![GroupRow { group: "trajectory".into(), count: 1, mean_us: 4.5, share: 0.75 }],
+            }]),
         };
         let mut out = Vec::new();
         write_report(&mut out, &report).unwrap();
@@ -698,9 +835,12 @@ mod tests {
         assert!(rows[0].starts_with("null:17 ") && rows[0].ends_with(" 10.0 %"), "{text}");
         assert!(rows[1].contains("     2.0  ") && rows[1].contains(" 1024 "), "{text}");
         assert!(text.contains("valid     0           3           0.3"), "{text}");
+        assert!(text.contains("6-RUS:G6P4  all                        3           2.0   100.0 %"), "{text}");
+        assert!(text.contains("            trajectory                 1           4.5    75.0 %"), "{text}");
         let json: serde_json::Value = serde_json::to_value(&report).unwrap();
         assert_eq!(json["results"][1]["batch"], 1024);
         assert_eq!(json["results"][0]["p50_us"], 2.0);
         assert_eq!(json["server_stages"][0]["mean_us"], 0.3);
+        assert_eq!(json["server_groups"][0]["groups"][0]["share"], 0.75);
     }
 }

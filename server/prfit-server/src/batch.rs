@@ -1,5 +1,6 @@
-//! Parallel evaluation of the particles of one eval batch (or chunk) on the pool (docs/model.md §9.1,
-//! §9.3), independent of the transport so it can be tested and reused in-process.
+//! Evaluation of the particles of one eval batch (or chunk) on the pool or on the calling thread
+//! (docs/model.md §9.1, §9.3), independent of the transport so it can be tested and reused
+//! in-process.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::Instant;
@@ -29,16 +30,37 @@ pub fn run_particle(model: &dyn ServedModel, row: &[f64], out: &mut [f64]) {
 /// Evaluates a batch on `pool` (docs/model.md §9.1): `input` is `n × dimension` row-major, `out` is
 /// `n × record_width`; each worker fills disjoint records. Lengths must have been validated.
 pub fn run_batch(pool: &rayon::ThreadPool, model: &dyn ServedModel, input: &[f64], out: &mut [f64]) {
-    let (d, w) = (model.dimension(), model.record_info().width as usize);
-    if d == 0 || w == 0 {
-        return;
+    if let Some((d, w)) = shape(model) {
+        pool.install(|| {
+            input
+                .par_chunks_exact(d)
+                .zip(out.par_chunks_exact_mut(w))
+                .for_each(|(row, rec)| run_particle(model, row, rec));
+        });
     }
-    pool.install(|| {
-        input
-            .par_chunks_exact(d)
-            .zip(out.par_chunks_exact_mut(w))
-            .for_each(|(row, rec)| run_particle(model, row, rec));
-    });
+}
+
+/// [`run_batch`] on the calling thread, in order: for chunks too small to be worth the hand-off
+/// to the pool (`crate::scheduler::runs_inline`). The records are the same bit for bit (each
+/// depends only on its row), but `eval_us`.
+pub fn run_inline(model: &dyn ServedModel, input: &[f64], out: &mut [f64]) {
+    if let Some((d, w)) = shape(model) {
+        for (row, rec) in input.chunks_exact(d).zip(out.chunks_exact_mut(w)) {
+            run_particle(model, row, rec);
+        }
+    }
+}
+
+/// `(dimension, record width)` of `model`, `None` if either is 0 (nothing to evaluate).
+fn shape(model: &dyn ServedModel) -> Option<(usize, usize)> {
+    let (d, w) = (model.dimension(), model.record_info().width as usize);
+    (d > 0 && w > 0).then_some((d, w))
+}
+
+/// Summed `eval_us` of the records `out` (`record_width` each), non-finite entries left out.
+pub fn eval_us_sum(model: &dyn ServedModel, out: &[f64]) -> f64 {
+    let w = (model.record_info().width as usize).max(1);
+    out.chunks_exact(w).map(|r| r[RecordLayout::EVAL_US]).filter(|us| us.is_finite()).sum()
 }
 
 #[cfg(test)]
@@ -69,6 +91,27 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn inline_evaluation_is_bit_identical_to_the_pool() {
+        let m = NullModel::new(4, 0).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let mut input: Vec<f64> = (0..31 * 4).map(|i| (i as f64 * 0.61).cos()).collect();
+        input[9] = f64::NAN;
+        let (mut pooled, mut inline) = (vec![0.0; 31 * 9], vec![1.0; 31 * 9]);
+        run_batch(&pool, &m, &input, &mut pooled);
+        run_inline(&m, &input, &mut inline);
+        for (a, b) in pooled.chunks_exact(9).zip(inline.chunks_exact(9)) {
+            for k in (0..9).filter(|&k| k != RecordLayout::EVAL_US) {
+                assert_eq!(a[k].to_bits(), b[k].to_bits());
+            }
+            assert!(b[RecordLayout::EVAL_US] >= 0.0);
+        }
+        // The summed eval_us leaves non-finite entries out.
+        let rest: f64 = inline.chunks_exact(9).skip(1).map(|r| r[RecordLayout::EVAL_US]).sum();
+        inline[RecordLayout::EVAL_US] = f64::NAN;
+        assert_eq!(eval_us_sum(&m, &inline), rest);
     }
 
     #[test]

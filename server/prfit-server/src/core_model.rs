@@ -2,9 +2,10 @@
 //! [`CoreFactory`] compiles `load_model` requests into [`CoreModel`]s; `null:<d>` is delegated
 //! to [`NullFactory`].
 //!
-//! Records are written by the core's own record writer ([`evaluate_record`]) with one
+//! Records are written by the core's own record writer ([`Evaluation::write_record`]) with one
 //! [`Workspace`] per pool worker, so a server record equals the in-process record of `prfit eval`
-//! bit for bit except `eval_us`. The layout and detail objects come from
+//! bit for bit except `eval_us`. The pipeline runs as `evaluate_with` under a [`Stopwatch`]: the
+//! time per stage group is summed per worker and collected by [`ServedModel::take_group_times`]. The layout and detail objects come from
 //! [`prfit_core::report`], the same builders `prfit layout --json` and `prfit eval --json` use.
 //!
 //! Loading checks the memory budget (`max_model_bytes`, [`FactoryContext::max_model_bytes`]):
@@ -16,7 +17,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use prfit_core::evaluation::model::RECORD_EXTRAS;
-use prfit_core::evaluation::{Model, Workspace, evaluate_detail, evaluate_record};
+use prfit_core::evaluation::{Evaluation, Model, Workspace, evaluate_detail, evaluate_with};
 use prfit_core::input::parse_task_file;
 use prfit_core::memory::MemoryBudget;
 use prfit_core::report::{Names, ParticleJson, layout_value};
@@ -25,6 +26,7 @@ use prfit_core::task::Task;
 use prfit_schema::control::{LoadModel, RecordInfo};
 use serde_json::Value;
 
+use crate::group_times::{GroupTimes, Stopwatch};
 use crate::model::{FactoryContext, LoadError, ModelFactory, NullFactory, PerThread, ServedModel};
 
 /// Task source of the built-in HRC task (docs/model.md §4.4) in `load_model` and descriptions.
@@ -37,7 +39,19 @@ pub struct CoreModel {
     record: RecordInfo,
     layout: Value,
     names: Names,
-    scratch: PerThread<Workspace>,
+    scratch: PerThread<Scratch>,
+}
+
+/// The scratch of one pool worker: its workspace and the group times of its particles.
+struct Scratch {
+    ws: Workspace,
+    times: GroupTimes,
+}
+
+impl Scratch {
+    fn new(model: &Model) -> Self {
+        Self { ws: Workspace::new(model), times: GroupTimes::default() }
+    }
 }
 
 impl CoreModel {
@@ -73,9 +87,14 @@ impl ServedModel for CoreModel {
         &self.layout
     }
 
+    /// The record with `eval_us` = 0 (the server sets it, [`ServedModel::evaluate`]).
     fn evaluate(&self, row: &[f64], out: &mut [f64]) {
         let model = &self.model;
-        self.scratch.with(|| Workspace::new(model), |ws| evaluate_record(model, row, ws, out));
+        let evaluation: Evaluation = self.scratch.with(
+            || Scratch::new(model),
+            |s| evaluate_with(model, row, &mut s.ws, &mut Stopwatch::new(&mut s.times)),
+        );
+        evaluation.write_record(model.record(), 0.0, out);
     }
 
     /// The core maps non-finite parameters to its own `invalid_input` record (docs/model.md §5.2).
@@ -83,11 +102,17 @@ impl ServedModel for CoreModel {
         self.evaluate(row, out);
     }
 
+    fn take_group_times(&self) -> GroupTimes {
+        let mut sum = GroupTimes::default();
+        self.scratch.for_each(|s| sum.add(&s.times.take()));
+        sum
+    }
+
     fn evaluate_detail(&self, row: &[f64]) -> Value {
         let model = &self.model;
         let start = Instant::now();
         let (evaluation, detail) =
-            self.scratch.with(|| Workspace::new(model), |ws| evaluate_detail(model, row, ws));
+            self.scratch.with(|| Scratch::new(model), |s| evaluate_detail(model, row, &mut s.ws));
         let eval_us = start.elapsed().as_secs_f64() * 1e6;
         ParticleJson { names: &self.names, evaluation: &evaluation, eval_us, detail: Some(&detail) }
             .to_value()
@@ -169,6 +194,9 @@ impl ModelFactory for CoreFactory {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use prfit_core::evaluation::{StageGroup, evaluate_record};
+    use prfit_core::fixtures::valid::VALID_6_RUS_G6P4;
+    use prfit_core::math::SplitMix64;
     use prfit_core::task::HRC_TASK_TOML;
     use prfit_schema::{RecordLayout, model_id_of};
 
@@ -236,5 +264,36 @@ mod tests {
         assert_eq!(v["stage"], "invalid_input");
         assert!(v["physical"].get("link_wall_thickness").is_some());
         assert!(v["detail"].is_array());
+    }
+
+    #[test]
+    fn group_times_of_the_evaluated_particles() {
+        let m = load("6-RUS:G6P4", "hrc").unwrap();
+        assert!(m.take_group_times().is_empty());
+        let w = m.record_info().width as usize;
+        let mut out = vec![f64::NAN; w];
+        let mut rng = SplitMix64::new(11);
+        let bounds = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+        let mut rows: Vec<Vec<f64>> = vec![VALID_6_RUS_G6P4.to_vec()];
+        rows.extend((0..30).map(|_| {
+            bounds.layout().parameters().iter().map(|p| rng.uniform(p.lower, p.upper)).collect::<Vec<_>>()
+        }));
+        let t = Instant::now();
+        for row in &rows {
+            m.evaluate(row, &mut out);
+        }
+        let wall_ns = t.elapsed().as_nanos() as u64;
+        let times = m.take_group_times();
+        let [p, r, traj, post, design] = StageGroup::ALL.map(StageGroup::index);
+        // Every particle passes the parameter group; fewer reach each later group; the valid one
+        // reaches post; the design search is not needed with the default section.
+        assert_eq!(times.count[p], rows.len() as u64);
+        assert!(times.count[r] <= times.count[p] && times.count[traj] <= times.count[r]);
+        assert!(times.count[post] >= 1 && times.count[post] <= times.count[traj]);
+        assert_eq!((times.count[design], times.ns[design]), (0, 0));
+        assert!(times.ns[traj] > 0 && times.ns[post] > 0, "{times:?}");
+        let sum: u64 = times.ns.iter().sum();
+        assert!(sum <= wall_ns, "{sum} ns in groups within {wall_ns} ns");
+        assert!(m.take_group_times().is_empty(), "taken");
     }
 }

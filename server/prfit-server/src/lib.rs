@@ -10,12 +10,14 @@
 //!   and the [`model::ModelFactory`] hook; `main` passes [`CoreFactory`] (the `prfit-core`
 //!   fitness models, which delegates `null:<d>` to [`model::NullFactory`]); the `null:<d>`
 //!   transport dummy is served only with `null_model` / `--null-model` ([`state::ServerState`]);
-//! * [`batch`], [`registry`], [`state`], [`stats`] are transport-independent and unit-tested;
+//! * [`batch`], [`registry`], [`state`], [`stats`], [`group_times`] (time per stage group) are
+//!   transport-independent and unit-tested;
 //! * the wire format lives in `prfit-schema`.
 
 pub mod batch;
 pub mod config;
 pub mod core_model;
+pub mod group_times;
 pub mod ipc;
 pub mod model;
 pub mod protocol;

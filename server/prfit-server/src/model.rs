@@ -23,12 +23,14 @@
 //! `null:` requests and hides `null:<d>` from `list_structures` unless `null_model` is on
 //! (`--null-model`, schema/README.md §5).
 
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 use std::time::{Duration, Instant};
 
 use prfit_schema::RecordLayout;
 use prfit_schema::control::{LoadModel, RecordInfo, record_json};
 use serde_json::{Value, json};
+
+use crate::group_times::GroupTimes;
 
 /// Why a model could not be described or compiled (reported as `model_error` to the client).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -83,6 +85,13 @@ pub trait ServedModel: Send + Sync {
     fn evaluate_invalid_input(&self, row: &[f64], out: &mut [f64]) {
         let _ = row;
         prfit_schema::fill_invalid_input_record(self.record_info().layout(), out);
+    }
+
+    /// The time per stage group of the particles evaluated since the last call (docs/model.md
+    /// §5.1), leaving zeros behind; called by the serving thread between chunks. The default
+    /// (a model without stage groups, like `null:<d>`) measures nothing.
+    fn take_group_times(&self) -> GroupTimes {
+        GroupTimes::default()
     }
 
     /// One particle with per-sample detail (`evaluate_detail`, docs/interfaces.md §3 `--detail`).
@@ -146,15 +155,31 @@ impl<W: Send> PerThread<W> {
         Self { slots: (0..threads.max(1)).map(|_| Mutex::new(None)).collect() }
     }
 
-    /// Runs `f` on the calling worker's workspace, creating it with `init` on first use. Outside
-    /// the pool (or with more workers than slots) a temporary workspace is used.
+    /// Runs `f` on the calling worker's scratch, creating it with `init` on first use. A thread
+    /// outside the pool (the serving thread evaluating a small chunk itself while the pool is
+    /// idle, `crate::scheduler::runs_inline`) borrows the first worker's scratch if it is free;
+    /// otherwise, and with more workers than slots, a temporary one is used.
     pub fn with<R>(&self, init: impl FnOnce() -> W, f: impl FnOnce(&mut W) -> R) -> R {
-        match rayon::current_thread_index().and_then(|i| self.slots.get(i)) {
-            Some(slot) => {
-                let mut guard = slot.lock().unwrap_or_else(PoisonError::into_inner);
-                f(guard.get_or_insert_with(init))
-            }
+        let guard = match rayon::current_thread_index() {
+            Some(i) => self.slots.get(i).map(|slot| slot.lock().unwrap_or_else(PoisonError::into_inner)),
+            None => match self.slots[0].try_lock() {
+                Ok(guard) => Some(guard),
+                Err(TryLockError::Poisoned(e)) => Some(e.into_inner()),
+                Err(TryLockError::WouldBlock) => None,
+            },
+        };
+        match guard {
+            Some(mut guard) => f(guard.get_or_insert_with(init)),
             None => f(&mut init()),
+        }
+    }
+
+    /// Calls `f` on every scratch created so far.
+    pub fn for_each(&self, mut f: impl FnMut(&mut W)) {
+        for slot in &self.slots {
+            if let Some(w) = slot.lock().unwrap_or_else(PoisonError::into_inner).as_mut() {
+                f(w);
+            }
         }
     }
 }
@@ -402,6 +427,13 @@ mod tests {
         });
         let kept: usize = pool.install(|| table.with(Vec::new, |w| w.len()));
         assert_eq!(kept, 3, "workspace of the worker was not kept");
-        assert_eq!(table.with(Vec::new, |w| w.len()), 0, "outside the pool a temporary is used");
+        // Outside the pool the worker's scratch is borrowed while it is free …
+        assert_eq!(table.with(Vec::new, |w| w.len()), 3);
+        // … and a temporary is used while it is held.
+        let held = |_: &mut Vec<u32>| std::thread::scope(|s| s.spawn(|| table.with(Vec::new, |w| w.len())).join());
+        assert_eq!(table.with(Vec::new, held).unwrap(), 0);
+        let mut total = 0;
+        table.for_each(|w| total += w.len());
+        assert_eq!(total, 3);
     }
 }

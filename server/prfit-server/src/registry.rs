@@ -13,6 +13,17 @@ struct Entry {
     last_used: u64,
     /// Measured wall-clock cost of one particle on the whole pool (ns), see [`ModelRegistry::cost_ns`].
     cost_ns: Option<f64>,
+    /// Measured evaluation time of one particle on one thread (ns), see [`ModelRegistry::eval_ns`].
+    eval_ns: Option<f64>,
+}
+
+/// The running estimate `old` after the measurement `ns`: the mean of both (the first
+/// measurement alone); a non-finite `ns` is ignored.
+fn average(old: Option<f64>, ns: f64) -> Option<f64> {
+    if !ns.is_finite() {
+        return old;
+    }
+    Some(old.map_or(ns, |old| 0.5 * (old + ns)))
 }
 
 /// Least-recently-used cache of loaded models. Lookups by id are linear (capacity is small) and
@@ -64,7 +75,7 @@ impl ModelRegistry {
         if let Some(e) = self.entries.iter_mut().find(|e| e.id == id) {
             e.model = model;
             e.last_used = now;
-            e.cost_ns = None;
+            (e.cost_ns, e.eval_ns) = (None, None);
             return None;
         }
         let mut evicted = None;
@@ -74,7 +85,7 @@ impl ModelRegistry {
                 evicted = Some(self.entries.swap_remove(i).id);
             }
         }
-        self.entries.push(Entry { id, model, last_used: now, cost_ns: None });
+        self.entries.push(Entry { id, model, last_used: now, cost_ns: None, eval_ns: None });
         evicted
     }
 
@@ -85,13 +96,21 @@ impl ModelRegistry {
         self.entries.iter().find(|e| e.id == id).and_then(|e| e.cost_ns)
     }
 
-    /// Adds one measurement (`ns` per particle) to the cost estimate of model `id` (ignored if
-    /// the model is no longer loaded or `ns` is not finite).
-    pub fn record_cost(&mut self, id: u64, ns: f64) {
-        if let Some(e) = self.entries.iter_mut().find(|e| e.id == id)
-            && ns.is_finite()
-        {
-            e.cost_ns = Some(e.cost_ns.map_or(ns, |old| 0.5 * (old + ns)));
+    /// Measured evaluation time of one particle of the model `id` on one thread (ns, the mean
+    /// `eval_us` of a chunk; an exponential average over chunks), `None` before its first chunk
+    /// or if not loaded. Does not count as a use for the LRU order.
+    pub fn eval_ns(&self, id: u64) -> Option<f64> {
+        self.entries.iter().find(|e| e.id == id).and_then(|e| e.eval_ns)
+    }
+
+    /// Adds the measurements of one chunk of model `id`: `wall_ns` per particle of the chunk
+    /// ([`ModelRegistry::cost_ns`]) and `eval_ns`, the mean evaluation time of its particles
+    /// ([`ModelRegistry::eval_ns`]). Ignored if the model is no longer loaded; a non-finite value
+    /// is ignored.
+    pub fn record_cost(&mut self, id: u64, wall_ns: f64, eval_ns: f64) {
+        if let Some(e) = self.entries.iter_mut().find(|e| e.id == id) {
+            e.cost_ns = average(e.cost_ns, wall_ns);
+            e.eval_ns = average(e.eval_ns, eval_ns);
         }
     }
 
@@ -123,11 +142,15 @@ mod tests {
         assert_eq!(r.get(3).unwrap().dimension(), 3);
         assert_eq!(r.insert(3, m(4)), None, "replacing does not evict");
         assert_eq!(r.len(), 2);
-        assert_eq!(r.cost_ns(3), None);
-        r.record_cost(3, 100.0);
-        r.record_cost(3, 300.0);
-        r.record_cost(9, 1.0);
+        assert_eq!((r.cost_ns(3), r.eval_ns(3)), (None, None));
+        r.record_cost(3, 100.0, 10.0);
+        r.record_cost(3, 300.0, f64::NAN);
+        r.record_cost(3, f64::INFINITY, 30.0);
+        r.record_cost(9, 1.0, 1.0);
         assert_eq!((r.cost_ns(3), r.cost_ns(9)), (Some(200.0), None));
+        assert_eq!((r.eval_ns(3), r.eval_ns(9)), (Some(20.0), None));
+        r.insert(3, m(3));
+        assert_eq!((r.cost_ns(3), r.eval_ns(3)), (None, None), "a replaced model is measured anew");
         assert!(r.remove(1));
         assert!(!r.remove(1));
         assert_eq!(r.len(), 1);

@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 use prfit_schema::{BatchStatus, EvalRequestHeader};
 use tracing::{debug, warn};
 
-use crate::batch::run_batch;
+use crate::batch::{eval_us_sum, run_batch, run_inline};
 use crate::config::ServerConfig;
 use crate::model::ServedModel;
 use crate::protocol::ValidRequest;
@@ -51,6 +51,19 @@ pub fn chunk_len(configured: usize, threads: usize, cost_ns: Option<f64>, remain
         auto.max(1).div_ceil(threads).saturating_mul(threads)
     };
     n.clamp(1, remaining.max(1))
+}
+
+/// Longest estimated compute time (on one thread) of a chunk that the serving thread evaluates
+/// itself instead of handing it to the pool: about one hand-off to the pool and back (waking a
+/// worker and being woken again, some µs; docs/model.md §10.3 IPC budget).
+pub const INLINE_CHUNK: Duration = Duration::from_micros(20);
+
+/// Whether the serving thread evaluates a chunk of `k` particles itself (bit-identical records,
+/// [`run_inline`]): always with a pool of one worker (the serving thread would only wait for it),
+/// else when `k` particles at the measured `eval_ns` per particle on one thread take at most
+/// [`INLINE_CHUNK`]. A model of unknown cost goes to the pool.
+pub fn runs_inline(threads: usize, eval_ns: Option<f64>, k: usize) -> bool {
+    threads <= 1 || eval_ns.is_some_and(|ns| ns * k as f64 <= INLINE_CHUNK.as_nanos() as f64)
 }
 
 /// The transport side of one accepted eval batch.
@@ -115,7 +128,9 @@ impl<P: BatchPort> Batch<P> {
 
     /// Evaluates the next chunk unless the client disconnected (dropped, its finished prefix
     /// counted in the statistics) or the deadline passed (to be cancelled); the chunk length is
-    /// [`chunk_len`] at the model's measured cost, which the chunk updates.
+    /// [`chunk_len`] at the model's measured cost, which the chunk updates. A small or cheap chunk
+    /// is evaluated on this thread ([`runs_inline`]), else on the pool; its particles and time per
+    /// stage group go to the statistics.
     pub fn advance(&mut self, state: &mut ServerState) -> Progress {
         let n = self.header.n_particles as usize;
         let w = self.width();
@@ -133,24 +148,23 @@ impl<P: BatchPort> Batch<P> {
             return Progress::Respond(BatchStatus::Cancelled);
         }
         if self.done < n {
-            let d = self.model.dimension();
-            let k = chunk_len(
-                state.config.chunk_particles,
-                state.threads(),
-                state.registry.cost_ns(self.header.model_id),
-                n - self.done,
-            );
+            let (id, d) = (self.header.model_id, self.model.dimension());
+            let k = chunk_len(state.config.chunk_particles, state.threads(), state.registry.cost_ns(id), n - self.done);
+            let inline = runs_inline(state.threads(), state.registry.eval_ns(id), k);
             let (lo, hi) = (self.done, self.done + k);
             let t = Instant::now();
             let (params, records) = self.port.params_and_records_mut();
-            run_batch(
-                &state.pool,
-                self.model.as_ref(),
-                &params[lo * d..hi * d],
-                &mut records[lo * w..hi * w],
-            );
+            let (params, records) = (&params[lo * d..hi * d], &mut records[lo * w..hi * w]);
+            let model = self.model.as_ref();
+            if inline {
+                run_inline(model, params, records);
+            } else {
+                run_batch(&state.pool, model, params, records);
+            }
             let ns = t.elapsed().as_nanos() as u64;
-            state.registry.record_cost(self.header.model_id, ns as f64 / k as f64);
+            let eval_us = eval_us_sum(model, records);
+            state.registry.record_cost(id, ns as f64 / k as f64, eval_us * 1e3 / k as f64);
+            state.stats.record_chunk(id, model.description(), k, eval_us, &model.take_group_times());
             self.busy_ns += ns;
             self.done = hi;
         }
@@ -425,6 +439,37 @@ mod tests {
         let cancelled = stats.batch_status.iter().find(|s| s.code == BatchStatus::Cancelled.code());
         assert_eq!(cancelled.map(|s| s.count), Some(3));
         assert_eq!(stats.particles, 4, "the finished prefixes are counted");
+    }
+
+    #[test]
+    fn small_or_cheap_chunks_run_inline() {
+        assert!(runs_inline(1, None, 1000), "one worker: the serving thread would only wait");
+        assert!(!runs_inline(2, None, 1), "unknown cost: the pool");
+        assert!(runs_inline(2, Some(100.0), 64), "64 × 0.1 µs");
+        assert!(runs_inline(4, Some(20_000.0), 1));
+        assert!(!runs_inline(2, Some(20_000.0), 2));
+        assert!(!runs_inline(2, Some(f64::NAN), 1));
+    }
+
+    #[test]
+    fn chunks_on_the_serving_thread_give_the_pool_records_and_group_stats() {
+        // The second batch of a cheap model runs inline (its cost is known after the first).
+        let mut st = state(0);
+        let mut first = batch(40, None, None);
+        st.registry.insert(first.header.model_id, Arc::clone(&first.model));
+        while first.advance(&mut st) == Progress::Unfinished {}
+        let eval_ns = st.registry.eval_ns(0).expect("measured");
+        assert!(runs_inline(st.threads(), Some(eval_ns), 40), "{eval_ns} ns per null particle");
+        let mut second = batch(40, None, None);
+        assert_eq!(second.advance(&mut st), Progress::Respond(BatchStatus::Ok), "one inline chunk");
+        for (a, b) in first.port.records.chunks_exact(NULL_RECORD_WIDTH).zip(second.port.records.chunks_exact(NULL_RECORD_WIDTH)) {
+            for k in (0..NULL_RECORD_WIDTH).filter(|&k| k != RecordLayout::EVAL_US) {
+                assert_eq!(a[k].to_bits(), b[k].to_bits());
+            }
+        }
+        let models = st.stats.reply(1).models;
+        assert_eq!((models.len(), models[0].particles, models[0].structure.as_str()), (1, 80, "null:2"));
+        assert!(models[0].total_us > 0.0 && models[0].groups.is_empty());
     }
 
     #[test]

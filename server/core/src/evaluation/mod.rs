@@ -14,12 +14,13 @@
 //! * [`detection`] — f1 detection-torque kernel (§5.3, paper Alg. 1).
 //! * [`clamping`] — f2 clamping-angle kernel (§5.3).
 //! * [`detail`] — per-sample detail of the chosen mode (§5.7).
+//! * [`group_clock`] — the observer of the stage groups (`evaluate_with`).
 //!
 //! # Layers
 //!
 //! The files import one way only, each from the layers before it (bottom → top):
 //!
-//! 1. vocabulary and kernels: `stage`, `objectives`, `constraints`, `selection`, `clamping`,
+//! 1. vocabulary and kernels: `stage`, `group_clock`, `objectives`, `constraints`, `selection`, `clamping`,
 //!    `detection`, `design`; `model` and `result` (the record layout);
 //! 2. per-particle types: `particle` (`Particle`, `ModeValues`, `ModeRecord`);
 //! 3. scratch: `workspace` (`Workspace` with its stores and the reference-point tables);
@@ -41,6 +42,7 @@ pub mod design;
 pub mod detail;
 pub mod detection;
 mod geometry;
+pub mod group_clock;
 mod link_design;
 pub mod model;
 mod objective_values;
@@ -65,10 +67,11 @@ pub use clamping::{ClampingJoints, F2_NO_POINT, clamping_angle};
 pub use constraints::{ConstraintValues, UNREACHED};
 pub use detail::{Detail, DetailSample};
 pub use detection::DetectionKernel;
+pub use group_clock::{GroupClock, NoClock, StageGroup};
 pub use model::{Model, ModelError, RecordLayout};
 pub use objectives::{MAX_NORMALIZED, normalize, normalize_f1};
 pub use parameters::{CONIC_AXIS_MARGIN, MIN_MIRROR_RATIO};
-pub use pipeline::{evaluate, evaluate_detail};
+pub use pipeline::{evaluate, evaluate_detail, evaluate_with};
 pub use result::Evaluation;
 pub use stage::{Band, NumericErrorGroup, Penalty, Stage};
 pub use workspace::Workspace;

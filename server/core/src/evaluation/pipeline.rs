@@ -35,6 +35,7 @@
 //!   max − min over the points, dynamics are static and f6 = 0.
 
 use super::detail::{Detail, mode_detail};
+use super::group_clock::{GroupClock, NoClock, StageGroup};
 use super::model::Model;
 use super::output::{mode_evaluation, particle_evaluation};
 use super::parameters::parameter_checks;
@@ -51,14 +52,23 @@ use crate::kinematics::assembly::AssemblyMode;
 /// `(model, p)`; `ws` should come from [`Workspace::new`] for `model` (another model's workspace
 /// is rebuilt, which allocates) and is reset here. No heap allocation.
 pub fn evaluate(model: &Model, p: &[f64], ws: &mut Workspace) -> Evaluation {
-    run(model, p, ws).0
+    evaluate_with(model, p, ws, &mut NoClock)
+}
+
+/// [`evaluate`], telling `clock` where each stage group begins and when the particle ends
+/// (docs/model.md §5.1; [`GroupClock`]). The same operations as [`evaluate`]: the clock only
+/// observes.
+pub fn evaluate_with(model: &Model, p: &[f64], ws: &mut Workspace, clock: &mut impl GroupClock) -> Evaluation {
+    let evaluation = run(model, p, ws, clock).0;
+    clock.end();
+    evaluation
 }
 
 /// [`evaluate`] plus the per-sample detail of the chosen mode (docs/model.md §5.7, docs/interfaces.md §3
 /// `--detail`): time, end-effector pose vector `x` in frame 0, joint angles and actuator torques.
 /// The chosen mode's trajectory is recomputed (allocates the detail).
 pub fn evaluate_detail(model: &Model, p: &[f64], ws: &mut Workspace) -> (Evaluation, Detail) {
-    let (evaluation, particle) = run(model, p, ws);
+    let (evaluation, particle) = run(model, p, ws, &mut NoClock);
     let detail = match (particle, evaluation.assembly_mode) {
         (Some(particle), Some(index)) => {
             let mode = ws.assembly.modes().iter().find(|m| m.index == usize::from(index)).copied();
@@ -74,7 +84,13 @@ pub fn evaluate_detail(model: &Model, p: &[f64], ws: &mut Workspace) -> (Evaluat
 }
 
 /// The pipeline; also returns the particle context for [`evaluate_detail`] when modes exist.
-fn run<'a>(model: &'a Model, p: &[f64], ws: &mut Workspace) -> (Evaluation, Option<Particle<'a>>) {
+fn run<'a>(
+    model: &'a Model,
+    p: &[f64],
+    ws: &mut Workspace,
+    clock: &mut impl GroupClock,
+) -> (Evaluation, Option<Particle<'a>>) {
+    clock.begin(StageGroup::ParameterChecks);
     if !ws.fits(model) {
         // A workspace of another model (a caller error): rebuild it rather than misindex.
         *ws = Workspace::new(model);
@@ -86,6 +102,7 @@ fn run<'a>(model: &'a Model, p: &[f64], ws: &mut Workspace) -> (Evaluation, Opti
     if let Some(penalty) = parameter_checks(model, &desc) {
         return (particle_evaluation(model, penalty), None);
     }
+    clock.begin(StageGroup::ReferencePoints);
     let particle = match reference::particle(model, desc, p, ws) {
         Ok(pt) => pt,
         Err(penalty) => return (particle_evaluation(model, penalty), None),
@@ -95,7 +112,7 @@ fn run<'a>(model: &'a Model, p: &[f64], ws: &mut Workspace) -> (Evaluation, Opti
     }
     for m in 0..ws.assembly.modes().len() {
         let mode = ws.assembly.modes()[m];
-        let rec = evaluate_mode(&particle, ws, &mode);
+        let rec = evaluate_mode(&particle, ws, &mode, clock);
         ws.summaries.push(rec.summary(model.task()));
         ws.modes.push(rec);
     }
@@ -109,11 +126,23 @@ fn run<'a>(model: &'a Model, p: &[f64], ws: &mut Workspace) -> (Evaluation, Opti
 }
 
 /// One mode through groups 3–5 (docs/model.md §5.1); the first violation ends it.
-fn evaluate_mode(pt: &Particle<'_>, ws: &mut Workspace, mode: &AssemblyMode) -> ModeRecord {
+fn evaluate_mode(
+    pt: &Particle<'_>,
+    ws: &mut Workspace,
+    mode: &AssemblyMode,
+    clock: &mut impl GroupClock,
+) -> ModeRecord {
     let mut values = ModeValues::new();
+    clock.begin(StageGroup::ReferencePoints);
     let outcome = reference::mode_checks(pt, ws, mode, &mut values)
-        .and_then(|()| trajectory::mode_trajectory(pt, ws, mode, &mut values))
-        .and_then(|()| post_trajectory::post_trajectory(pt, ws, mode, &mut values));
+        .and_then(|()| {
+            clock.begin(StageGroup::Trajectory);
+            trajectory::mode_trajectory(pt, ws, mode, &mut values)
+        })
+        .and_then(|()| {
+            clock.begin(StageGroup::Post);
+            post_trajectory::post_trajectory(pt, ws, mode, &mut values, clock)
+        });
     let penalty = match outcome {
         Ok(aggregate) => Penalty::valid(aggregate),
         Err(penalty) => penalty,

@@ -9,6 +9,7 @@
 //! reported only for the checks reached in order.
 
 use super::design::DesignOutcome;
+use super::group_clock::{GroupClock, StageGroup};
 use super::link_design::{design_search, section_dynamics};
 use super::objective_values::{fill_objectives, numeric, reveal_geometric, sample_pass};
 use super::particle::{ModeValues, Particle};
@@ -19,12 +20,13 @@ use crate::math::fold::max_ignoring_nan;
 use crate::task::Objective;
 
 /// Group 5 for a mode whose trajectory passed group 4: the checks 10 … 1 and, for a valid mode,
-/// its normalized objectives; returns the aggregate (band 0 value).
+/// its normalized objectives; returns the aggregate (band 0 value). `clock` sees the design search.
 pub(super) fn post_trajectory(
     pt: &Particle<'_>,
     ws: &mut Workspace,
     mode: &AssemblyMode,
     v: &mut ModeValues,
+    clock: &mut impl GroupClock,
 ) -> Result<f64, Penalty> {
     let limits = pt.task.limits();
     v.cond_max = max_ignoring_nan(v.cond_max, v.sample_cond_max);
@@ -65,7 +67,10 @@ pub(super) fn post_trajectory(
         if !pt.task.options().design_optimization {
             return Err(Penalty::material_stress(dynamics.f_ms, f_lim));
         }
-        match design_search(pt, ws, mode).ok_or_else(numeric)? {
+        clock.begin(StageGroup::DesignSearch);
+        let outcome = design_search(pt, ws, mode);
+        clock.begin(StageGroup::Post);
+        match outcome.ok_or_else(numeric)? {
             DesignOutcome::Feasible { section, stress_ratio, .. } => {
                 dynamics = section_dynamics(pt, ws, &section, stress_ratio * f_lim);
                 v.material_stress = dynamics.f_ms;
@@ -99,6 +104,7 @@ mod tests {
     use std::f64::consts::PI;
 
     use super::*;
+    use crate::evaluation::group_clock::NoClock;
     use crate::evaluation::stage::Stage;
     use crate::evaluation::testing::{VALID, chosen_mode, custom_model, hrc_model, mode_after_trajectory};
     use crate::task::{Limit, Limits};
@@ -107,7 +113,7 @@ mod tests {
     fn post(model: &crate::evaluation::Model) -> (Result<f64, Penalty>, ModeValues) {
         let index = chosen_mode(&hrc_model(), &VALID[0]);
         let mut m = mode_after_trajectory(model, &VALID[0], index).expect("the mode passes groups 3-4");
-        (post_trajectory(&m.pt, &mut m.ws, &m.mode, &mut m.values), m.values)
+        (post_trajectory(&m.pt, &mut m.ws, &m.mode, &mut m.values, &mut NoClock), m.values)
     }
 
     /// The HRC hard limits of condition (500) and position error (500 µm): a sample maximum just
@@ -127,10 +133,10 @@ mod tests {
         for (stage, limit, set) in cases {
             let mut m = mode_after_trajectory(&model, &VALID[0], index).expect("the mode passes groups 3-4");
             set(&mut m.values, limit * (1.0 + 1e-12));
-            let e = post_trajectory(&m.pt, &mut m.ws, &m.mode, &mut m.values).unwrap_err();
+            let e = post_trajectory(&m.pt, &mut m.ws, &m.mode, &mut m.values, &mut NoClock).unwrap_err();
             assert_eq!(e.stage(), stage);
             set(&mut m.values, limit);
-            let at = post_trajectory(&m.pt, &mut m.ws, &m.mode, &mut m.values);
+            let at = post_trajectory(&m.pt, &mut m.ws, &m.mode, &mut m.values, &mut NoClock);
             assert!(at.is_ok(), "{stage} at its limit: {at:?}");
         }
     }
