@@ -550,7 +550,8 @@ fn group_rows(before: &StatsReply, after: &StatsReply) -> Vec<ModelGroups> {
         .rev()
         .filter_map(|m| {
             let was = old(m);
-            let particles = m.particles.checked_sub(was.as_ref().map_or(0, |b| b.particles)).filter(|&n| n > 0)?;
+            let particles =
+                m.particles.checked_sub(was.as_ref().map_or(0, |b| b.particles)).filter(|&n| n > 0)?;
             let total_us = m.total_us - was.as_ref().map_or(0.0, |b| b.total_us);
             let groups = m
                 .groups
@@ -626,7 +627,11 @@ fn write_report(out: &mut impl Write, r: &Report) -> io::Result<()> {
             let share = format!("{:.1} %", share * 100.0);
             writeln!(out, "{structure:<ws$}  {group:<wg$}  {count:>10}  {:>12}  {share:>8}", us_text(us))
         };
-        writeln!(out, "{:<ws$}  {:<wg$}  {:>10}  {:>12}  {:>8}", "structure", "group", "particles", "mean µs", "share")?;
+        writeln!(
+            out,
+            "{:<ws$}  {:<wg$}  {:>10}  {:>12}  {:>8}",
+            "structure", "group", "particles", "mean µs", "share"
+        )?;
         for m in models {
             row(out, &m.structure, "all", m.particles, m.mean_us, 1.0)?;
             for g in &m.groups {
@@ -754,11 +759,17 @@ mod tests {
     #[test]
     fn group_rows_are_the_difference_of_two_snapshots() {
         let mut before = stats(1.0, &[]);
-        before.models = vec![model("a", 10, 100.0, &[("parameter_checks", 10, 10.0), ("trajectory", 2, 80.0)])];
+        before.models =
+            vec![model("a", 10, 100.0, &[("parameter_checks", 10, 10.0), ("trajectory", 2, 80.0)])];
         let mut after = stats(2.0, &[]);
         after.models = vec![
             model("b", 4, 8.0, &[]),
-            model("a", 14, 200.0, &[("parameter_checks", 14, 14.0), ("reference_points", 3, 30.0), ("trajectory", 4, 140.0)]),
+            model(
+                "a",
+                14,
+                200.0,
+                &[("parameter_checks", 14, 14.0), ("reference_points", 3, 30.0), ("trajectory", 4, 140.0)],
+            ),
             model("c", 1, 1.0, &[]),
         ];
         before.models.push(model("c", 1, 1.0, &[]));
@@ -771,7 +782,11 @@ mod tests {
             a.groups.iter().map(|g| (g.group.as_str(), g.count, g.mean_us, g.share)).collect();
         assert_eq!(
             groups,
-            [("parameter_checks", 4, 1.0, 0.04), ("reference_points", 3, 10.0, 0.3), ("trajectory", 2, 30.0, 0.6)]
+            [
+                ("parameter_checks", 4, 1.0, 0.04),
+                ("reference_points", 3, 10.0, 0.3),
+                ("trajectory", 2, 30.0, 0.6)
+            ]
         );
         assert!(rows[1].groups.is_empty());
         // A reset in between: the second snapshot counts alone.

@@ -430,7 +430,8 @@ mod tests {
         // Outside the pool the worker's scratch is borrowed while it is free …
         assert_eq!(table.with(Vec::new, |w| w.len()), 3);
         // … and a temporary is used while it is held.
-        let held = |_: &mut Vec<u32>| std::thread::scope(|s| s.spawn(|| table.with(Vec::new, |w| w.len())).join());
+        let held =
+            |_: &mut Vec<u32>| std::thread::scope(|s| s.spawn(|| table.with(Vec::new, |w| w.len())).join());
         assert_eq!(table.with(Vec::new, held).unwrap(), 0);
         let mut total = 0;
         table.for_each(|w| total += w.len());

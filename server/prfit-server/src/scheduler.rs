@@ -149,7 +149,12 @@ impl<P: BatchPort> Batch<P> {
         }
         if self.done < n {
             let (id, d) = (self.header.model_id, self.model.dimension());
-            let k = chunk_len(state.config.chunk_particles, state.threads(), state.registry.cost_ns(id), n - self.done);
+            let k = chunk_len(
+                state.config.chunk_particles,
+                state.threads(),
+                state.registry.cost_ns(id),
+                n - self.done,
+            );
             let inline = runs_inline(state.threads(), state.registry.eval_ns(id), k);
             let (lo, hi) = (self.done, self.done + k);
             let t = Instant::now();
@@ -462,7 +467,12 @@ mod tests {
         assert!(runs_inline(st.threads(), Some(eval_ns), 40), "{eval_ns} ns per null particle");
         let mut second = batch(40, None, None);
         assert_eq!(second.advance(&mut st), Progress::Respond(BatchStatus::Ok), "one inline chunk");
-        for (a, b) in first.port.records.chunks_exact(NULL_RECORD_WIDTH).zip(second.port.records.chunks_exact(NULL_RECORD_WIDTH)) {
+        for (a, b) in first
+            .port
+            .records
+            .chunks_exact(NULL_RECORD_WIDTH)
+            .zip(second.port.records.chunks_exact(NULL_RECORD_WIDTH))
+        {
             for k in (0..NULL_RECORD_WIDTH).filter(|&k| k != RecordLayout::EVAL_US) {
                 assert_eq!(a[k].to_bits(), b[k].to_bits());
             }

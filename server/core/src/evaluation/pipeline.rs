@@ -58,7 +58,12 @@ pub fn evaluate(model: &Model, p: &[f64], ws: &mut Workspace) -> Evaluation {
 /// [`evaluate`], telling `clock` where each stage group begins and when the particle ends
 /// (docs/model.md §5.1; [`GroupClock`]). The same operations as [`evaluate`]: the clock only
 /// observes.
-pub fn evaluate_with(model: &Model, p: &[f64], ws: &mut Workspace, clock: &mut impl GroupClock) -> Evaluation {
+pub fn evaluate_with(
+    model: &Model,
+    p: &[f64],
+    ws: &mut Workspace,
+    clock: &mut impl GroupClock,
+) -> Evaluation {
     let evaluation = run(model, p, ws, clock).0;
     clock.end();
     evaluation
