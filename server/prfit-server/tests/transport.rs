@@ -596,6 +596,67 @@ fn core_model_records_match_in_process() {
     assert!(detail["detail"].is_array());
 }
 
+/// The time per stage group in `stats` (docs/interfaces.md §4): per model, every group present is
+/// non-negative, reached by at most the model's particles, and the groups add up to about the
+/// particles' evaluation time (the per-stage totals of the only model used).
+#[test]
+fn stats_report_the_time_per_stage_group() {
+    use prfit_core::evaluation::Model;
+    use prfit_core::task::Task;
+
+    let (_, _server, mut client) = served("groups", None, Duration::from_secs(120));
+    let h = client.load_model("6-RUS:G6P4", "hrc", Map::new()).unwrap();
+    let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
+    let bounds: Vec<(f64, f64)> = model.layout().parameters().iter().map(|p| (p.lower, p.upper)).collect();
+    let mut x: Vec<f64> = Vec::new();
+    for t in [0.5, 0.3, 0.7, 0.45] {
+        x.extend(bounds.iter().map(|(lo, hi)| lo + t * (hi - lo)));
+    }
+    x.extend(params(20, h.dim, 4).iter().enumerate().map(|(i, v)| {
+        let (lo, hi) = bounds[i % h.dim];
+        lo + 0.5 * (v + 1.0) * (hi - lo)
+    }));
+    let n = x.len() / h.dim;
+    // The first batch builds the workspaces (outside any group); the second is measured.
+    client.evaluate(h.model_id, &x, n).unwrap();
+    client.stats(true).unwrap();
+    client.evaluate(h.model_id, &x, n).unwrap();
+    let stats = client.stats(false).unwrap();
+    let m = stats.models.iter().find(|m| m.model_id == prfit_schema::format_model_id(h.model_id)).unwrap();
+    assert_eq!((m.structure.as_str(), m.particles), ("6-RUS:G6P4", n as u64));
+    let names: Vec<&str> = m.groups.iter().map(|g| g.group.as_str()).collect();
+    assert_eq!(names[..2], ["parameter_checks", "reference_points"], "{m:?}");
+    assert_eq!(m.groups[0].count, n as u64);
+    for g in &m.groups {
+        assert!(g.count <= n as u64 && g.total_us >= 0.0 && g.total_us.is_finite(), "{g:?}");
+    }
+    let stage_us: f64 = stats.stages.iter().map(|s| s.total_us).sum();
+    assert!((m.total_us - stage_us).abs() <= 1e-6 * stage_us, "{} vs {stage_us}", m.total_us);
+    let groups_us: f64 = m.groups.iter().map(|g| g.total_us).sum();
+    assert!(groups_us <= m.total_us && groups_us >= 0.8 * m.total_us, "{groups_us} of {} µs", m.total_us);
+}
+
+/// A cheap batch evaluated on the serving thread (its cost known after the first batch) gives
+/// the records of the pool bit for bit.
+#[test]
+fn cheap_batches_on_the_serving_thread_match_the_pool() {
+    let (_, _server, mut client) = served("inline", None, Duration::from_secs(60));
+    let h = client.load_model("null:17", "hrc", Map::new()).unwrap();
+    let x = params(64, 17, 21);
+    let first = client.evaluate(h.model_id, &x, 64).unwrap();
+    for _ in 0..3 {
+        let again = client.evaluate(h.model_id, &x, 64).unwrap();
+        for (a, b) in again.records.chunks_exact(9).zip(first.records.chunks_exact(9)) {
+            assert_record_bits(a, b, "inline vs pool");
+        }
+    }
+    let mut expected = [0.0; 9];
+    for (row, rec) in x.chunks_exact(17).zip(first.records.chunks_exact(9)) {
+        expected.copy_from_slice(&NullModel::record(row));
+        assert_record_bits(rec, &expected, "null record");
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Event loop: signals, scheduling, chunking, cancellation, per-client limits (README §6)
 // ---------------------------------------------------------------------------------------------
