@@ -148,8 +148,7 @@ pub fn evaluate_parts(parts: &mut [BatchPart<'_>]) -> Result<usize, BatchError> 
     let workers = rayon::current_num_threads().clamp(1, order.len());
     (0..workers).into_par_iter().with_max_len(1).for_each(|_| {
         let mut scratch: Vec<Option<Workspace>> = inputs.iter().map(|_| None).collect();
-        loop {
-            let Some(&(j, i)) = order.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+        while let Some(&(j, i)) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
             let (model, params) = inputs[j];
             let d = model.dimension();
             let ws = scratch[j].get_or_insert_with(|| Workspace::new(model));
