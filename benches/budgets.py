@@ -61,57 +61,20 @@ PERTURBATION = 0.05
 #: (printed by the setup of `cargo bench -p prfit-benches --bench fitness`).
 MODES_ON_TRAJECTORY = {"6-RUS:G8P4": 1, "6-RRRS:G6P4": 1, "6-RURU:G3P3": 1, "6-RRUU:G3P3": 3, "6-RUUR:G7P2": 1}
 
-HRC_TASK_FILE = """\
-[task]
-mounting = "ceiling"
-payload = { mass = 2.0, sphere_radius = 0.06 }
-hrc_force = 140.0
-[reference_points]
-cylinder = { center = [0, 0, 0.85], radius = 0.25, height = 0.35, n_circle = 8, centers = true }
-[trajectory]
-ts = 0.01
-v_max = 1.0
-a_max = 3.0
-jerk_time = 0.01
-poses = { P1 = [-0.15, 0.2, 0.9, 0, 0, 0], P2 = [0.15, 0.2, 0.9, 0, 0, 0], A1 = [0.1, 0, 1, 0, 15, 20],
-          A2 = [0, -0.1, 1, 15, 0, -20], A3 = [-0.1, 0, 1, 0, -15, 20], A4 = [0, 0.1, 1, -15, 0, -20] }
-sequence = ["P1", "A1", "P2", "A2", "P1", "A3", "P2", "A4", "P1"]
-[[installation_space]]
-shape = "cuboid"
-min = [-0.5, -0.5, 0.8]
-max = [0.5, 0.5, 2.1]
-bodies = [1, 2, 3, 4, 5, 6]
-[[installation_space]]
-shape = "cuboid"
-min = [-1.0, -1.0, 2.1]
-max = [1.0, 1.0, 3.1]
-bodies = [0, 1, 2, 3, 4, 5, 6]
-[interaction_space]
-shape = "cuboid"
-min = [-0.55, -0.55, 0.8]
-max = [0.55, 0.55, 2.0]
-[parameters]
-base_position = { optimize = ["z"], min = [0, 0, 2.1], max = [0, 0, 3.1] }
-base_rotation_z = true
-base_radius = [0.10, 1.00]
-platform_radius = [0.05, 0.30]
-[limits]
-condition = { max = 500.0, hard = true }
-position_error = { max = 500e-6, hard = true, encoder_arcsec = 7.0 }
-material_stress = { max = 0.5, hard = true }
-detection_torque = { min = 5.0, hard = false }
-clamping_angle = { min = 30.0, hard = false }
-clamping_distance = { min = 0.03, hard = false }
-actuator_torque = { max = 30.0, hard = false }
-configuration_jump = 1e-10
-[objectives]
-list = ["f1", "f2", "f3", "f4", "f5", "f6"]
-[options]
-assembly = "all"
-design_optimization = true
-collision_diameter = 0.040
-installspace_segment_points = 3
-"""
+HRC_RS = os.path.join(HERE, "..", "server", "core", "src", "task", "hrc.rs")
+
+
+def hrc_task_file(configuration_jump):
+    """The task file equal to the built-in task (`HRC_TASK_TOML` in server/core/src/task/hrc.rs,
+    docs/model.md §4.5) with the limit `configuration_jump` (deg) set."""
+    with open(HRC_RS) as f:
+        text = re.search(r'HRC_TASK_TOML: &str = r#"(.*?)"#;', f.read(), re.S).group(1)
+    if "configuration_jump" in text:
+        raise SystemExit(f"{HRC_RS}: HRC_TASK_TOML sets configuration_jump already")
+    text, n = re.subn(r"(?m)^\[limits\]$", f"[limits]\nconfiguration_jump = {configuration_jump}", text)
+    if n != 1:
+        raise SystemExit(f"{HRC_RS}: HRC_TASK_TOML has no single [limits] table")
+    return text
 
 
 def run(args, **kw):
@@ -239,7 +202,7 @@ def main():
 
     # --- valid particles: full and reference-point part ---------------------------------------
     task_file = tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False)
-    task_file.write(HRC_TASK_FILE)
+    task_file.write(hrc_task_file("1e-10"))
     task_file.close()
     copies = 3
     valid_rows = {}
