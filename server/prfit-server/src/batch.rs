@@ -29,12 +29,17 @@ pub fn run_particle(model: &dyn ServedModel, row: &[f64], out: &mut [f64]) {
 
 /// Evaluates a batch on `pool` (docs/model.md §9.1): `input` is `n × dimension` row-major, `out` is
 /// `n × record_width`; each worker fills disjoint records. Lengths must have been validated.
+///
+/// Every particle is a job of its own (particle costs differ by up to 10⁴×, docs/model.md §10.2):
+/// a worker that finishes early steals the next particle instead of waiting for a sibling's
+/// share of the chunk.
 pub fn run_batch(pool: &rayon::ThreadPool, model: &dyn ServedModel, input: &[f64], out: &mut [f64]) {
     if let Some((d, w)) = shape(model) {
         pool.install(|| {
             input
                 .par_chunks_exact(d)
                 .zip(out.par_chunks_exact_mut(w))
+                .with_max_len(1)
                 .for_each(|(row, rec)| run_particle(model, row, rec));
         });
     }

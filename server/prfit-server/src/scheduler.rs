@@ -31,13 +31,19 @@ use crate::stats::ServerStats;
 /// batch of another client waits at most this long per queued client.
 pub const AUTO_CHUNK_TARGET: Duration = Duration::from_millis(5);
 
-/// Particles per automatic chunk while a model's cost is still unknown (times the pool size).
-const PROBE_PARTICLES_PER_THREAD: usize = 4;
+/// Particles per automatic chunk while a model's cost is still unknown (times the pool size), and
+/// the least an automatic chunk holds per thread on a pool of several: a chunk ends when its
+/// slowest particle does, so with one particle per thread a pool of two idles for the difference
+/// of two particles' costs (up to 10⁴×, docs/model.md §10.2) after every chunk; with four per
+/// thread, taken one at a time ([`crate::batch::run_batch`]) and clients that send the expensive
+/// particles first, the idle tail is about one cheap particle.
+const MIN_PARTICLES_PER_THREAD: usize = 4;
 
 /// Particles in the next chunk of a batch with `remaining` particles left: `configured`
 /// (`chunk_particles`) if nonzero, else about [`AUTO_CHUNK_TARGET`] at the measured `cost_ns` per
-/// particle (a small probe of 4 particles per thread while unknown), rounded up to a multiple of
-/// `threads`. Always in `1..=remaining` (for `remaining ≥ 1`).
+/// particle and at least [`MIN_PARTICLES_PER_THREAD`] per thread with a pool of several (the
+/// probe while the cost is unknown), rounded up to a multiple of `threads`. Always in
+/// `1..=remaining` (for `remaining ≥ 1`).
 pub fn chunk_len(configured: usize, threads: usize, cost_ns: Option<f64>, remaining: usize) -> usize {
     let threads = threads.max(1);
     let n = if configured > 0 {
@@ -46,9 +52,10 @@ pub fn chunk_len(configured: usize, threads: usize, cost_ns: Option<f64>, remain
         let auto = match cost_ns {
             Some(ns) if ns > 0.0 => (AUTO_CHUNK_TARGET.as_nanos() as f64 / ns).min(u32::MAX as f64) as usize,
             Some(_) => usize::MAX,
-            None => PROBE_PARTICLES_PER_THREAD * threads,
+            None => MIN_PARTICLES_PER_THREAD * threads,
         };
-        auto.max(1).div_ceil(threads).saturating_mul(threads)
+        let least = if threads > 1 { MIN_PARTICLES_PER_THREAD * threads } else { 1 };
+        auto.max(least).div_ceil(threads).saturating_mul(threads)
     };
     n.clamp(1, remaining.max(1))
 }
@@ -487,8 +494,11 @@ mod tests {
         assert_eq!(chunk_len(7, 2, None, 100), 7);
         assert_eq!(chunk_len(7, 2, None, 3), 3);
         assert_eq!(chunk_len(0, 2, None, 100), 8, "probe: 4 per thread");
-        assert_eq!(chunk_len(0, 2, Some(1e6), 100), 6, "5 ms at 1 ms/particle, multiple of 2 threads");
-        assert_eq!(chunk_len(0, 4, Some(1e9), 100), 4, "at least one particle per thread");
+        assert_eq!(chunk_len(0, 2, Some(1e5), 100), 50, "5 ms at 0.1 ms/particle");
+        assert_eq!(chunk_len(0, 2, Some(3.5e5), 100), 14, "5 ms at 0.35 ms/particle, multiple of 2 threads");
+        assert_eq!(chunk_len(0, 2, Some(1e6), 100), 8, "at least 4 particles per thread");
+        assert_eq!(chunk_len(0, 4, Some(1e9), 100), 16, "at least 4 particles per thread");
+        assert_eq!(chunk_len(0, 1, Some(1e9), 100), 1, "one thread: no minimum");
         assert_eq!(chunk_len(0, 2, Some(50.0), 64), 64);
         assert_eq!(chunk_len(0, 2, Some(0.0), 64), 64);
         assert_eq!(chunk_len(0, 2, Some(50.0), 0), 1);

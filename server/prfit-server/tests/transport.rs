@@ -812,7 +812,7 @@ fn small_batch_is_not_stuck_behind_a_large_one() {
 #[test]
 fn deadline_during_compute_cancels_with_the_finished_prefix() {
     let (svc, _server, mut client) = served("cancel", None, Duration::from_secs(30));
-    // 200 particles × 20 ms on 2 threads: 2 s in all, automatic chunks of 8 (probe), then 2.
+    // 200 particles × 20 ms on 2 threads: 2 s in all, in automatic chunks of 8 (4 per thread).
     let h = client.load_model("null:3", "hrc", sleep_opts(20_000)).unwrap();
     let x = params(200, 3, 7);
     let deadline = prfit_server::protocol::unix_now_ns() + 300_000_000;
@@ -831,7 +831,7 @@ fn deadline_during_compute_cancels_with_the_finished_prefix() {
 #[test]
 fn batch_of_a_disconnected_client_is_dropped() {
     let (_, _server, mut client) = served("disconnect", None, Duration::from_secs(30));
-    // 200 particles × 20 ms on 2 threads: 2 s in all, in automatic chunks of 2 after the probe.
+    // 200 particles × 20 ms on 2 threads: 2 s in all, in automatic chunks of 8 (4 per thread).
     let h = client.load_model("null:3", "hrc", sleep_opts(20_000)).unwrap();
     client.set_deadline(Duration::from_millis(300));
     // No deadline in the header: only the disconnect (the client gives up) stops the batch.
