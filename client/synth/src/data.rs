@@ -3,6 +3,7 @@
 
 use prfit_core::evaluation::Stage;
 use prfit_core::pareto;
+use prfit_core::task::{Constraint, Objective};
 use serde::{Deserialize, Serialize};
 
 /// One entry of the normalized parameter vector (docs/model.md §1.7), as `prfit layout` names it.
@@ -40,6 +41,15 @@ pub struct ConstraintMeta {
     pub limit: Option<f64>,
     /// Unit of the limit.
     pub unit: String,
+}
+
+impl ConstraintMeta {
+    /// The objective this constraint limits and whether the limit is a lower one
+    /// (docs/model.md §5.4); `None` for the other constraints and unknown names.
+    pub fn bound_objective(&self) -> Option<(Objective, bool)> {
+        let constraint = Constraint::ALL.into_iter().find(|k| k.name() == self.name)?;
+        Some((limited_objective(constraint)?, constraint.is_lower_limit()))
+    }
 }
 
 /// One evaluated particle.
@@ -117,6 +127,38 @@ impl StructureRun {
     /// Selected normalized objectives of particle `i` (the MOPSO's objective space).
     pub fn selected_norm(&self, i: usize) -> Vec<f64> {
         self.selected.iter().map(|&k| self.particles[i].norm[k]).collect()
+    }
+
+    /// Index of the reported objective `name` in [`StructureRun::objectives`].
+    pub fn objective_index(&self, name: &str) -> Option<usize> {
+        self.objectives.iter().position(|o| o.name == name)
+    }
+
+    /// The soft limit of the task on the objective `name`, if the task sets one with a single
+    /// threshold (from the constraint metadata, docs/model.md §5.4).
+    pub fn soft_limit(&self, name: &str) -> Option<SoftLimit> {
+        self.constraints.iter().filter(|c| !c.hard).find_map(|c| {
+            let (objective, lower) = c.bound_objective()?;
+            let limit = c.limit.filter(|v| v.is_finite())?;
+            (objective.name() == name).then_some(SoftLimit { limit, lower })
+        })
+    }
+
+    /// Rated power of particle `i`: f5·f6 (W, docs/model.md §5.8), `None` without both values.
+    pub fn rated_power_w(&self, i: usize) -> Option<f64> {
+        let phys = |name| self.objective_index(name).and_then(|k| self.particles[i].phys.get(k).copied());
+        let p = phys("f5")? * phys("f6")?;
+        p.is_finite().then_some(p)
+    }
+
+    /// Particles per stage, in stage-code order (= band order, docs/model.md §5.2), stages that
+    /// occur only.
+    pub fn stage_counts(&self) -> Vec<(Stage, usize)> {
+        let mut counts = [0usize; Stage::ALL.len()];
+        for p in &self.particles {
+            counts[usize::from(p.stage.code())] += 1;
+        }
+        Stage::ALL.iter().zip(counts).filter(|&(_, n)| n > 0).map(|(&s, n)| (s, n)).collect()
     }
 
     /// Number of valid particles.
@@ -227,54 +269,155 @@ fn unique_front(points: &[Vec<f64>]) -> Vec<usize> {
     front
 }
 
-/// A design picked from the combined Pareto set for the radar charts and robot sketches
-/// (the paper's Fig. 6/7).
+/// The objectives whose best design of each leg chain is selected, if optimized (paper §5).
+pub const BEST_OF: [&str; 3] = ["f1", "f3", "f4"];
+
+/// The objectives of the compromise (paper §5: clamping distance and effective mass).
+pub const COMPROMISE_OF: [&str; 2] = ["f3", "f4"];
+
+/// A design selected for the radar charts, robot sketches and `summary.json` (the paper's
+/// Fig. 5–7; docs/interfaces.md §5 “Selected designs”).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SelectedDesign {
-    /// File-name label: `compromise`, `best_f1`, `best_f3`, `best_f4`.
+    /// File-name label `<kind>_<chain>`, e.g. `compromise_6-RUS`, `best_f3_6-RUS` (ASCII letters,
+    /// digits, `-` and `_`).
     pub label: String,
-    /// Human-readable title.
+    /// What the design is best in: `compromise`, `best_f1`, `best_f3` or `best_f4`.
+    pub kind: String,
+    /// Leg chain, e.g. `6-RUS`.
+    pub chain: String,
+    /// Human-readable title, e.g. `Compromise of 6-RUS`.
     pub title: String,
     /// `(structure index, particle index)` into [`SynthResult::structures`].
     pub member: (usize, usize),
 }
 
-/// Picks the designs of the paper's Fig. 6/7 from the combined Pareto set: the compromise (the
-/// member nearest to the ideal point after scaling every selected objective to [0, 1] over the
-/// set) and the best member in f1, f3 and f4 (those that are selected). Empty if no valid design.
+/// The objectives the compromise weighs (names, in [`COMPROMISE_OF`] order): those of f3 and f4
+/// that the swarms optimize; if neither is, every optimized objective (equal weights alike).
+pub fn compromise_objectives(result: &SynthResult) -> Vec<String> {
+    let selected: Vec<String> = result.settings.objectives.clone();
+    let paper: Vec<String> =
+        COMPROMISE_OF.iter().filter(|n| selected.iter().any(|s| s == *n)).map(|n| (*n).to_owned()).collect();
+    if paper.is_empty() { selected } else { paper }
+}
+
+/// Selects the designs of the paper's §5 (docs/interfaces.md §5, docs/model.md §5.8), per leg
+/// chain in the order the chains first appear in the run:
+///
+/// * `compromise_<chain>`: the member of the chain's Pareto set (the valid particles of the
+///   chain's structures that are non-dominated in the optimized normalized objectives) with the
+///   smallest equally weighted sum of the [`compromise_objectives`], each scaled to [0, 1] by its
+///   range over the combined Pareto set (an objective without range adds 0);
+/// * `best_<f>_<chain>` for f1, f3, f4 that are optimized: the member with the smallest
+///   normalized value of f (ties: the smaller compromise sum).
+///
+/// Remaining ties go to the first member (run order of the structures, then evaluation order).
+/// Chains without valid designs get none; no valid design at all gives an empty list.
 pub fn select_designs(result: &SynthResult) -> Vec<SelectedDesign> {
-    let members = &result.combined_pareto;
-    let Some(&first) = members.first() else { return Vec::new() };
-    let points: Vec<Vec<f64>> = members.iter().map(|&(s, i)| result.structures[s].selected_norm(i)).collect();
-    let m = points[0].len();
-    let (mut lo, mut hi) = (vec![f64::INFINITY; m], vec![f64::NEG_INFINITY; m]);
-    for p in &points {
-        for k in 0..m {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
+    let norm = |(s, i): (usize, usize), name: &str| -> f64 {
+        let run = &result.structures[s];
+        run.objective_index(name).map_or(f64::NAN, |k| run.particles[i].norm[k])
+    };
+    let weighed = compromise_objectives(result);
+    let scales: Vec<(f64, f64)> = weighed
+        .iter()
+        .map(|name| {
+            result
+                .combined_pareto
+                .iter()
+                .map(|&m| norm(m, name))
+                .filter(|v| v.is_finite())
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+        })
+        .collect();
+    let compromise_sum = |m: (usize, usize)| -> f64 {
+        weighed
+            .iter()
+            .zip(&scales)
+            .map(|(name, &(lo, hi))| if hi > lo { (norm(m, name) - lo) / (hi - lo) } else { 0.0 })
+            .sum()
+    };
+    let best = |front: &[(usize, usize)], key: &dyn Fn((usize, usize)) -> (f64, f64)| -> (usize, usize) {
+        let mut chosen = front[0];
+        for &m in &front[1..] {
+            let (a, b) = (key(m), key(chosen));
+            if a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)).is_lt() {
+                chosen = m;
+            }
+        }
+        chosen
+    };
+    let mut designs = Vec::new();
+    for chain in chains(result) {
+        let front = chain_front(result, &chain);
+        if front.is_empty() {
+            continue;
+        }
+        let mut push = |kind: String, title: String, member| {
+            designs.push(SelectedDesign {
+                label: format!("{kind}_{chain}"),
+                kind,
+                chain: chain.clone(),
+                title: format!("{title} of {chain}"),
+                member,
+            });
+        };
+        push("compromise".to_owned(), "Compromise".to_owned(), best(&front, &|m| (compromise_sum(m), 0.0)));
+        for name in BEST_OF.iter().filter(|n| result.settings.objectives.iter().any(|s| s == *n)) {
+            let member = best(&front, &|m| (norm(m, name), compromise_sum(m)));
+            push(format!("best_{name}"), format!("Best {name}"), member);
         }
     }
-    let distance = |p: &Vec<f64>| -> f64 {
-        (0..m).map(|k| if hi[k] > lo[k] { ((p[k] - lo[k]) / (hi[k] - lo[k])).powi(2) } else { 0.0 }).sum()
-    };
-    let argmin = |key: &dyn Fn(usize) -> f64| -> usize {
-        (0..points.len()).fold(0, |b, k| if key(k) < key(b) { k } else { b })
-    };
-    let mut designs = vec![SelectedDesign {
-        label: "compromise".to_owned(),
-        title: "Compromise (nearest to the ideal point)".to_owned(),
-        member: members[argmin(&|k| distance(&points[k]))],
-    }];
-    let run = &result.structures[first.0];
-    for name in ["f1", "f3", "f4"] {
-        let Some(j) = run.selected.iter().position(|&k| run.objectives[k].name == name) else { continue };
-        designs.push(SelectedDesign {
-            label: format!("best_{name}"),
-            title: format!("Best {name}"),
-            member: members[argmin(&|k| points[k][j])],
-        });
-    }
     designs
+}
+
+/// The leg chains of the run, in order of first appearance.
+fn chains(result: &SynthResult) -> Vec<String> {
+    let mut chains: Vec<String> = Vec::new();
+    for run in &result.structures {
+        if !chains.contains(&run.chain) {
+            chains.push(run.chain.clone());
+        }
+    }
+    chains
+}
+
+/// The Pareto set of leg chain `chain`: the members of its structures' Pareto sets that no other
+/// member dominates in the optimized normalized objectives (identical points once, the first).
+fn chain_front(result: &SynthResult, chain: &str) -> Vec<(usize, usize)> {
+    let mut members = Vec::new();
+    let mut points = Vec::new();
+    for (s, run) in result.structures.iter().enumerate().filter(|(_, r)| r.chain == chain) {
+        for &i in &run.pareto {
+            members.push((s, i));
+            points.push(run.selected_norm(i));
+        }
+    }
+    unique_front(&points).into_iter().map(|k| members[k]).collect()
+}
+
+/// A soft limit of a task on one objective (docs/model.md §4.3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SoftLimit {
+    /// The threshold on the physical value (SI units of the objective).
+    pub limit: f64,
+    /// `true` for a lower limit (the value must stay above), `false` for an upper limit.
+    pub lower: bool,
+}
+
+/// The objective a limit constraint bounds (docs/model.md §5.4), `None` for the constraints on
+/// other quantities (joints, collisions, spaces, the hierarchy).
+fn limited_objective(constraint: Constraint) -> Option<Objective> {
+    Some(match constraint {
+        Constraint::DetectionTorque => Objective::F1,
+        Constraint::ClampingAngle => Objective::F2,
+        Constraint::ClampingDistance => Objective::F3,
+        Constraint::ActuatorTorque => Objective::F5,
+        Constraint::Condition => Objective::Condition,
+        Constraint::PositionError => Objective::PositionError,
+        Constraint::MaterialStress => Objective::MaterialStress,
+        _ => return None,
+    })
 }
 
 /// One figure written by [`crate::figures`]: `figures/<stem>.svg` and `figures/<stem>.png`.
@@ -452,10 +595,171 @@ pub(crate) mod tests {
         assert_eq!(r.combined_pareto, vec![(0, 0), (0, 2), (1, 0)]);
         let designs = select_designs(&r);
         let labels: Vec<&str> = designs.iter().map(|d| d.label.as_str()).collect();
-        assert_eq!(labels, ["compromise", "best_f1", "best_f3", "best_f4"]);
-        assert_eq!(designs[1].member, (1, 0));
-        assert_eq!(designs[2].member, (0, 2));
-        assert_eq!(designs[3].member, (0, 2));
+        assert_eq!(
+            labels,
+            [
+                "compromise_6-RUS",
+                "best_f1_6-RUS",
+                "best_f3_6-RUS",
+                "best_f4_6-RUS",
+                "compromise_6-RRRS",
+                "best_f1_6-RRRS",
+                "best_f3_6-RRRS",
+                "best_f4_6-RRRS"
+            ]
+        );
+        // Scales over the combined set: f3 100..500, f4 250..500. 6-RUS: (0, 0) sums
+        // 0.25 + 0.2, (0, 2) sums 0 + 0; 6-RRRS: (1, 0) sums 1 + 1, (1, 1) (outside the combined
+        // set, but in the chain's Pareto set) 0.275 + 0.24.
+        let members: Vec<(usize, usize)> = designs.iter().map(|d| d.member).collect();
+        assert_eq!(members, [(0, 2), (0, 0), (0, 2), (0, 2), (1, 1), (1, 0), (1, 1), (1, 1)]);
+        assert_eq!((designs[0].kind.as_str(), designs[0].chain.as_str()), ("compromise", "6-RUS"));
+        assert_eq!(designs[5].title, "Best f1 of 6-RRRS");
+        assert_eq!(compromise_objectives(&r), ["f3", "f4"]);
+        assert!(labels.iter().all(|l| l.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')));
+    }
+
+    /// A result with one structure per `(name, chain, points)` (normalized f1, f3, f4 of valid
+    /// particles), all three objectives optimized.
+    fn constructed(structures: &[(&str, &str, &[[f64; 3]])]) -> SynthResult {
+        let mut r = sample_result();
+        let template = r.structures[0].clone();
+        r.structures = structures
+            .iter()
+            .map(|&(name, chain, points)| {
+                let mut run = template.clone();
+                run.name = name.into();
+                run.chain = chain.into();
+                run.particles = points
+                    .iter()
+                    .map(|v| {
+                        let mut p = template.particles[0].clone();
+                        p.norm = v.to_vec();
+                        p.phys = v.iter().map(|x| x / 100.0).collect();
+                        p
+                    })
+                    .collect();
+                run
+            })
+            .collect();
+        r.settings.structures = structures.iter().map(|s| s.0.to_owned()).collect();
+        r.update_pareto();
+        r
+    }
+
+    #[test]
+    fn chain_front_spans_the_chains_structures() {
+        // Two 6-RUS structures: (0, 0) is dominated by (1, 0) of the other coupling variant and
+        // so cannot be selected; 6-RRUU has one design, selected for everything.
+        let r = constructed(&[
+            ("6-RUS:G6P4", "6-RUS", &[[100.0, 50.0, 500.0], [300.0, 90.0, 200.0]]),
+            ("6-RUS:G8P4", "6-RUS", &[[90.0, 40.0, 450.0]]),
+            ("6-RRUU:G3P3", "6-RRUU", &[[500.0, 60.0, 300.0]]),
+        ]);
+        let designs = select_designs(&r);
+        let of = |label: &str| designs.iter().find(|d| d.label == label).map(|d| d.member);
+        // Combined scales: f3 40..90, f4 200..450. 6-RUS members: (0, 1) sums 1 + 0 = 1,
+        // (1, 0) sums 0 + 1 = 1: a tie, the first member in run order wins.
+        assert_eq!(of("compromise_6-RUS"), Some((0, 1)));
+        assert_eq!(of("best_f1_6-RUS"), Some((1, 0)));
+        assert_eq!(of("best_f3_6-RUS"), Some((1, 0)));
+        assert_eq!(of("best_f4_6-RUS"), Some((0, 1)));
+        for kind in ["compromise", "best_f1", "best_f3", "best_f4"] {
+            assert_eq!(of(&format!("{kind}_6-RRUU")), Some((2, 0)), "{kind}");
+        }
+        assert!(designs.iter().all(|d| d.member != (0, 0)));
+    }
+
+    #[test]
+    fn compromise_minimizes_the_equally_weighted_scaled_sum() {
+        // f3 spans 0..100 and f4 0..700 over the combined set. (0, 1) at (30, 300) sums
+        // 0.3 + 3/7 and beats the extremes (0, 700) and (100, 0) with 1 each — although (100, 0)
+        // has the smallest unscaled sum f3 + f4.
+        let r = constructed(&[(
+            "6-RUS:G6P4",
+            "6-RUS",
+            &[[1.0, 0.0, 700.0], [2.0, 30.0, 300.0], [3.0, 100.0, 0.0]],
+        )]);
+        let designs = select_designs(&r);
+        assert_eq!(designs[0].member, (0, 1));
+        // Ties in f1: the smaller compromise sum decides the best f1.
+        let r = constructed(&[(
+            "6-RUS:G6P4",
+            "6-RUS",
+            &[[0.0, 0.0, 700.0], [0.0, 30.0, 300.0], [1.0, 100.0, 0.0]],
+        )]);
+        let designs = select_designs(&r);
+        // (0, 0) and (0, 1) tie in f1 = 0; (0, 0) dominates nothing: both are members.
+        assert_eq!(designs[1].label, "best_f1_6-RUS");
+        assert_eq!(designs[1].member, (0, 1));
+    }
+
+    #[test]
+    fn without_f3_or_f4_the_compromise_weighs_what_is_optimized() {
+        let mut r = constructed(&[(
+            "6-RUS:G6P4",
+            "6-RUS",
+            &[[0.0, 0.0, 900.0], [500.0, 50.0, 100.0], [1000.0, 60.0, 0.0]],
+        )]);
+        // Only f1 and f4 optimized: the compromise weighs f4 alone, best designs in f1 and f4.
+        r.settings.objectives = vec!["f1".into(), "f4".into()];
+        for run in &mut r.structures {
+            run.selected = vec![0, 2];
+        }
+        r.update_pareto();
+        assert_eq!(compromise_objectives(&r), ["f4"]);
+        let designs = select_designs(&r);
+        let labels: Vec<&str> = designs.iter().map(|d| d.label.as_str()).collect();
+        assert_eq!(labels, ["compromise_6-RUS", "best_f1_6-RUS", "best_f4_6-RUS"]);
+        assert_eq!(designs[0].member, (0, 2));
+        // Neither f3 nor f4: every optimized objective, here f1 alone.
+        r.settings.objectives = vec!["f1".into()];
+        for run in &mut r.structures {
+            run.selected = vec![0];
+        }
+        r.update_pareto();
+        assert_eq!(compromise_objectives(&r), ["f1"]);
+        let designs = select_designs(&r);
+        assert_eq!(
+            designs.iter().map(|d| d.label.as_str()).collect::<Vec<_>>(),
+            ["compromise_6-RUS", "best_f1_6-RUS"]
+        );
+        assert_eq!(designs[0].member, (0, 0));
+    }
+
+    #[test]
+    fn soft_limits_and_rated_power_from_the_metadata() {
+        let mut r = sample_result();
+        let run = &mut r.structures[0];
+        assert_eq!(run.soft_limit("f1"), None, "`f1_soft` is no task constraint");
+        run.constraints.push(ConstraintMeta {
+            name: "clamping_distance".into(),
+            hard: false,
+            limit: Some(0.03),
+            unit: "m".into(),
+        });
+        run.constraints.push(ConstraintMeta {
+            name: "actuator_torque".into(),
+            hard: true,
+            limit: Some(30.0),
+            unit: "Nm".into(),
+        });
+        assert_eq!(run.soft_limit("f3"), Some(SoftLimit { limit: 0.03, lower: true }));
+        assert_eq!(run.soft_limit("f5"), None, "hard limits are not soft");
+        assert_eq!(run.rated_power_w(0), None, "no f5 and f6 reported");
+        for (name, unit) in [("f5", "Nm"), ("f6", "rad/s")] {
+            run.objectives.push(ObjectiveMeta { name: name.into(), unit: unit.into(), maximize: false });
+        }
+        run.particles[0].phys.extend([20.0, 2.5]);
+        assert_eq!(run.rated_power_w(0), Some(50.0));
+        assert_eq!(run.objective_index("f6"), Some(4));
+    }
+
+    #[test]
+    fn stage_counts_in_band_order() {
+        let r = sample_result();
+        let counts = r.structures[0].stage_counts();
+        assert_eq!(counts, [(Stage::Valid, 3), (Stage::RefIkFailed, 1)]);
     }
 
     #[test]

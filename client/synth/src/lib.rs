@@ -5,12 +5,14 @@
 //! positions of an iteration as one batch through a [`prfit_client::BatchEvaluator`] (the server
 //! over shared memory, or in-process), and collects a [`data::SynthResult`]; [`checkpoint`] persists it between
 //! iterations; then [`figures`] draws the diagrams and [`artifacts`] writes the results folder
-//! and the report.
+//! and the report, both from the same [`data::select_designs`] and [`convergence`] data.
 
 pub mod artifacts;
 pub mod checkpoint;
+pub mod convergence;
 pub mod data;
 pub mod figures;
 mod markup;
 pub mod mopso;
 pub mod run;
+mod units;

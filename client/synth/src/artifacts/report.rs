@@ -6,9 +6,11 @@ use std::fmt::Write as _;
 
 use prfit_core::task::Objective;
 
-use super::summary::{Best, best_values, stage_histogram};
-use crate::data::{Figure, ObjectiveMeta, SelectedDesign, StructureRun, SynthResult};
+use super::summary::{Best, best_values};
+use crate::convergence::{self, convergence, describe};
+use crate::data::{Figure, ObjectiveMeta, SelectedDesign, StructureRun, SynthResult, compromise_objectives};
 use crate::markup::escape;
+use crate::units::{ObjectiveDisplay, display_unit};
 
 const STYLE: &str = "body{font-family:system-ui,sans-serif;margin:2em auto;max-width:75em;color:#222;\
 line-height:1.4}h1,h2,h3{color:#134}table{border-collapse:collapse;margin:.5em 0 1.5em}\
@@ -52,7 +54,7 @@ pub(super) fn render(result: &SynthResult, designs: &[SelectedDesign], figures: 
     h.push_str(STYLE);
     h.push_str("</style>\n</head>\n<body>\n<h1>Combined structural and dimensional synthesis</h1>\n");
     settings_section(&mut h, result);
-    structures_section(&mut h, result);
+    structures_section(&mut h, result, figures);
     ranking_section(&mut h, result, &criteria, &bests);
     designs_section(&mut h, result, designs, &metas);
     figures_section(&mut h, figures);
@@ -85,9 +87,20 @@ fn criteria<'a>(result: &SynthResult, metas: &[&'a ObjectiveMeta]) -> Vec<&'a Ob
     if chosen.is_empty() { metas.to_vec() } else { chosen }
 }
 
-/// `name [unit]` column heading.
+/// `name [unit]` column heading in the display unit (`crate::units`; `–` = dimensionless).
 fn heading(m: &ObjectiveMeta) -> String {
-    format!("{} [{}]", escape(&m.name), escape(&m.unit))
+    format!("{} [{}]", escape(&m.name), escape(unit_of(m)))
+}
+
+/// The display unit of an objective, `–` if dimensionless.
+fn unit_of(m: &ObjectiveMeta) -> &'static str {
+    let unit = ObjectiveDisplay::new(m).unit;
+    if unit.is_empty() { "–" } else { unit }
+}
+
+/// A physical value (SI) of objective `m` in its display unit.
+fn shown(m: &ObjectiveMeta, phys: Option<f64>) -> Option<f64> {
+    phys.map(|v| ObjectiveDisplay::new(m).value(v))
 }
 
 /// The best value of objective `name` of structure `s`.
@@ -129,21 +142,24 @@ fn settings_section(h: &mut String, r: &SynthResult) {
     h.push_str("</table>\n");
 }
 
-fn structures_section(h: &mut String, r: &SynthResult) {
+fn structures_section(h: &mut String, r: &SynthResult, figures: &[Figure]) {
     h.push_str(
         "<h2>Structures</h2>\n<table>\n<tr><th class=\"l\">Structure</th><th class=\"l\">Catalog name</th>",
     );
     h.push_str(
         "<th class=\"l\">Chain</th><th>Evaluations</th><th>Valid</th><th>Pareto</th><th>Iterations</th>",
     );
-    h.push_str("<th>Wall time [s]</th><th class=\"l\">Stages</th></tr>\n");
+    h.push_str("<th>Wall time [s]</th><th class=\"l\">f3–f4 front</th></tr>\n");
+    let mut moving = Vec::new();
     for run in &r.structures {
-        let stages: Vec<String> =
-            stage_histogram(run).iter().map(|(s, n)| format!("{} {n}", s.name())).collect();
+        let trend = convergence(run).trend;
+        if trend.is_some_and(|t| t.moving) {
+            moving.push(run.name.as_str());
+        }
         let _ = writeln!(
             h,
             "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td>\
-             <td>{}</td><td>{}</td><td>{}</td><td class=\"l\"><small>{}</small></td></tr>",
+             <td>{}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>",
             escape(&run.name),
             escape(&run.catalog_name),
             escape(&run.chain),
@@ -152,10 +168,42 @@ fn structures_section(h: &mut String, r: &SynthResult) {
             run.pareto.len(),
             run.iterations,
             escape(&num(Some(run.wall_s))),
-            escape(&stages.join(", ")),
+            escape(&describe(trend.as_ref())),
         );
     }
     h.push_str("</table>\n");
+    let _ = writeln!(
+        h,
+        "<p>The f3–f4 front of a structure is still moving when the hypervolume of its valid designs in \
+         normalized f3 and f4 (reference point (f3, f4) = ({}, {})) grew by more than {} % over the last \
+         {} % of the iterations.</p>",
+        convergence::REFERENCE[0],
+        convergence::REFERENCE[1],
+        100.0 * convergence::MOVING_THRESHOLD,
+        100.0 * convergence::WINDOW_FRACTION
+    );
+    if moving.is_empty() {
+        h.push_str("<p>No front is still moving.</p>\n");
+    } else {
+        let _ = writeln!(
+            h,
+            "<p><strong>Still moving:</strong> {} — more iterations would likely improve {}.</p>",
+            escape(&moving.join(", ")),
+            if moving.len() == 1 { "this front" } else { "these fronts" }
+        );
+    }
+    let refs: Vec<String> = ["convergence", "stage_mix"]
+        .iter()
+        .filter_map(|stem| figures.iter().find(|f| f.stem == *stem))
+        .map(|f| format!("<a href=\"figures/{}.svg\">{}</a>", escape(&f.stem), escape(&f.title)))
+        .collect();
+    if !refs.is_empty() {
+        let _ = writeln!(
+            h,
+            "<p>Per iteration and per stage (where the particles fail): {}.</p>",
+            refs.join("; ")
+        );
+    }
 }
 
 fn ranking_section(h: &mut String, r: &SynthResult, criteria: &[&ObjectiveMeta], bests: &[Vec<Best>]) {
@@ -183,7 +231,7 @@ fn ranking_section(h: &mut String, r: &SynthResult, criteria: &[&ObjectiveMeta],
             "<h3>{} ({} [{}], {dir})</h3>",
             escape(&c.name),
             escape(title_of(&c.name)),
-            escape(&c.unit)
+            escape(unit_of(c))
         );
         h.push_str("<table>\n<tr><th>Rank</th><th class=\"l\">Structure</th>");
         for m in criteria {
@@ -201,7 +249,7 @@ fn ranking_section(h: &mut String, r: &SynthResult, criteria: &[&ObjectiveMeta],
             for m in criteria {
                 let b = best_of(run, &bests[s], &m.name);
                 let key = if m.name == c.name { " class=\"key\"" } else { "" };
-                let _ = write!(h, "<td{key}>{}</td>", value_cell(b.phys, b.norm));
+                let _ = write!(h, "<td{key}>{}</td>", value_cell(shown(m, b.phys), b.norm));
             }
             let _ = writeln!(
                 h,
@@ -221,13 +269,21 @@ fn designs_section(h: &mut String, r: &SynthResult, designs: &[SelectedDesign], 
         h.push_str("<p>No valid design was found.</p>\n");
         return;
     }
-    h.push_str("<p>Picked from the combined Pareto set: the compromise is the member nearest to the ideal point \
-                after scaling every optimized objective to [0, 1] over the set. Physical values, normalized \
-                below.</p>\n<table>\n<tr><th class=\"l\">Design</th><th class=\"l\">Structure</th><th>Iteration</th>");
+    let weighed = compromise_objectives(r).join(" and ");
+    let _ = write!(
+        h,
+        "<p>Per leg chain, as the paper's §5, from the chain's Pareto set (the valid designs of its \
+         structures that no other of them dominates in the optimized objectives): the compromise \
+         <code>compromise_&lt;chain&gt;</code> has the smallest equally weighted sum of {} (each scaled to \
+         [0, 1] over the combined Pareto set); <code>best_&lt;f&gt;_&lt;chain&gt;</code> is the best in f \
+         (f1, f3, f4 as far as optimized). Physical values, normalized below; rated power = f5·f6.</p>\n\
+         <table>\n<tr><th class=\"l\">Design</th><th class=\"l\">Structure</th><th>Iteration</th>",
+        escape(&weighed)
+    );
     for m in metas {
         let _ = write!(h, "<th>{}</th>", heading(m));
     }
-    h.push_str("<th>Soft limits</th></tr>\n");
+    h.push_str("<th>Rated power [W]</th><th>Soft limits</th></tr>\n");
     for d in designs {
         let run = &r.structures[d.member.0];
         let p = &run.particles[d.member.1];
@@ -242,10 +298,11 @@ fn designs_section(h: &mut String, r: &SynthResult, designs: &[SelectedDesign], 
         for m in metas {
             let k = run.objectives.iter().position(|o| o.name == m.name);
             let at = |v: &[f64]| k.and_then(|k| v.get(k)).copied().filter(|x| !x.is_nan());
-            let _ = write!(h, "<td>{}</td>", value_cell(at(&p.phys), at(&p.norm)));
+            let _ = write!(h, "<td>{}</td>", value_cell(shown(m, at(&p.phys)), at(&p.norm)));
         }
         let soft = if p.soft_ok(&run.constraints) { "met" } else { "violated" };
-        let _ = writeln!(h, "<td>{soft}</td></tr>");
+        let power = num(run.rated_power_w(d.member.1));
+        let _ = writeln!(h, "<td>{}</td><td>{soft}</td></tr>", escape(&power));
     }
     h.push_str("</table>\n");
 }
@@ -274,9 +331,11 @@ fn title_of(name: &str) -> &'static str {
 
 fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta]) {
     h.push_str(
-        "<h2>Objectives</h2>\n<p>Every objective has a physical value (SI units) and a normalized value \
-                in [0, 1000) that the swarms minimize; the Pareto sets compare the normalized values of the \
-                optimized objectives of valid designs.</p>\n<dl>\n",
+        "<h2>Objectives</h2>\n<p>Every objective has a physical value and a normalized value in [0, 1000) \
+                that the swarms minimize; the Pareto sets compare the normalized values of the optimized \
+                objectives of valid designs. Tables and figures of this report show one unit per quantity \
+                (lengths in mm, angles in deg, torques in Nm, masses in kg, speeds in rad/s, power in W); \
+                <code>summary.json</code>, the CSV and Parquet files keep SI units.</p>\n<dl>\n",
     );
     // f1..f6 always, the reference objectives if reported.
     for o in Objective::ALL {
@@ -284,20 +343,20 @@ fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta])
         if meta.is_none() && !o.is_paper_objective() {
             continue;
         }
-        let unit = meta.map_or_else(|| o.unit().to_owned(), |m| m.unit.clone());
+        let own = ObjectiveMeta { name: o.name().to_owned(), unit: o.unit().to_owned(), maximize: false };
         let text = o.text();
         let _ = writeln!(
             h,
             "<dt>{} — {} [{}]</dt><dd>{}</dd>",
             escape(o.name()),
             escape(text.title),
-            escape(&unit),
+            escape(unit_of(meta.copied().unwrap_or(&own))),
             escape(&text.explanation())
         );
     }
     for m in metas.iter().filter(|m| title_of(&m.name).is_empty()) {
         let dir = if m.maximize { "larger" } else { "smaller" };
-        let _ = writeln!(h, "<dt>{} [{}]</dt><dd>{dir} is better.</dd>", escape(&m.name), escape(&m.unit));
+        let _ = writeln!(h, "<dt>{} [{}]</dt><dd>{dir} is better.</dd>", escape(&m.name), escape(unit_of(m)));
     }
     h.push_str(
         "</dl>\n<h3>Soft thresholds</h3>\n<p>A hard limit discards a design (its stage is the violated \
@@ -306,13 +365,25 @@ fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta])
                 transparent in the figures.</p>\n",
     );
     let mut soft: Vec<String> = Vec::new();
-    for c in r.structures.iter().flat_map(|run| &run.constraints).filter(|c| !c.hard) {
-        let text = match c.limit {
-            Some(l) => format!("{} (limit {} {})", c.name, num(Some(l)), c.unit),
-            None => c.name.clone(),
-        };
-        if !soft.contains(&text) {
-            soft.push(text);
+    for run in &r.structures {
+        for c in run.constraints.iter().filter(|c| !c.hard) {
+            let bound = c.bound_objective().and_then(|(o, lower)| {
+                let meta = run.objectives.get(run.objective_index(o.name())?)?;
+                Some((ObjectiveDisplay::new(meta), lower))
+            });
+            let text = match (c.limit, bound) {
+                (Some(l), Some((d, lower))) => {
+                    format!("{} {} {} ({})", d.name, if lower { "≥" } else { "≤" }, d.format(l), c.name)
+                }
+                (Some(l), None) => {
+                    let (unit, factor) = display_unit(&c.unit);
+                    format!("{} (limit {} {unit})", c.name, num(Some(l * factor)))
+                }
+                (None, _) => c.name.clone(),
+            };
+            if !soft.contains(&text) {
+                soft.push(text);
+            }
         }
     }
     if !soft.is_empty() {

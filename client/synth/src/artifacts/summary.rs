@@ -3,12 +3,12 @@
 
 use std::path::Path;
 
-use prfit_core::evaluation::Stage;
 use serde::{Serialize, Serializer};
 
 use super::ArtifactError;
 use super::table::value;
-use crate::data::{SelectedDesign, StructureRun, SynthResult, SynthSettings};
+use crate::convergence::{self, Convergence};
+use crate::data::{SelectedDesign, StructureRun, SynthResult, SynthSettings, compromise_objectives};
 
 /// Best value of one objective over a structure's valid particles (`None` if there is none).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -35,17 +35,6 @@ pub(super) fn best_values(run: &StructureRun) -> Vec<Best> {
             }
         })
         .collect()
-}
-
-/// Particles per stage of `run`, ascending stage code, stages that occur only.
-pub(super) fn stage_histogram(run: &StructureRun) -> Vec<(Stage, usize)> {
-    let mut counts = [0usize; Stage::ALL.len()];
-    for p in &run.particles {
-        if let Some(k) = Stage::ALL.iter().position(|&s| s == p.stage) {
-            counts[k] += 1;
-        }
-    }
-    Stage::ALL.iter().zip(counts).filter(|&(_, n)| n > 0).map(|(&s, n)| (s, n)).collect()
 }
 
 /// A JSON number; `null` for none, the strings `inf`/`-inf` for infinities (as in the checkpoint).
@@ -78,7 +67,41 @@ struct Summary<'a> {
     evaluations: usize,
     structures: Vec<StructureSummary<'a>>,
     combined_pareto_size: usize,
+    compromise_objectives: Vec<String>,
     selected_designs: Vec<DesignSummary<'a>>,
+    convergence: ConvergenceSettings,
+}
+
+/// How the per-structure convergence data is defined ([`crate::convergence`]).
+#[derive(Serialize)]
+struct ConvergenceSettings {
+    objectives: [&'static str; 2],
+    reference_point: [f64; 2],
+    window_fraction: f64,
+    moving_threshold: f64,
+}
+
+/// Per structure and iteration (index 0 = initial swarm): valid particles so far and the
+/// hypervolume of the f3–f4 front; the trend over the last iterations.
+#[derive(Serialize)]
+struct ConvergenceSummary {
+    valid_so_far: Vec<usize>,
+    hypervolume_f3_f4: Option<Vec<Num>>,
+    window_iterations: Option<usize>,
+    hypervolume_growth: Num,
+    front_moving: Option<bool>,
+}
+
+impl From<Convergence> for ConvergenceSummary {
+    fn from(c: Convergence) -> Self {
+        Self {
+            valid_so_far: c.valid_so_far,
+            hypervolume_f3_f4: c.hypervolume.map(|h| h.into_iter().map(|v| Num(Some(v))).collect()),
+            window_iterations: c.trend.map(|t| t.window),
+            hypervolume_growth: Num(c.trend.and_then(|t| t.growth)),
+            front_moving: c.trend.map(|t| t.moving),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -93,6 +116,7 @@ struct StructureSummary<'a> {
     wall_s: Num,
     stages: OrderedMap<&'static str, usize>,
     best: OrderedMap<&'a str, BestSummary<'a>>,
+    convergence: ConvergenceSummary,
 }
 
 #[derive(Serialize)]
@@ -106,11 +130,14 @@ struct BestSummary<'a> {
 #[derive(Serialize)]
 struct DesignSummary<'a> {
     label: &'a str,
+    kind: &'a str,
+    chain: &'a str,
     title: &'a str,
     structure: &'a str,
     particle: usize,
     iteration: u32,
     soft_ok: bool,
+    rated_power_w: Num,
     objectives: OrderedMap<&'a str, ValueSummary>,
     parameters: OrderedMap<&'a str, Num>,
 }
@@ -135,7 +162,7 @@ fn summary<'a>(result: &'a SynthResult, designs: &'a [SelectedDesign]) -> Summar
             pareto_size: run.pareto.len(),
             iterations: run.iterations,
             wall_s: Num(value(run.wall_s)),
-            stages: OrderedMap(stage_histogram(run).into_iter().map(|(s, n)| (s.name(), n)).collect()),
+            stages: OrderedMap(run.stage_counts().into_iter().map(|(s, n)| (s.name(), n)).collect()),
             best: OrderedMap(
                 run.objectives
                     .iter()
@@ -151,6 +178,7 @@ fn summary<'a>(result: &'a SynthResult, designs: &'a [SelectedDesign]) -> Summar
                     })
                     .collect(),
             ),
+            convergence: convergence::convergence(run).into(),
         })
         .collect();
     let selected_designs = designs
@@ -161,11 +189,14 @@ fn summary<'a>(result: &'a SynthResult, designs: &'a [SelectedDesign]) -> Summar
             let at = |v: &[f64], k: usize| Num(v.get(k).copied().and_then(value));
             DesignSummary {
                 label: &d.label,
+                kind: &d.kind,
+                chain: &d.chain,
                 title: &d.title,
                 structure: &run.name,
                 particle: d.member.1,
                 iteration: p.iteration,
                 soft_ok: p.soft_ok(&run.constraints),
+                rated_power_w: Num(run.rated_power_w(d.member.1)),
                 objectives: OrderedMap(
                     (run.objectives.iter().enumerate())
                         .map(|(k, o)| {
@@ -188,7 +219,14 @@ fn summary<'a>(result: &'a SynthResult, designs: &'a [SelectedDesign]) -> Summar
         evaluations: result.structures.iter().map(|r| r.particles.len()).sum(),
         structures,
         combined_pareto_size: result.combined_pareto.len(),
+        compromise_objectives: compromise_objectives(result),
         selected_designs,
+        convergence: ConvergenceSettings {
+            objectives: convergence::OBJECTIVES,
+            reference_point: convergence::REFERENCE,
+            window_fraction: convergence::WINDOW_FRACTION,
+            moving_threshold: convergence::MOVING_THRESHOLD,
+        },
     }
 }
 

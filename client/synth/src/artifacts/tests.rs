@@ -239,16 +239,123 @@ fn summary_json_fields() {
     assert_eq!(s0["best"]["f4"]["norm"], 250.0);
     let designs = v["selected_designs"].as_array().unwrap();
     let labels: Vec<&str> = designs.iter().map(|d| d["label"].as_str().unwrap()).collect();
-    assert_eq!(labels, ["compromise", "best_f1", "best_f3", "best_f4"]);
-    assert_eq!(designs[1]["structure"], "6-RRRS:G6P4");
-    assert_eq!(designs[1]["objectives"]["f1"], serde_json::json!({ "phys": 0.5, "norm": 50.0 }));
-    assert_eq!(designs[1]["parameters"], serde_json::json!({ "a": 0.0, "b": 0.5 }));
+    let expected: Vec<String> = select_designs(&r).into_iter().map(|d| d.label).collect();
+    assert_eq!(labels, expected);
+    assert_eq!(labels[5], "best_f1_6-RRRS");
+    assert_eq!(v["compromise_objectives"], serde_json::json!(["f3", "f4"]));
+    let d = &designs[5];
+    assert_eq!((d["kind"].as_str(), d["chain"].as_str()), (Some("best_f1"), Some("6-RRRS")));
+    assert_eq!(d["structure"], "6-RRRS:G6P4");
+    assert_eq!(d["objectives"]["f1"], serde_json::json!({ "phys": 0.5, "norm": 50.0 }));
+    assert_eq!(d["parameters"], serde_json::json!({ "a": 0.0, "b": 0.5 }));
+    // No f5 and f6 in the sample: no rated power.
+    assert!(d["rated_power_w"].is_null());
     // Fixed key order: settings first, objectives in record order.
     let pos = |k: &str| text.find(k).unwrap();
     let top = ["settings", "wall_s", "time_limited", "evaluations", "structures", "combined_pareto_size"];
     let at: Vec<usize> = top.iter().map(|k| pos(&format!("\n  \"{k}\": "))).collect();
     assert!(at.windows(2).all(|w| w[0] < w[1]), "{at:?}");
     assert!(pos("\"f1\": {") < pos("\"f3\": {") && pos("\"f3\": {") < pos("\"f4\": {"));
+}
+
+/// The sample with particle 2 of 6-RUS:G6P4 at a normalized f3 of 40: in reach of the
+/// convergence reference point (f3 < 100), so that its front has a hypervolume.
+fn converging_result() -> SynthResult {
+    let mut r = sample_result();
+    r.structures[0].particles[2].norm[1] = 40.0;
+    r.update_pareto();
+    r
+}
+
+fn summary_json(r: &SynthResult) -> serde_json::Value {
+    let dir = tempfile::tempdir().unwrap();
+    write(r, dir.path());
+    serde_json::from_str(&fs::read_to_string(dir.path().join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn summary_convergence_per_structure() {
+    let v = summary_json(&converging_result());
+    let c = &v["structures"][0]["convergence"];
+    assert_eq!(c["valid_so_far"], serde_json::json!([1, 3]));
+    // Iteration 1 brings (f3, f4) = (40, 250): (100 − 40)(1000 − 250) / (100 · 1000).
+    assert_eq!(c["hypervolume_f3_f4"], serde_json::json!([0.0, 0.45]));
+    // A front that appeared in the window (1 iteration) is moving, without a growth figure.
+    assert_eq!((c["window_iterations"].as_u64(), c["front_moving"].as_bool()), (Some(1), Some(true)));
+    assert!(c["hypervolume_growth"].is_null());
+    // 6-RRRS:G6P4's f3 values (500, 210) are all beyond the reference point: no front to judge.
+    let c1 = &v["structures"][1]["convergence"];
+    assert_eq!(c1["hypervolume_f3_f4"], serde_json::json!([0.0, 0.0]));
+    assert!(c1["front_moving"].is_null() && c1["window_iterations"].is_null());
+    assert_eq!(
+        v["convergence"],
+        serde_json::json!({
+            "objectives": ["f3", "f4"],
+            "reference_point": [100.0, 1000.0],
+            "window_fraction": 0.1,
+            "moving_threshold": 0.01
+        })
+    );
+}
+
+#[test]
+fn summary_convergence_depends_on_the_particles_only() {
+    let r = converging_result();
+    let sections = |v: &serde_json::Value| -> Vec<String> {
+        let mut out: Vec<String> = (0..2).map(|s| v["structures"][s]["convergence"].to_string()).collect();
+        out.push(v["convergence"].to_string());
+        out
+    };
+    let a = sections(&summary_json(&r));
+    // Same particles, other wall times and a shuffled order of evaluation within an iteration.
+    let mut same = r.clone();
+    same.wall_s = 99.0;
+    for run in &mut same.structures {
+        run.wall_s = 7.0;
+    }
+    same.structures[0].particles.swap(2, 3);
+    same.update_pareto();
+    assert_eq!(sections(&summary_json(&same)), a);
+    // Other particles, other data.
+    let mut other = r.clone();
+    other.structures[0].particles[2].norm[2] = 100.0;
+    other.update_pareto();
+    assert_ne!(sections(&summary_json(&other)), a);
+}
+
+#[test]
+fn report_says_which_fronts_still_move_in_display_units() {
+    let mut r = converging_result();
+    for run in &mut r.structures {
+        run.constraints.push(crate::data::ConstraintMeta {
+            name: "clamping_distance".into(),
+            hard: false,
+            limit: Some(0.03),
+            unit: "m".into(),
+        });
+        for p in &mut run.particles {
+            p.constraints.push(-1.0);
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let figures = vec![
+        Figure { stem: "convergence".into(), title: "Convergence".into(), caption: "c".into() },
+        Figure { stem: "stage_mix".into(), title: "Stage mix".into(), caption: "s".into() },
+    ];
+    write_artifacts(&r, &select_designs(&r), &figures, dir.path()).unwrap();
+    let html = fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(html.contains("<strong>Still moving:</strong> 6-RUS:G6P4 — more iterations"), "moving statement");
+    assert!(html.contains("still moving (new front in the last 1 iterations)"));
+    assert!(html.contains("no f3–f4 front to judge"));
+    assert!(
+        html.contains("href=\"figures/stage_mix.svg\"") && html.contains("href=\"figures/convergence.svg\"")
+    );
+    // The stage counts moved to the figure; units are those of the figures.
+    assert!(!html.contains("ref_ik_failed 1") && !html.contains(">Stages<"));
+    assert!(html.contains("f3 [mm]") && html.contains("f1 [Nm]") && !html.contains("f3 [m]"));
+    assert!(html.contains("f3 ≥ 30.0 mm (clamping_distance)"), "soft limit in display units");
+    assert!(html.contains("f1_soft (limit 5.000 Nm)"));
+    assert!(html.contains("compromise_6-RUS") && html.contains("Rated power [W]"));
 }
 
 #[test]

@@ -1,16 +1,23 @@
 //! The diagrams of `prfit synth` (docs/interfaces.md §5, docs/model.md §5.8), each written as
 //! `figures/<stem>.svg` and a PNG rendering `figures/<stem>.png`:
 //!
-//! * [`pareto`] — two-objective Pareto diagrams per structure (paper Fig. 4);
-//! * [`radar`] — radar charts of the selected designs against the other leg chains (Fig. 6/7);
+//! * [`pareto`] — two-objective Pareto diagrams per structure (paper Fig. 4), with the task's
+//!   soft limits, robust axis ranges and, for f5–f6, lines of constant rated power;
+//! * [`convergence`] — valid particles and f3–f4 hypervolume per iteration;
+//! * [`stages`] — the stage mix per structure (where the particles fail);
+//! * [`radar`] — radar charts comparing the selected designs of the leg chains (Fig. 6/7);
 //! * [`robot`] — kinematic sketches of the selected designs in three views (Fig. 5).
 //!
-//! Output is deterministic: the same result gives byte-identical SVG and PNG files.
+//! A structure has the same colour and marker in every figure, and no two plotted structures
+//! share a colour ([`style::StructureStyles`]). Output is deterministic: the same result gives
+//! byte-identical SVG and PNG files.
 
+mod convergence;
 mod pareto;
 mod radar;
 mod render;
 mod robot;
+mod stages;
 mod style;
 
 use std::path::{Path, PathBuf};
@@ -57,10 +64,12 @@ struct Drawn {
 
 /// Writes every figure into `dir` (created if missing) and returns them in report order: the
 /// Pareto diagrams `pareto_f3_f4`, `pareto_f3_f5`, `pareto_f1_f5`, `pareto_f5_f6` (those whose
-/// objectives are reported), then per design of `designs` its radar chart `radar_<label>` and
-/// robot sketch `robot_<label>`. Designs that do not exist in `result` are skipped; a design
-/// whose sketch cannot be computed gets a figure stating why. System fonts are loaded once;
-/// without fonts the PNG files lack text (docs/interfaces.md §5, docs/model.md §5.8).
+/// objectives are reported), `convergence` and `stage_mix` (if the run has structures), per kind
+/// of `designs` (`compromise`, `best_f1`, … in order of appearance) the radar chart
+/// `radar_<kind>` of its designs, then per design the robot sketch `robot_<label>`. Designs that
+/// do not exist in `result` are skipped; a design whose sketch cannot be computed gets a figure
+/// stating why. System fonts are loaded once; without fonts the PNG files lack text
+/// (docs/interfaces.md §5, docs/model.md §5.8).
 pub fn write_figures(
     result: &SynthResult,
     designs: &[SelectedDesign],
@@ -80,15 +89,31 @@ pub fn write_figures(
         figures.push(Figure { stem: drawn.stem, title: drawn.title, caption: drawn.caption });
         Ok(())
     };
+    let styles = style::StructureStyles::new(result);
     for pair in pareto::PAIRS {
-        if let Some(drawn) = pareto::draw(result, pair)? {
+        if let Some(drawn) = pareto::draw(result, &styles, pair)? {
+            emit(drawn)?;
+        }
+    }
+    if let Some(drawn) = convergence::draw(result, &styles)? {
+        emit(drawn)?;
+    }
+    if let Some(drawn) = stages::draw(result) {
+        emit(drawn)?;
+    }
+    let mut kinds: Vec<&str> = Vec::new();
+    for d in designs {
+        if !kinds.contains(&d.kind.as_str()) {
+            kinds.push(&d.kind);
+        }
+    }
+    for kind in kinds {
+        let of_kind: Vec<&SelectedDesign> = designs.iter().filter(|d| d.kind == kind).collect();
+        if let Some(drawn) = radar::draw(result, &styles, kind, &of_kind) {
             emit(drawn)?;
         }
     }
     for design in designs {
-        if let Some(drawn) = radar::draw(result, design) {
-            emit(drawn)?;
-        }
         if let Some(drawn) = robot::draw(result, design)? {
             emit(drawn)?;
         }
@@ -148,32 +173,35 @@ mod tests {
         let out = dir.path().join("figures");
         let figures = write_figures(&r, &designs, &out).unwrap();
         let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
-        // Only (f3, f4) of the Pareto pairs is reported by the sample (f1, f3, f4).
-        assert_eq!(
-            stems,
-            [
-                "pareto_f3_f4",
-                "radar_compromise",
-                "robot_compromise",
-                "radar_best_f1",
-                "robot_best_f1",
-                "radar_best_f3",
-                "robot_best_f3",
-                "radar_best_f4",
-                "robot_best_f4"
-            ]
-        );
+        // Only (f3, f4) of the Pareto pairs is reported by the sample (f1, f3, f4); one radar
+        // chart per kind of selection, one sketch per selected design.
+        let mut expected = vec![
+            "pareto_f3_f4".to_owned(),
+            "convergence".to_owned(),
+            "stage_mix".to_owned(),
+            "radar_compromise".to_owned(),
+            "radar_best_f1".to_owned(),
+            "radar_best_f3".to_owned(),
+            "radar_best_f4".to_owned(),
+        ];
+        for chain in ["6-RUS", "6-RRRS"] {
+            for kind in ["compromise", "best_f1", "best_f3", "best_f4"] {
+                expected.push(format!("robot_{kind}_{chain}"));
+            }
+        }
+        assert_eq!(stems, expected);
         for f in &figures {
             assert!(!f.title.is_empty() && f.caption.len() > 80, "{}", f.stem);
             let svg = check_files(&out, &f.stem);
             assert!(!svg.contains("NaN") && !svg.contains("inf"), "{}", f.stem);
         }
-        // best_f3 is particle 2 of 6-RUS:G6P4 with real parameters: a drawn sketch; the fake
-        // parameters of the others give a figure with the reason.
-        let real = String::from_utf8(read(&out, "robot_best_f3", "svg")).unwrap();
+        // The 6-RUS compromise and best f3 are particle 2 of 6-RUS:G6P4 with real parameters: a
+        // drawn sketch; the fake parameters of the others give a figure with the reason.
+        let real = String::from_utf8(read(&out, "robot_best_f3_6-RUS", "svg")).unwrap();
         assert!(!real.contains("sketch unavailable") && real.matches("<polyline").count() > 20);
-        assert!(figures[6].title.contains("assembly mode"));
-        let fake = String::from_utf8(read(&out, "robot_best_f1", "svg")).unwrap();
+        let sketch = figures.iter().find(|f| f.stem == "robot_compromise_6-RUS").unwrap();
+        assert!(sketch.title.contains("assembly mode") && sketch.title.contains("Compromise of 6-RUS"));
+        let fake = String::from_utf8(read(&out, "robot_best_f1_6-RUS", "svg")).unwrap();
         assert!(fake.contains("sketch unavailable"));
     }
 
@@ -225,14 +253,23 @@ mod tests {
         assert!(designs.is_empty());
         let dir = tempfile::tempdir().unwrap();
         let figures = write_figures(&r, &designs, dir.path()).unwrap();
-        assert_eq!(figures.len(), 1);
+        let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
+        assert_eq!(stems, ["pareto_f3_f4", "convergence", "stage_mix"]);
         assert!(check_files(dir.path(), "pareto_f3_f4").contains("no valid designs"));
+        assert!(check_files(dir.path(), "convergence").contains("no valid designs"));
+        assert!(check_files(dir.path(), "stage_mix").contains("ref_ik_failed"));
 
         r.structures.clear();
         r.combined_pareto.clear();
         assert!(write_figures(&r, &[], dir.path()).unwrap().is_empty());
         // A design pointing nowhere is skipped.
-        let ghost = SelectedDesign { label: "best_f1".into(), title: "Best f1".into(), member: (3, 7) };
+        let ghost = SelectedDesign {
+            label: "best_f1_6-RUS".into(),
+            kind: "best_f1".into(),
+            chain: "6-RUS".into(),
+            title: "Best f1 of 6-RUS".into(),
+            member: (3, 7),
+        };
         assert!(write_figures(&r, &[ghost], dir.path()).unwrap().is_empty());
     }
 
@@ -256,10 +293,37 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let figures = write_figures(&r, &[], dir.path()).unwrap();
         let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
-        assert_eq!(stems, ["pareto_f3_f4", "pareto_f3_f5", "pareto_f1_f5", "pareto_f5_f6"]);
+        assert_eq!(
+            stems,
+            ["pareto_f3_f4", "pareto_f3_f5", "pareto_f1_f5", "pareto_f5_f6", "convergence", "stage_mix"]
+        );
         // f6 has no physical values: nothing to plot, stated in the figure and the caption.
         assert!(check_files(dir.path(), "pareto_f5_f6").contains("no valid designs"));
         assert!(figures[3].caption.contains("without a physical value"));
+    }
+
+    #[test]
+    fn soft_limits_are_drawn_from_the_constraint_metadata() {
+        let mut r = sample_result();
+        for run in &mut r.structures {
+            run.constraints.push(crate::data::ConstraintMeta {
+                name: "clamping_distance".into(),
+                hard: false,
+                limit: Some(1.5),
+                unit: "m".into(),
+            });
+            for p in &mut run.particles {
+                p.constraints.push(-1.0);
+            }
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let figures = write_figures(&r, &[], dir.path()).unwrap();
+        // The front members have f3 = 1.0 m and 2.1 m: the limit 1.5 m is inside the range.
+        let svg = check_files(dir.path(), "pareto_f3_f4");
+        assert!(svg.contains("f3 ≥ 1500 mm"), "limit label");
+        // The dashed line (plotters draws dashes as segments) and the label in the limit colour.
+        assert!(svg.matches("#B00020").count() > 2);
+        assert!(figures[0].caption.contains("soft limit f3 ≥ 1500 mm"), "{}", figures[0].caption);
     }
 
     #[test]

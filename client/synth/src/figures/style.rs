@@ -1,15 +1,12 @@
-//! Shared look of the figures: structure colours and markers, display units of the objectives
-//! and number formatting.
+//! Shared look of the figures: structure colours and markers, tick formatting. Display units
+//! come from [`crate::units`].
 
-use std::f64::consts::PI;
+use crate::data::SynthResult;
+use crate::units::strip_negative_zero;
 
-use prfit_core::task::Objective;
-
-use crate::data::ObjectiveMeta;
-
-/// Colour-blind-safe palette (Okabe–Ito, yellow replaced by two dark tones), indexed by
-/// structure.
-const PALETTE: [(u8, u8, u8); 8] = [
+/// Colour-blind-aware palette of the first twelve plotted structures: Okabe–Ito without yellow
+/// and black, then the distinct tones of Paul Tol's “muted” scheme.
+const PALETTE: [(u8, u8, u8); 12] = [
     (0x00, 0x72, 0xB2),
     (0xD5, 0x5E, 0x00),
     (0x00, 0x9E, 0x73),
@@ -18,15 +15,85 @@ const PALETTE: [(u8, u8, u8); 8] = [
     (0x56, 0xB4, 0xE9),
     (0x33, 0x22, 0x88),
     (0x88, 0x22, 0x55),
+    (0x11, 0x77, 0x33),
+    (0x99, 0x99, 0x33),
+    (0xAA, 0x44, 0x99),
+    (0x66, 0x66, 0x66),
 ];
+
+/// Colour of the structures that are never drawn (no valid particle).
+const UNPLOTTED: (u8, u8, u8) = (0xB0, 0xB0, 0xB0);
 
 /// Opacity of the markers of soft-limit violators (docs/model.md §5.8: “plotted transparently”).
 /// No other element of a Pareto diagram uses this value.
 pub(super) const SOFT_VIOLATION_OPACITY: f64 = 0.3;
 
-/// The colour of structure `s` (RGB); colour and marker pairs repeat after 24 structures.
-pub(super) fn structure_color(s: usize) -> (u8, u8, u8) {
-    PALETTE[s % PALETTE.len()]
+/// The colour of plotting slot `k`: the [`PALETTE`], then hues spaced by the golden angle at
+/// three brightness levels (distinct for every slot below 1000, checked by a test).
+fn slot_color(k: usize) -> (u8, u8, u8) {
+    if let Some(&c) = PALETTE.get(k) {
+        return c;
+    }
+    let j = k - PALETTE.len();
+    let hue = (j as f64 * 137.507_764_050_037_85).rem_euclid(360.0);
+    let value = [0.55, 0.72, 0.88][j % 3];
+    let saturation = [0.75, 0.6][(j / 3) % 2];
+    hsv(hue, saturation, value)
+}
+
+/// RGB of a hue (deg), saturation and value in [0, 1].
+pub(super) fn hsv(hue: f64, saturation: f64, value: f64) -> (u8, u8, u8) {
+    let c = value * saturation;
+    let h = hue / 60.0;
+    let x = c * (1.0 - (h.rem_euclid(2.0) - 1.0).abs());
+    let (r, g, b) = match h as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = value - c;
+    let byte = |v: f64| ((v + m) * 255.0).round().clamp(0.0, 255.0) as u8;
+    (byte(r), byte(g), byte(b))
+}
+
+/// Colour and marker of every structure of a run, assigned over the plotted structures: those
+/// with at least one valid particle, in run order, get the plotting slots 0, 1, 2, … — so no two
+/// plotted structures share a colour, and a structure looks the same in every figure of the run.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct StructureStyles {
+    /// Plotting slot per structure (`None` = never plotted).
+    slots: Vec<Option<usize>>,
+}
+
+impl StructureStyles {
+    /// The styles of `result`'s structures.
+    pub(super) fn new(result: &SynthResult) -> Self {
+        let mut next = 0;
+        let slots = result
+            .structures
+            .iter()
+            .map(|run| {
+                run.particles.iter().any(|p| p.is_valid()).then(|| {
+                    next += 1;
+                    next - 1
+                })
+            })
+            .collect();
+        Self { slots }
+    }
+
+    /// The colour of structure `s` (neutral grey for a structure without valid particles).
+    pub(super) fn color(&self, s: usize) -> (u8, u8, u8) {
+        self.slots.get(s).copied().flatten().map_or(UNPLOTTED, slot_color)
+    }
+
+    /// The marker of structure `s`.
+    pub(super) fn marker(&self, s: usize) -> Marker {
+        Marker::of_slot(self.slots.get(s).copied().flatten().unwrap_or(0))
+    }
 }
 
 /// `#RRGGBB` of an RGB triple.
@@ -61,9 +128,22 @@ impl Marker {
         Marker::Plus,
     ];
 
-    /// The marker of structure `s`.
-    pub(super) fn of_structure(s: usize) -> Marker {
-        Self::ALL[s % Self::ALL.len()]
+    /// The marker of plotting slot `k`.
+    fn of_slot(k: usize) -> Marker {
+        Self::ALL[k % Self::ALL.len()]
+    }
+
+    /// The outline in whole pixels for size `r` (px), the circle as a 16-gon (plotters polygons).
+    pub(super) fn pixels(self, r: f64) -> Vec<(i32, i32)> {
+        let outline = self.outline(r).unwrap_or_else(|| {
+            (0..16)
+                .map(|k| {
+                    let t = std::f64::consts::PI * k as f64 / 8.0;
+                    (r * t.cos(), r * t.sin())
+                })
+                .collect()
+        });
+        outline.iter().map(|&(x, y)| (x.round() as i32, y.round() as i32)).collect()
     }
 
     /// Outline of the marker for size `r` (px, about the circumradius; y down), `None` for the
@@ -95,106 +175,6 @@ impl Marker {
     }
 }
 
-/// How an objective is shown: description, display unit and the factor SI → display unit.
-#[derive(Clone, Debug, PartialEq)]
-pub(super) struct ObjectiveDisplay {
-    /// Objective name (`f3`).
-    pub name: String,
-    /// Short description (`clamping distance`).
-    pub description: &'static str,
-    /// Display unit (`mm`; empty = dimensionless).
-    pub unit: &'static str,
-    /// Display value = `factor` · SI value.
-    pub factor: f64,
-    /// Whether large physical values are better.
-    pub maximize: bool,
-}
-
-impl ObjectiveDisplay {
-    /// Display form of a reported objective (docs/model.md §5.3): lengths in mm (position error in
-    /// µm), angles in deg, the material stress in % of the limit, everything else in SI.
-    pub(super) fn new(meta: &ObjectiveMeta) -> Self {
-        let known = meta.name.parse::<Objective>().ok();
-        let description = known.map_or("", |o| o.text().label);
-        let (unit, factor) = match known {
-            Some(Objective::PositionError) => ("µm", 1e6),
-            Some(Objective::MaterialStress) => ("%", 100.0),
-            Some(o) => display_unit(o.unit()),
-            None => display_unit(&meta.unit),
-        };
-        Self { name: meta.name.clone(), description, unit, factor, maximize: meta.maximize }
-    }
-
-    /// `f3 clamping distance` (name and description).
-    pub(super) fn label(&self) -> String {
-        if self.description.is_empty() {
-            self.name.clone()
-        } else {
-            format!("{} {}", self.name, self.description)
-        }
-    }
-
-    /// `f3 clamping distance (mm)`.
-    pub(super) fn label_with_unit(&self) -> String {
-        if self.unit.is_empty() { self.label() } else { format!("{} ({})", self.label(), self.unit) }
-    }
-
-    /// Display value of an SI value.
-    pub(super) fn value(&self, si: f64) -> f64 {
-        si * self.factor
-    }
-
-    /// `12.3 mm` (`n/a` for a non-finite value).
-    pub(super) fn format(&self, si: f64) -> String {
-        let v = self.value(si);
-        if !v.is_finite() {
-            "n/a".to_owned()
-        } else if self.unit.is_empty() {
-            format_number(v)
-        } else {
-            format!("{} {}", format_number(v), self.unit)
-        }
-    }
-}
-
-/// The units of the SI catalogue that figures show unchanged.
-const UNITS_AS_IS: [&str; 7] = ["Nm", "kg", "rad/s", "J", "W", "s", "N"];
-
-/// Display unit and factor SI → display of an SI unit: lengths in mm, angles in deg, the
-/// [`UNITS_AS_IS`] as they are; anything else is shown without unit.
-fn display_unit(unit: &str) -> (&'static str, f64) {
-    match unit {
-        "m" => ("mm", 1e3),
-        "rad" => ("deg", 180.0 / PI),
-        _ => (UNITS_AS_IS.into_iter().find(|&u| u == unit).unwrap_or(""), 1.0),
-    }
-}
-
-/// A value with about three significant digits (`n/a` if not finite, never `-0`).
-pub(super) fn format_number(v: f64) -> String {
-    if !v.is_finite() {
-        return "n/a".to_owned();
-    }
-    let a = v.abs();
-    let s = if a == 0.0 {
-        "0".to_owned()
-    } else if !(1e-3..1e6).contains(&a) {
-        format!("{v:.2e}")
-    } else {
-        let decimals = if a >= 100.0 {
-            0
-        } else if a >= 10.0 {
-            1
-        } else if a >= 1.0 {
-            2
-        } else {
-            3
-        };
-        format!("{v:.decimals$}")
-    };
-    strip_negative_zero(s)
-}
-
 /// Decimals for tick labels of an axis spanning `span` display units with about eight ticks.
 pub(super) fn tick_decimals(span: f64) -> usize {
     if !(span > 0.0) || !span.is_finite() {
@@ -211,25 +191,13 @@ pub(super) fn format_tick(v: f64, decimals: usize) -> String {
     strip_negative_zero(format!("{v:.decimals$}"))
 }
 
-/// `-0.00` → `0.00`.
-fn strip_negative_zero(s: String) -> String {
-    match s.strip_prefix('-') {
-        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_owned(),
-        _ => s,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::data::tests::sample_result;
 
     #[test]
-    fn numbers_and_ticks() {
-        assert_eq!(format_number(123.456), "123");
-        assert_eq!(format_number(12.345), "12.3");
-        assert_eq!(format_number(-0.0001), "-1.00e-4");
-        assert_eq!(format_number(-0.0), "0");
-        assert_eq!(format_number(f64::NAN), "n/a");
+    fn ticks() {
         assert_eq!(format_tick(-0.001, 2), "0.00");
         assert_eq!(tick_decimals(120.0), 0);
         assert_eq!(tick_decimals(0.5), 2);
@@ -237,22 +205,41 @@ mod tests {
     }
 
     #[test]
-    fn display_units() {
-        let meta = |n: &str, u: &str, max| ObjectiveMeta { name: n.into(), unit: u.into(), maximize: max };
-        let f3 = ObjectiveDisplay::new(&meta("f3", "m", true));
-        assert_eq!(f3.label_with_unit(), "f3 clamping distance (mm)");
-        assert_eq!(f3.format(0.0452), "45.2 mm");
-        let f2 = ObjectiveDisplay::new(&meta("f2", "rad", true));
-        assert!((f2.value(PI) - 180.0).abs() < 1e-12);
-        let other = ObjectiveDisplay::new(&meta("custom", "Nm", false));
-        assert_eq!(other.label_with_unit(), "custom (Nm)");
+    fn slot_colours_are_unique() {
+        let colors: Vec<_> = (0..1000).map(slot_color).collect();
+        for (i, c) in colors.iter().enumerate() {
+            assert!(!colors[i + 1..].contains(c), "colour of slot {i} repeats");
+            assert_ne!(*c, UNPLOTTED, "slot {i} looks unplotted");
+        }
+        assert_eq!(hsv(0.0, 1.0, 1.0), (255, 0, 0));
+        assert_eq!(hsv(240.0, 1.0, 1.0), (0, 0, 255));
     }
 
     #[test]
-    fn markers_are_distinct_for_the_first_structures() {
-        let styles: Vec<_> = (0..24).map(|s| (structure_color(s), Marker::of_structure(s))).collect();
-        for i in 0..styles.len() {
-            assert!(!styles[i + 1..].contains(&styles[i]), "style {i} repeats");
-        }
+    fn colours_are_assigned_over_the_plotted_structures() {
+        // Ten structures as the default run, every other one without valid particles: the five
+        // plotted ones take the first five palette colours; the structures 0 and 8 (6-RUS:G6P4 and
+        // 6-RRUU:G3P3 of the default run) no longer share a colour.
+        let mut r = sample_result();
+        let template = r.structures[0].clone();
+        let invalid = template.particles[1].stage;
+        r.structures = (0..10)
+            .map(|s| {
+                let mut run = template.clone();
+                run.name = format!("S{s}");
+                if s % 2 == 1 {
+                    run.particles.iter_mut().for_each(|p| p.stage = invalid);
+                }
+                run
+            })
+            .collect();
+        let styles = StructureStyles::new(&r);
+        let plotted: Vec<usize> = (0..10).step_by(2).collect();
+        let colors: Vec<_> = plotted.iter().map(|&s| styles.color(s)).collect();
+        assert_eq!(colors, PALETTE[..5]);
+        assert_eq!(styles.color(1), UNPLOTTED);
+        assert_ne!(styles.color(0), styles.color(8));
+        let markers: Vec<Marker> = plotted.iter().map(|&s| styles.marker(s)).collect();
+        assert_eq!(markers, Marker::ALL[..5]);
     }
 }
