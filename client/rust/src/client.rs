@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::port::client::Client as IoxClient;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
@@ -495,11 +495,21 @@ impl Client {
                     if Instant::now() >= grace {
                         return Err(ClientError::ServerGone);
                     }
-                    ipc!("waiting on response_ready", self.listener.timed_wait(|_| {}, DISCONNECT_POLL))?;
+                    self.wait_ready(DISCONNECT_POLL)?;
                 }
             }
             let slice = (deadline_at - now).min(WAIT_SLICE);
-            ipc!("waiting on response_ready", self.listener.timed_wait(|_| {}, slice))?;
+            self.wait_ready(slice)?;
+        }
+    }
+
+    /// Waits on the `response_ready` listener for at most `timeout`. A signal that interrupts the
+    /// wait (a SIGINT the application handles, e.g. `prfit synth` stopping after its iteration in
+    /// progress) only wakes it: the caller checks for a response and the deadline again.
+    fn wait_ready(&self, timeout: Duration) -> Result<(), ClientError> {
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(ipc_err("waiting on response_ready")(&e)),
         }
     }
 

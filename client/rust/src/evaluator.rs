@@ -264,6 +264,13 @@ impl ServerEvaluator {
         self.client.service()
     }
 
+    /// The process id of the server this evaluator started ([`ServerEvaluator::attach_or_spawn`]),
+    /// `None` if it attached to a running one. The server runs in its own process group, so a
+    /// terminal's Ctrl-C does not reach it; it is stopped when the evaluator is dropped.
+    pub fn spawned_server_pid(&self) -> Option<u32> {
+        self.server.as_ref().map(|s| s.child.id())
+    }
+
     /// The largest batch the server accepts in one request (`server_info`).
     pub fn max_batch_particles(&self) -> usize {
         self.max_batch_particles
@@ -361,7 +368,12 @@ impl SpawnedServer {
             Some(path) => Stdio::from(std::fs::File::create(path).map_err(spawn_error)?),
             None => Stdio::null(),
         };
-        let child = Command::new(exe)
+        let mut command = Command::new(exe);
+        // Its own process group: a Ctrl-C at the terminal reaches the client only, which decides
+        // when to stop (after its iteration in progress, `prfit synth`) and then stops the server.
+        #[cfg(unix)]
+        std::os::unix::process::CommandExt::process_group(&mut command, 0);
+        let child = command
             .args(["--service", service])
             .stdin(Stdio::null())
             .stdout(Stdio::null())
