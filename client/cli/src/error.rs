@@ -14,6 +14,8 @@ pub enum CliError {
     Output(std::io::Error),
     /// The system refused a resource, e.g. worker threads (exit status 1).
     System(String),
+    /// SIGINT ended the run early; its checkpoint is kept (`prfit synth`, exit status 130).
+    Interrupted(String),
 }
 
 impl CliError {
@@ -22,6 +24,7 @@ impl CliError {
         match self {
             CliError::Input(_) => ExitCode::from(2),
             CliError::Unreachable(_) | CliError::Output(_) | CliError::System(_) => ExitCode::from(1),
+            CliError::Interrupted(_) => ExitCode::from(130),
         }
     }
 }
@@ -29,7 +32,10 @@ impl CliError {
 impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let text = match self {
-            CliError::Input(m) | CliError::Unreachable(m) | CliError::System(m) => m.clone(),
+            CliError::Input(m)
+            | CliError::Unreachable(m)
+            | CliError::System(m)
+            | CliError::Interrupted(m) => m.clone(),
             CliError::Output(e) => format!("cannot write output: {e}"),
         };
         // One line, whatever the source produced.

@@ -42,6 +42,16 @@ Exit status:
   2  usage or input error (bad flag, unknown or inadmissible structure, unreadable or invalid
      task file, unreadable parameter file or a value that is not a number)";
 
+/// Exit statuses of `prfit synth` (shown in `--help`, docs/interfaces.md §5).
+const SYNTH_EXIT_STATUS_HELP: &str = "\
+Exit status:
+  0    done (also when --time-limit ended the run)
+  1    a system or output failure (server, IPC, results or checkpoint files)
+  2    usage or input error (bad flag, unknown structure or objective, unreadable or invalid
+       task file, a finished run in DIR without --force, a checkpoint of other settings)
+  130  interrupted by Ctrl-C (SIGINT): the artifacts of the iterations done are written and the
+       checkpoint is kept (rerun the same command to resume); a second Ctrl-C aborts at once";
+
 /// Synthesis and evaluation of 6-DoF fully parallel robots (documentation: docs/README.md).
 #[derive(Debug, Parser)]
 #[command(name = "prfit", version, after_help = EXIT_STATUS_HELP)]
@@ -63,8 +73,9 @@ enum Command {
     /// (docs/interfaces.md §3).
     #[command(after_help = MODEL_EXIT_STATUS_HELP)]
     Layout(layout::LayoutArgs),
-    /// Combined structural and dimensional synthesis on the HRC task: one MOPSO per structure,
-    /// Pareto sets, diagrams and a report (docs/interfaces.md §5).
+    /// Combined structural and dimensional synthesis on a task (the built-in HRC task by default):
+    /// one MOPSO per structure, Pareto sets, diagrams and a report (docs/interfaces.md §5).
+    #[command(after_help = SYNTH_EXIT_STATUS_HELP)]
     Synth(synth::SynthArgs),
     /// Evaluation latency and throughput against a running server or in-process (round-trip
     /// percentiles, particles/s, server compute share; docs/interfaces.md §4).

@@ -1,5 +1,6 @@
 //! `--structure NAME [--task FILE|hrc]`: the model selection shared by `prfit eval` and
-//! `prfit layout` (docs/interfaces.md §3).
+//! `prfit layout` (docs/interfaces.md §3); the task loading also serves `prfit synth --task`
+//! (docs/interfaces.md §5).
 
 use std::fs;
 use std::path::PathBuf;
@@ -36,21 +37,10 @@ impl ModelArgs {
     }
 
     /// Like [`ModelArgs::compile`], also returning the task source: `hrc` or the task file's text
-    /// (what `load_model` of `prfit-server` takes, docs/model.md §9.3).
-    ///
-    /// The model must fit the memory budget of the server's default (half the physical memory,
-    /// [`MemoryBudget::from_meminfo`]) with one workspace per core, so that a task with a tiny
-    /// `ts` or too many reference points is refused here instead of aborting a worker.
+    /// (what `load_model` of `prfit-server` takes, docs/model.md §9.3). The model must fit the
+    /// memory budget ([`check_memory`]).
     pub fn compile_with_source(&self) -> Result<(Model, String), CliError> {
-        let (task, source) = if self.task == BUILTIN_TASK {
-            (Task::hrc(), BUILTIN_TASK.to_owned())
-        } else {
-            let path = PathBuf::from(&self.task);
-            let text = fs::read_to_string(&path)
-                .map_err(|e| CliError::Input(format!("cannot read task file `{}`: {e}", self.task)))?;
-            let task = parse_task_file(&text).map_err(|e| CliError::Input(format!("{}: {e}", self.task)))?;
-            (task, text)
-        };
+        let (task, source) = load_task(&self.task)?;
         let model =
             Model::compile(&self.structure, task, &source).map_err(|e| CliError::Input(e.to_string()))?;
         if let Some(r) = model.rank_check().filter(|r| r.warning()) {
@@ -62,10 +52,7 @@ impl ModelArgs {
                 r.draws
             ));
         }
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        MemoryBudget::from_meminfo(fs::read_to_string(MEMINFO_PATH).ok().as_deref())
-            .check(Workspace::memory_need(&model, threads))
-            .map_err(|e| CliError::Input(format!("{}: {e}", self.task)))?;
+        check_memory(&model, &self.task)?;
         Ok((model, source))
     }
 
@@ -73,4 +60,29 @@ impl ModelArgs {
     pub fn task_label(&self) -> &str {
         &self.task
     }
+}
+
+/// Reads the task of `--task FILE|hrc` (`arg`): the built-in task for [`BUILTIN_TASK`], otherwise
+/// the task file at the path `arg` (docs/model.md §4.5). Returns the task and its source (`hrc` or
+/// the file's text, what `load_model` of `prfit-server` takes and what the model id hashes,
+/// docs/model.md §9.3). An unreadable or invalid file is an input error (exit status 2).
+pub fn load_task(arg: &str) -> Result<(Task, String), CliError> {
+    if arg == BUILTIN_TASK {
+        return Ok((Task::hrc(), BUILTIN_TASK.to_owned()));
+    }
+    let text = fs::read_to_string(PathBuf::from(arg))
+        .map_err(|e| CliError::Input(format!("cannot read task file `{arg}`: {e}")))?;
+    let task = parse_task_file(&text).map_err(|e| CliError::Input(format!("{arg}: {e}")))?;
+    Ok((task, text))
+}
+
+/// Refuses (input error, exit status 2, naming `task_label`) a model whose workspaces, one per
+/// core, do not fit the memory budget of the server's default (half the physical memory,
+/// [`MemoryBudget::from_meminfo`]), so that a task with a tiny `ts` or too many reference points
+/// is refused before evaluating instead of aborting a worker.
+pub fn check_memory(model: &Model, task_label: &str) -> Result<(), CliError> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    MemoryBudget::from_meminfo(fs::read_to_string(MEMINFO_PATH).ok().as_deref())
+        .check(Workspace::memory_need(model, threads))
+        .map_err(|e| CliError::Input(format!("{task_label}: {e}")))
 }

@@ -1,28 +1,34 @@
 //! `prfit synth`: the main job (docs/interfaces.md §5, docs/model.md §5.8). Combined structural and
-//! dimensional synthesis on the built-in `hrc` task: one MOPSO per structure through a
-//! `prfit-server` (attached or started) or in-process, progress bars per structure,
-//! checkpoint/resume, then the results folder with Pareto sets, diagrams and the report.
+//! dimensional synthesis on one task (`--task`, the built-in `hrc` by default): one MOPSO per
+//! structure through a `prfit-server` (attached or started) or in-process, progress on stderr,
+//! checkpoint/resume, then the results folder with Pareto sets, diagrams and the report, and the
+//! results table on stdout.
 
+use std::collections::BTreeSet;
+use std::fmt::Write as _;
 use std::io::{self, IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Instant;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use prfit_client::{BatchEvaluator, EvaluatorError, InProcess, ServerEvaluator};
-use prfit_synth::checkpoint::Checkpoint;
+use prfit_synth::checkpoint::{Checkpoint, CheckpointError};
 use prfit_synth::data::{StructureRun, SynthResult, SynthSettings, select_designs};
-use prfit_synth::run::{self, Observer, Outcome};
+use prfit_synth::run::{self, Observer, Outcome, SynthTask};
 use prfit_synth::{artifacts, figures};
 
 use crate::error::CliError;
+use crate::model::{BUILTIN_TASK, check_memory, load_task};
 
 /// Arguments of `prfit synth`.
 #[derive(Debug, clap::Args)]
 pub struct SynthArgs {
     /// Results folder (summary.json, pareto.csv, structures/, particles.parquet, figures/,
-    /// report.html); an interrupted run in it is resumed.
+    /// report.html); an interrupted run in it is resumed, a finished one is refused without
+    /// --force.
     #[arg(long, value_name = "DIR", default_value = "results")]
     out: PathBuf,
     /// Comma-separated structures (`6-RUS:G6P4`, catalog names) or leg chains (`6-RUS` = every
@@ -42,12 +48,23 @@ pub struct SynthArgs {
     /// Seed of the swarms' random numbers (with each structure's name).
     #[arg(long, value_name = "N", default_value_t = 1)]
     seed: u64,
-    /// Comma-separated objectives to optimize [default: the task's list, f1..f6].
+    /// Task: `hrc` (the built-in HRC pick-and-place task) or a task file (TOML, docs/model.md
+    /// §4.5; a file literally named `hrc` is given as `./hrc`). Every structure is compiled for
+    /// it; its identity is kept in the checkpoint and summary.json.
+    #[arg(long, value_name = "FILE|hrc", default_value = BUILTIN_TASK)]
+    task: String,
+    /// Comma-separated objectives to optimize, from the task's objective list [default: the
+    /// task's list; f1..f6 for hrc].
     #[arg(long, value_name = "LIST")]
     objectives: Option<String>,
     /// The paper's scale: every admitted catalog variant, 100 particles × 50 iterations.
     #[arg(long)]
     full: bool,
+    /// Start afresh in DIR: overwrite a finished run and discard a checkpoint (of an interrupted
+    /// run, also of other settings) [default: a finished run is refused, a checkpoint of the same
+    /// settings resumed].
+    #[arg(long)]
+    force: bool,
     /// Use a running prfit-server only (fail if there is none) [default: attach to a running
     /// server, else start one].
     #[arg(long, conflicts_with = "in_process")]
@@ -58,7 +75,7 @@ pub struct SynthArgs {
     /// Service name of the server (default: `$PRFIT_SERVICE`, else `prfit`).
     #[arg(long, value_name = "NAME", conflicts_with = "in_process")]
     service: Option<String>,
-    /// No progress output.
+    /// No progress output or notices on stderr (the results table still goes to stdout).
     #[arg(long, short)]
     quiet: bool,
 }
@@ -70,64 +87,54 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Runs `prfit synth`.
+/// Runs `prfit synth`. Every input error (task, structures, objectives, the results folder) is
+/// reported before an evaluator is attached or started.
 pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     let started = Instant::now();
-    let settings = settings(args)?;
+    let (task, source) = load_task(&args.task)?;
+    let task = SynthTask::new(task, source, args.task.clone());
+    let settings = settings(args, &task)?;
+    let prepared = run::prepare(&settings, &task).map_err(run_error)?;
+    if let Some(model) = prepared.models().next() {
+        // The workspace size depends on the task only (docs/model.md §10.2).
+        check_memory(model, &args.task)?;
+    }
     let checkpoint = Checkpoint::new(&args.out);
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| CliError::Input(format!("cannot create {}: {e}", args.out.display())))?;
-    let resuming = checkpoint.exists();
+    let resuming = prepare_folder(args, &settings, &checkpoint)?;
 
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = Arc::clone(&stop);
-    ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::Relaxed) {
-            let _ = writeln!(
-                std::io::stderr(),
-                "\nprfit synth: aborted; the checkpoint of the last iteration is kept"
-            );
-            std::process::exit(130);
-        }
-        let _ = writeln!(
-            std::io::stderr(),
-            "\nprfit synth: stopping after the current iteration (Ctrl-C again to abort)"
-        );
-    })
-    .map_err(|e| CliError::System(format!("cannot install the SIGINT handler: {e}")))?;
-
-    let mut evaluator = evaluator(args)?;
-    // Progress and summary go to stderr best-effort: the results are the folder, so a reader
+    let server_pid = Arc::new(AtomicU32::new(0));
+    let stop = interrupt_flag(&args.out, Arc::clone(&server_pid))?;
+    let mut evaluator = evaluator(args, task.source())?;
+    if let Some(pid) = evaluator.0.as_server().and_then(|s| s.spawned_server_pid()) {
+        server_pid.store(pid, Ordering::Relaxed);
+    }
+    // Progress and notices go to stderr best-effort: the results are the folder, so a reader
     // that went away (`prfit synth 2>&1 | head`) does not end the run.
-    let mut err = std::io::stderr();
     if !args.quiet {
         let evals = settings.particles * (settings.iterations as usize + 1);
         let _ = writeln!(
-            err,
+            io::stderr(),
             "prfit synth: {} structures × {} particles × {} iterations ({} evaluations each), seed {}, \
-             objectives {}, {}{}",
+             task {}, objectives {}, {}{}",
             settings.structures.len(),
             settings.particles,
             settings.iterations,
             evals,
             settings.seed,
+            settings.task,
             settings.objectives.join(","),
             evaluator.1,
             if resuming { "; resuming the checkpoint" } else { "" }
         );
     }
-    let mut observer = Progress::new(args.quiet, settings.iterations);
-    let (result, outcome) = run::run(&settings, evaluator.0.as_mut(), &checkpoint, &stop, &mut observer)
-        .map_err(|e| match e {
-            run::RunError::Evaluator(_) | run::RunError::Checkpoint(_) | run::RunError::Record(_) => {
-                CliError::System(e.to_string())
-            }
-            _ => CliError::Input(e.to_string()),
-        })?;
+    let mut observer = Progress::new(args.quiet, &settings);
+    let (result, outcome) =
+        run::run(prepared, evaluator.0.as_mut(), &checkpoint, &stop, &mut observer).map_err(run_error)?;
     observer.finish();
     drop(evaluator);
 
     let designs = select_designs(&result);
+    remove_previous_artifacts(&args.out)?;
     let figures = figures::write_figures(&result, &designs, &args.out.join("figures"))
         .map_err(|e| CliError::System(format!("figures: {e}")))?;
     artifacts::write_artifacts(&result, &designs, &figures, &args.out)
@@ -135,19 +142,144 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     if outcome != Outcome::Interrupted {
         checkpoint.remove().map_err(|e| CliError::System(e.to_string()))?;
     }
-    if !args.quiet {
-        let _ = write_summary(&mut err, &result, outcome, args, started.elapsed().as_secs_f64());
+    let mut out = io::stdout().lock();
+    let written = write_summary(&mut out, &result, outcome, args, started.elapsed().as_secs_f64())
+        .and_then(|()| out.flush());
+    if outcome == Outcome::Interrupted {
+        let last = result.structures.iter().map(|r| r.iterations).min().unwrap_or(0);
+        return Err(CliError::Interrupted(format!(
+            "interrupted after iteration {last} of {}; the checkpoint is kept in {}: rerun the same \
+             command to resume",
+            settings.iterations,
+            checkpoint.dir().display()
+        )));
+    }
+    Ok(written?)
+}
+
+/// The exit status and message of a failed run: evaluator, checkpoint and record failures are
+/// system failures (1), the rest input errors (2).
+fn run_error(e: run::RunError) -> CliError {
+    match e {
+        run::RunError::Evaluator(_) | run::RunError::Checkpoint(_) | run::RunError::Record(_) => {
+            CliError::System(e.to_string())
+        }
+        _ => CliError::Input(e.to_string()),
+    }
+}
+
+/// Checks what `DIR` holds before the run (docs/interfaces.md §5) and creates it; returns whether
+/// the run resumes a checkpoint. A finished run (`summary.json` without a checkpoint) and a
+/// checkpoint of other settings are refused (input errors) unless `--force` is given, which
+/// discards any checkpoint so that the run starts afresh; a checkpoint of the same settings is
+/// resumed.
+fn prepare_folder(
+    args: &SynthArgs,
+    settings: &SynthSettings,
+    checkpoint: &Checkpoint,
+) -> Result<bool, CliError> {
+    let dir = args.out.display();
+    if !args.force {
+        if args.out.join(SUMMARY).is_file() && !checkpoint.exists() {
+            return Err(CliError::Input(format!(
+                "{dir} holds a finished run (its {SUMMARY}); add --force to overwrite it, or choose \
+                 another --out"
+            )));
+        }
+        let discard = "or add --force to discard it and start afresh";
+        match run::checkpoint_difference(settings, checkpoint) {
+            Ok(None) => {}
+            Ok(Some(detail)) => {
+                return Err(CliError::Input(format!(
+                    "{} holds the checkpoint of an interrupted run with other settings ({detail}); \
+                     rerun with those settings to resume it, {discard}",
+                    checkpoint.dir().display()
+                )));
+            }
+            Err(run::RunError::Checkpoint(e @ CheckpointError::Malformed { .. })) => {
+                return Err(CliError::Input(format!("{e}; {discard}")));
+            }
+            Err(e) => return Err(run_error(e)),
+        }
+    }
+    std::fs::create_dir_all(&args.out).map_err(|e| CliError::Input(format!("cannot create {dir}: {e}")))?;
+    if args.force {
+        checkpoint.remove().map_err(|e| CliError::System(e.to_string()))?;
+    }
+    Ok(checkpoint.exists())
+}
+
+/// `summary.json`: the artifact that marks a results folder (docs/interfaces.md §5).
+const SUMMARY: &str = "summary.json";
+
+/// The artifact files of docs/interfaces.md §5 that a run writes into `DIR`.
+const ARTIFACT_FILES: [&str; 5] =
+    [SUMMARY, "pareto.csv", "pareto.parquet", "particles.parquet", "report.html"];
+/// The artifact folders of docs/interfaces.md §5 that a run writes into `DIR`.
+const ARTIFACT_FOLDERS: [&str; 3] = ["structures", "figures", "designs"];
+
+/// Removes the artifacts a previous run wrote into `dir` before this run writes its own, so that
+/// the folder never mixes two runs (stale structure folders, figures of designs no longer
+/// selected). Only a results folder (one with `summary.json`) is touched, and only the fixed
+/// names of its artifacts; other files stay.
+fn remove_previous_artifacts(dir: &Path) -> Result<(), CliError> {
+    if !dir.join(SUMMARY).is_file() {
+        return Ok(());
+    }
+    let failed =
+        |path: &Path, e: io::Error| CliError::System(format!("cannot remove {}: {e}", path.display()));
+    let absent =
+        |r: io::Result<()>| r.or_else(|e| if e.kind() == io::ErrorKind::NotFound { Ok(()) } else { Err(e) });
+    for name in ARTIFACT_FILES {
+        let path = dir.join(name);
+        absent(std::fs::remove_file(&path)).map_err(|e| failed(&path, e))?;
+    }
+    for name in ARTIFACT_FOLDERS {
+        let path = dir.join(name);
+        absent(std::fs::remove_dir_all(&path)).map_err(|e| failed(&path, e))?;
     }
     Ok(())
 }
 
-/// The run settings from the flags.
-fn settings(args: &SynthArgs) -> Result<SynthSettings, CliError> {
-    let structures = run::resolve_structures(args.structures.as_deref(), args.full)
-        .map_err(|e| CliError::Input(e.to_string()))?;
+/// Installs the handler of SIGINT (Ctrl-C; also SIGTERM and SIGHUP) and returns the stop flag it
+/// sets: the first signal ends the run after the iteration in progress (the artifacts of what was
+/// done are written, the checkpoint is kept, exit status 130); the second ends the process at once
+/// with exit status 130, after stopping the server this run started (`server_pid`, 0 = none),
+/// keeping the checkpoint of the last completed iteration.
+fn interrupt_flag(out: &Path, server_pid: Arc<AtomicU32>) -> Result<Arc<AtomicBool>, CliError> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    let checkpoint = Checkpoint::new(out).dir().display().to_string();
+    ctrlc::set_handler(move || {
+        let mut err = io::stderr();
+        if flag.swap(true, Ordering::Relaxed) {
+            let pid = server_pid.load(Ordering::Relaxed);
+            if pid != 0 {
+                let _ = Command::new("kill")
+                    .args(["-TERM", &pid.to_string()])
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::null())
+                    .status();
+            }
+            let _ = writeln!(
+                err,
+                "\nprfit synth: aborted; the checkpoint of the last completed iteration is kept in {checkpoint}"
+            );
+            std::process::exit(130);
+        }
+        let _ = writeln!(err, "\nprfit synth: stopping after the current iteration (Ctrl-C again to abort)");
+    })
+    .map_err(|e| CliError::System(format!("cannot install the SIGINT handler: {e}")))?;
+    Ok(stop)
+}
+
+/// The run settings from the flags, for `task`.
+fn settings(args: &SynthArgs, task: &SynthTask) -> Result<SynthSettings, CliError> {
+    let structures =
+        run::resolve_structures(args.structures.as_deref(), args.full, task).map_err(run_error)?;
     let objectives = match &args.objectives {
         Some(list) => list.split(',').map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect(),
-        None => run::task_objectives(),
+        None => task.objectives(),
     };
     let default_run =
         !args.full && args.structures.is_none() && args.particles.is_none() && args.iterations.is_none();
@@ -163,22 +295,22 @@ fn settings(args: &SynthArgs) -> Result<SynthSettings, CliError> {
         time_limit_s: args.time_limit.or(default_run.then_some(run::DEFAULT_TIME_LIMIT_S)),
         seed: args.seed,
         objectives,
-        task: "hrc".to_owned(),
+        task: task.label().to_owned(),
+        task_id: task.id(),
         evaluator: if args.in_process { "in-process" } else { "server" }.to_owned(),
     })
 }
 
-/// The evaluator the flags ask for, and a description for the header line.
-fn evaluator(args: &SynthArgs) -> Result<(Box<dyn BatchEvaluator>, String), CliError> {
+/// The evaluator the flags ask for, for models of the task `task_source` (`hrc` or the task file's
+/// text), and a description for the header line.
+fn evaluator(args: &SynthArgs, task_source: &str) -> Result<(Box<dyn BatchEvaluator>, String), CliError> {
     if args.in_process {
         let e = InProcess::new();
         let text = format!("in-process on {} threads", e.threads());
         return Ok((Box::new(e), text));
     }
-    let system = |e: EvaluatorError| CliError::System(e.to_string());
     if args.server {
-        let e = ServerEvaluator::attach(args.service.as_deref(), std::time::Duration::from_secs(5))
-            .map_err(system)?;
+        let e = crate::evaluator::server(args.service.as_deref(), task_source)?;
         let text = format!("prfit-server on service {:?}", e.service());
         return Ok((Box::new(e), text));
     }
@@ -202,7 +334,8 @@ fn evaluator(args: &SynthArgs) -> Result<(Box<dyn BatchEvaluator>, String), CliE
     };
     let log = args.out.join("server.log");
     let (e, started) = ServerEvaluator::attach_or_spawn(args.service.as_deref(), locate_server, Some(&log))
-        .map_err(system)?;
+        .map_err(crate::evaluator::system)?;
+    let e = e.with_task_source(task_source);
     let text = if started {
         format!("started prfit-server on service {:?} (log {})", e.service(), log.display())
     } else {
@@ -211,22 +344,28 @@ fn evaluator(args: &SynthArgs) -> Result<(Box<dyn BatchEvaluator>, String), CliE
     Ok((Box::new(e), text))
 }
 
-/// Progress bars per structure on a terminal; a line per round otherwise.
+/// Progress bars per structure on a terminal, with a status line of the ETA and the remaining
+/// `--time-limit`; a line per round with the same otherwise.
 struct Progress {
     quiet: bool,
-    bars: Option<(MultiProgress, Vec<ProgressBar>)>,
+    bars: Option<(MultiProgress, Vec<ProgressBar>, ProgressBar)>,
     iterations: u32,
+    time_limit_s: Option<f64>,
+    /// The first round this part of the run evaluates (after a resume, the checkpoint's next one).
+    first_round: Option<u32>,
     reported_round: Option<u32>,
     counts: Vec<(usize, usize, usize)>,
     started: Instant,
 }
 
 impl Progress {
-    fn new(quiet: bool, iterations: u32) -> Self {
+    fn new(quiet: bool, settings: &SynthSettings) -> Self {
         Progress {
             quiet,
             bars: None,
-            iterations,
+            iterations: settings.iterations,
+            time_limit_s: settings.time_limit_s,
+            first_round: None,
             reported_round: None,
             counts: Vec::new(),
             started: Instant::now(),
@@ -242,12 +381,43 @@ impl Progress {
         )
     }
 
+    /// Elapsed time, ETA and the remaining time limit once round `round` is done: the rounds
+    /// left at the mean round time of this part of the run.
+    fn timing(&self, round: u32) -> String {
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let done = round + 1 - self.first_round.unwrap_or(0).min(round);
+        let left = self.iterations.saturating_sub(round);
+        let eta = elapsed / f64::from(done.max(1)) * f64::from(left);
+        let mut text = format!("{} elapsed, ETA {}", clock(elapsed), clock(eta));
+        if let Some(limit) = self.time_limit_s {
+            let _ = write!(text, ", time limit {} left", clock((limit - elapsed).max(0.0)));
+        }
+        text
+    }
+
+    /// Leaves the final state of the bars on the terminal, and the cursor on the next line.
     fn finish(&mut self) {
-        if let Some((_, bars)) = &self.bars {
+        if let Some((_, bars, status)) = &self.bars {
             for b in bars {
                 b.finish();
             }
+            status.finish();
+            let _ = writeln!(io::stderr());
         }
+    }
+}
+
+/// A duration for the progress output: `4.2 s`, `42 s`, `3 min 05 s`, `1 h 02 min`.
+fn clock(seconds: f64) -> String {
+    let seconds = seconds.max(0.0);
+    if seconds < 9.95 {
+        return format!("{seconds:.1} s");
+    }
+    let s = seconds.round() as u64;
+    match s {
+        0..60 => format!("{s} s"),
+        60..3600 => format!("{} min {:02} s", s / 60, s % 60),
+        _ => format!("{} h {:02} min", s / 3600, s / 60 % 60),
     }
 }
 
@@ -255,7 +425,7 @@ impl Observer for Progress {
     fn begin(&mut self, result: &SynthResult) {
         self.counts =
             result.structures.iter().map(|r| (r.particles.len(), r.valid_count(), r.pareto.len())).collect();
-        if self.quiet || !std::io::stderr().is_terminal() {
+        if self.quiet || !io::stderr().is_terminal() {
             return;
         }
         let multi = MultiProgress::new();
@@ -275,35 +445,47 @@ impl Observer for Progress {
                 bar
             })
             .collect();
-        self.bars = Some((multi, bars));
+        let status = multi.add(ProgressBar::new_spinner());
+        status.set_style(
+            ProgressStyle::with_template("{msg}").unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
+        status.set_message(match self.time_limit_s {
+            Some(limit) => format!("ETA after the first iteration; time limit {}", clock(limit)),
+            None => "ETA after the first iteration".to_owned(),
+        });
+        self.bars = Some((multi, bars, status));
     }
 
     fn iteration(&mut self, k: usize, run: &StructureRun) {
+        self.first_round.get_or_insert(run.iterations);
         if let Some(c) = self.counts.get_mut(k) {
             *c = (run.particles.len(), run.valid_count(), run.pareto.len());
         }
+        let round_done = k + 1 == self.counts.len() && self.reported_round != Some(run.iterations);
+        if round_done {
+            self.reported_round = Some(run.iterations);
+        }
         match &self.bars {
-            Some((_, bars)) => {
+            Some((_, bars, status)) => {
                 if let Some(bar) = bars.get(k) {
                     bar.set_position(u64::from(run.iterations) + 1);
                     bar.set_message(Self::message(run));
                 }
+                if round_done {
+                    status.set_message(self.timing(run.iterations));
+                }
             }
-            None if !self.quiet
-                && k + 1 == self.counts.len()
-                && self.reported_round != Some(run.iterations) =>
-            {
-                self.reported_round = Some(run.iterations);
+            None if !self.quiet && round_done => {
                 let (evaluated, valid) = self.counts.iter().fold((0, 0), |(e, v), c| (e + c.0, v + c.1));
                 let structures_valid = self.counts.iter().filter(|c| c.1 > 0).count();
                 let _ = writeln!(
-                    std::io::stderr(),
+                    io::stderr(),
                     "iteration {:>3}/{}: {evaluated} evaluated, {valid} valid, {structures_valid}/{} structures \
-                     with valid designs ({:.1} s)",
+                     with valid designs ({})",
                     run.iterations,
                     self.iterations,
                     self.counts.len(),
-                    self.started.elapsed().as_secs_f64()
+                    self.timing(run.iterations)
                 );
             }
             None => {}
@@ -311,20 +493,24 @@ impl Observer for Progress {
     }
 }
 
-/// The closing summary: a table per structure and where the results are.
+/// The closing summary on stdout: a table per structure and where the results are.
 fn write_summary(
     out: &mut impl Write,
     result: &SynthResult,
     outcome: Outcome,
     args: &SynthArgs,
     wall: f64,
-) -> std::io::Result<()> {
+) -> io::Result<()> {
     let ended = match outcome {
-        Outcome::Completed => "completed".to_owned(),
-        Outcome::TimeLimit => "ended by --time-limit".to_owned(),
-        Outcome::Interrupted => "interrupted; rerun the same command to resume".to_owned(),
+        Outcome::Completed => "completed",
+        Outcome::TimeLimit => "ended by --time-limit",
+        Outcome::Interrupted => "interrupted",
     };
-    writeln!(out, "\nprfit synth {ended} in {wall:.1} s (run total {:.1} s)", result.wall_s)?;
+    writeln!(
+        out,
+        "prfit synth {ended} in {wall:.1} s (run total {:.1} s), task {}",
+        result.wall_s, result.settings.task
+    )?;
     let Some(first) = result.structures.first() else { return Ok(()) };
     let objectives: Vec<&str> = first.selected.iter().map(|&k| first.objectives[k].name.as_str()).collect();
     write!(out, "{:<16}{:>8}{:>7}{:>7}", "structure", "evals", "valid", "pareto")?;
@@ -356,12 +542,17 @@ fn write_summary(
         }
         writeln!(out)?;
     }
-    let chains: std::collections::BTreeSet<&str> =
+    // N = the leg chains of the run's structures.
+    let chains: BTreeSet<&str> = result.structures.iter().map(|r| r.chain.as_str()).collect();
+    let valid: BTreeSet<&str> =
         result.structures.iter().filter(|r| !r.pareto.is_empty()).map(|r| r.chain.as_str()).collect();
     writeln!(
         out,
-        "best physical values over each Pareto set; {} of 5 leg chains with valid designs; combined Pareto set: {}",
+        "best physical values over each Pareto set; valid designs for {} of {} leg chain{}; combined \
+         Pareto set: {}",
+        valid.len(),
         chains.len(),
+        if chains.len() == 1 { "" } else { "s" },
         result.combined_pareto.len()
     )?;
     writeln!(
@@ -369,4 +560,19 @@ fn write_summary(
         "results: {}/report.html (summary.json, pareto.csv, structures/, particles.parquet, figures/)",
         args.out.display()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::clock;
+
+    #[test]
+    fn durations_read_at_a_glance() {
+        assert_eq!(clock(-1.0), "0.0 s");
+        assert_eq!(clock(4.24), "4.2 s");
+        assert_eq!(clock(9.96), "10 s");
+        assert_eq!(clock(42.4), "42 s");
+        assert_eq!(clock(185.0), "3 min 05 s");
+        assert_eq!(clock(3725.0), "1 h 02 min");
+    }
 }

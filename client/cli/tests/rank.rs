@@ -8,7 +8,7 @@ mod support;
 use std::time::Duration;
 
 use prfit_client::{Client, ClientError};
-use prfit_synth::run::{DEFAULT_STRUCTURES, resolve_structures};
+use prfit_synth::run::{DEFAULT_STRUCTURES, SynthTask, resolve_structures};
 use serde_json::{Map, json};
 use support::{prfit, start_server};
 
@@ -55,11 +55,12 @@ fn layout_and_eval_refuse_the_rank_deficient_row_with_exit_status_2() {
 
 #[test]
 fn synth_selects_only_admitted_rows_and_refuses_the_row_by_name() {
-    let ruru = resolve_structures(Some("6-RURU"), false).unwrap();
+    let hrc = SynthTask::hrc();
+    let ruru = resolve_structures(Some("6-RURU"), false, &hrc).unwrap();
     assert_eq!(ruru.len(), 36, "the 37 catalog-admitted rows minus G5P1: {ruru:?}");
-    let full = resolve_structures(None, true).unwrap();
+    let full = resolve_structures(None, true, &hrc).unwrap();
     assert_eq!(full.len(), 18 + 16 + 36 + 63 + 63);
-    let defaults = resolve_structures(None, false).unwrap();
+    let defaults = resolve_structures(None, false, &hrc).unwrap();
     assert_eq!(defaults, DEFAULT_STRUCTURES);
     for list in [&ruru, &full, &defaults] {
         assert!(!list.iter().any(|n| n == G5P1 || n == G5P1_CATALOG), "{list:?}");

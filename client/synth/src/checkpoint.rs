@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 use crate::data::{Particle, SynthSettings};
 use crate::mopso::Mopso;
 
-/// Format version of `state.json`.
-const VERSION: u32 = 1;
+/// Format version of `run.json` (2: the settings name the task's identity, `task_id`).
+const VERSION: u32 = 2;
 
 /// Checkpoint failures.
 #[derive(Debug, thiserror::Error)]
@@ -150,11 +150,7 @@ impl Checkpoint {
     /// Reads the run state and, for each of its `n` structures, the swarm state (if the
     /// structure started) with its logged particles.
     pub fn load(&self) -> Result<(RunState, Vec<Option<Resumed>>), CheckpointError> {
-        let path = self.run_path();
-        let run: RunState = read_json(&path)?;
-        if run.version != VERSION {
-            return Err(malformed(&path, format!("version {} (expected {VERSION})", run.version)));
-        }
+        let run = self.load_run()?;
         let mut structures = Vec::new();
         for k in 0..run.settings.structures.len() {
             let path = self.swarm_path(k);
@@ -179,6 +175,19 @@ impl Checkpoint {
             structures.push(Some(Resumed { state, particles: list }));
         }
         Ok((run, structures))
+    }
+
+    /// Reads the run state (`run.json`) only; a checkpoint of another format version is
+    /// [`CheckpointError::Malformed`], naming the version.
+    pub fn load_run(&self) -> Result<RunState, CheckpointError> {
+        let path = self.run_path();
+        let value: serde_json::Value = read_json(&path)?;
+        let version = value.get("version").and_then(serde_json::Value::as_u64);
+        if version != Some(u64::from(VERSION)) {
+            let found = version.map_or_else(|| "none".to_owned(), |v| v.to_string());
+            return Err(malformed(&path, format!("format version {found} (expected {VERSION})")));
+        }
+        serde_json::from_value(value).map_err(|e| malformed(&path, e))
     }
 
     /// Rewrites structure `k`'s log to exactly `particles` (after a resume cut off surplus
@@ -216,4 +225,23 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
 
 fn malformed(path: &Path, detail: impl ToString) -> CheckpointError {
     CheckpointError::Malformed { path: path.to_owned(), detail: detail.to_string() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_checkpoint_of_another_format_version_names_it() {
+        let dir = tempfile::tempdir().expect("temporary folder");
+        let checkpoint = Checkpoint::new(dir.path());
+        fs::create_dir_all(checkpoint.dir()).unwrap();
+        // Version 1 had no task identity: its settings do not parse, its version is reported.
+        fs::write(checkpoint.run_path(), br#"{"version":1,"settings":{},"wall_s":0}"#).unwrap();
+        let e = checkpoint.load_run().unwrap_err();
+        assert!(matches!(&e, CheckpointError::Malformed { .. }), "{e}");
+        assert!(e.to_string().contains("format version 1 (expected 2)"), "{e}");
+        fs::write(checkpoint.run_path(), b"[]").unwrap();
+        assert!(checkpoint.load_run().unwrap_err().to_string().contains("format version none"));
+    }
 }

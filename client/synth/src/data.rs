@@ -172,8 +172,11 @@ pub struct SynthSettings {
     pub seed: u64,
     /// Objectives the swarms optimize.
     pub objectives: Vec<String>,
-    /// Task (`hrc`).
+    /// Task as given to `--task`: `hrc` (the built-in task) or the task file's path.
     pub task: String,
+    /// Identity of the task: FNV-1a-64 of its source (`hrc` or the task file's text) as 16
+    /// lower-case hex digits ([`crate::run::SynthTask::id`]); a resumed run must have the same.
+    pub task_id: String,
     /// `server` or `in-process`.
     pub evaluator: String,
 }
@@ -413,6 +416,7 @@ pub(crate) mod tests {
                 seed: 1,
                 objectives: vec!["f1".into(), "f3".into(), "f4".into()],
                 task: "hrc".into(),
+                task_id: crate::run::SynthTask::hrc().id(),
                 evaluator: "in-process".into(),
             },
             structures: vec![

@@ -1,6 +1,7 @@
-//! The synthesis run (docs/model.md §5.8): one MOPSO swarm per structure on the built-in `hrc` task,
-//! advanced in rounds so that every structure has done the same number of iterations when the
-//! run stops (time limit, interrupt). A round evaluates the positions of every swarm as one batch
+//! The synthesis run (docs/model.md §5.8): one MOPSO swarm per structure on one task
+//! ([`SynthTask`]: the built-in `hrc` task or a task file, docs/model.md §4.4, §4.5), advanced in
+//! rounds so that every structure has done the same number of iterations when the run stops
+//! (time limit, interrupt). A round evaluates the positions of every swarm as one batch
 //! of several models ([`BatchEvaluator::evaluate_parts`]), each particle's cost predicted by the
 //! `eval_us` of the particle at its index in the swarm's previous batch (a particle moves by at
 //! most 5 % of each range per iteration), so that the expensive particles start first and the
@@ -65,12 +66,12 @@ pub enum RunError {
     /// A `--structures` entry is neither a structure nor a leg chain.
     #[error("{0}")]
     Structures(String),
-    /// An objective name is unknown or not reported by the task.
-    #[error("unknown objective {name:?} (available: {available})")]
+    /// An objective name is not in the task's objective list (docs/model.md §5.8).
+    #[error("objective {name:?} is not one of the task's objectives ({available})")]
     Objective {
         /// The name given.
         name: String,
-        /// The reported objectives.
+        /// The task's objectives.
         available: String,
     },
     /// Invalid settings (no structures, zero particles, ...).
@@ -85,10 +86,10 @@ pub enum RunError {
     /// The checkpoint could not be read or written.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
-    /// The checkpoint belongs to a run with other settings.
+    /// The checkpoint belongs to a run with other settings ([`checkpoint_difference`]).
     #[error(
         "{dir} holds the checkpoint of a run with other settings ({detail}); rerun with those settings \
-         to resume it, or remove the folder to start afresh"
+         to resume it, or discard it to start afresh"
     )]
     CheckpointMismatch {
         /// The checkpoint folder.
@@ -127,12 +128,63 @@ pub struct Silent;
 
 impl Observer for Silent {}
 
+/// The task of a run (`--task FILE|hrc`, docs/interfaces.md §5): every structure is compiled for
+/// it, and its objective list is the default of `--objectives`.
+#[derive(Clone, Debug)]
+pub struct SynthTask {
+    task: Task,
+    source: String,
+    label: String,
+}
+
+impl SynthTask {
+    /// The built-in HRC task (`--task hrc`, docs/model.md §4.4).
+    pub fn hrc() -> Self {
+        SynthTask::new(Task::hrc(), "hrc".to_owned(), "hrc".to_owned())
+    }
+
+    /// `task` with its canonical source — `hrc` for the built-in task, else the task file's text
+    /// (what `load_model` of `prfit-server` takes and the model id hashes, docs/model.md §9.3) —
+    /// and the label it was given by (`hrc` or the file's path).
+    pub fn new(task: Task, source: String, label: String) -> Self {
+        SynthTask { task, source, label }
+    }
+
+    /// Its canonical source.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// Its label (`hrc` or the task file's path).
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+
+    /// Its identity, [`SynthSettings::task_id`]: FNV-1a-64 of the source as 16 lower-case hex
+    /// digits (the hash the model id of docs/model.md §9.3 applies to structure name and source).
+    /// Files of equal text have equal ids wherever they are.
+    pub fn id(&self) -> String {
+        format!("{:016x}", Fnv1a64::hash(self.source.as_bytes()))
+    }
+
+    /// The task's objective list (the default of `--objectives`, docs/model.md §5.8).
+    pub fn objectives(&self) -> Vec<String> {
+        self.task.objectives().list.iter().map(|o| o.name().to_owned()).collect()
+    }
+
+    /// Compiles structure `name` for the task.
+    fn compile(&self, name: &str) -> Result<Model, ModelError> {
+        Model::compile(name, self.task.clone(), &self.source)
+    }
+}
+
 /// Resolves `--structures` (comma-separated short or catalog names, or leg chains meaning all
 /// their admitted coupling variants), `--full` (every admitted catalog variant) or the default
 /// list. Names are returned in canonical short form where unique, else as catalog names.
-pub fn resolve_structures(list: Option<&str>, full: bool) -> Result<Vec<String>, RunError> {
+pub fn resolve_structures(list: Option<&str>, full: bool, task: &SynthTask) -> Result<Vec<String>, RunError> {
     let catalog = Catalog::builtin();
-    // Every admitted variant that compiles (the numeric rank check drops some, docs/model.md §1.6).
+    // Every admitted variant that compiles for the task (the numeric rank check drops some,
+    // docs/model.md §1.6).
     let chain_variants = |chain: LegChain| -> Vec<String> {
         catalog
             .admitted(chain)
@@ -143,7 +195,7 @@ pub fn resolve_structures(list: Option<&str>, full: bool) -> Result<Vec<String>,
                     _ => e.name.clone(),
                 }
             })
-            .filter(|name| Model::compile(name, Task::hrc(), "hrc").is_ok())
+            .filter(|name| task.compile(name).is_ok())
             .collect()
     };
     let mut names: Vec<String> = Vec::new();
@@ -189,24 +241,64 @@ struct Member {
     cost: Vec<f64>,
 }
 
-/// Runs (or resumes, if `checkpoint` holds a run with the same settings) the synthesis. The
-/// stop flag and the time limit end it after the iteration in progress.
-pub fn run(
-    settings: &SynthSettings,
-    evaluator: &mut dyn BatchEvaluator,
-    checkpoint: &Checkpoint,
-    stop: &AtomicBool,
-    observer: &mut dyn Observer,
-) -> Result<(SynthResult, Outcome), RunError> {
-    let started = Instant::now();
+/// A run ready to start: its settings checked and every structure compiled for its task with its
+/// swarm set up, so that every input error shows before an evaluator is attached or started.
+pub struct Prepared {
+    settings: SynthSettings,
+    members: Vec<Member>,
+}
+
+impl Prepared {
+    /// The compiled models, in [`SynthSettings::structures`] order.
+    pub fn models(&self) -> impl Iterator<Item = &Model> {
+        self.members.iter().map(|m| &m.model)
+    }
+}
+
+/// Checks `settings` and compiles every structure for `task` ([`SynthSettings::task_id`] must be
+/// `task`'s): no structures, no particles, an unknown or inadmissible structure, and an objective
+/// outside the task's list or given twice are errors.
+pub fn prepare(settings: &SynthSettings, task: &SynthTask) -> Result<Prepared, RunError> {
     if settings.structures.is_empty() {
         return Err(RunError::Settings("no structures to optimize".to_owned()));
     }
     if settings.particles == 0 {
         return Err(RunError::Settings("--particles must be at least 1".to_owned()));
     }
-    let mut members =
-        settings.structures.iter().map(|name| member(settings, name)).collect::<Result<Vec<_>, _>>()?;
+    if settings.task_id != task.id() {
+        let detail = format!("task id {} of the settings is not that of {}", settings.task_id, task.label());
+        return Err(RunError::Settings(detail));
+    }
+    let members =
+        settings.structures.iter().map(|name| member(settings, task, name)).collect::<Result<Vec<_>, _>>()?;
+    Ok(Prepared { settings: settings.clone(), members })
+}
+
+/// The first setting in which the run in `checkpoint` differs from `settings` (as
+/// [`RunError::CheckpointMismatch`] reports it); `None` if there is no checkpoint or it can be
+/// resumed with `settings`. Reads `run.json` only.
+pub fn checkpoint_difference(
+    settings: &SynthSettings,
+    checkpoint: &Checkpoint,
+) -> Result<Option<String>, RunError> {
+    if !checkpoint.exists() {
+        return Ok(None);
+    }
+    Ok(settings_difference(&checkpoint.load_run()?.settings, settings))
+}
+
+/// Runs (or resumes, if `checkpoint` holds a run with the same settings) the prepared synthesis.
+/// The stop flag and the time limit end it after the iteration in progress.
+pub fn run(
+    prepared: Prepared,
+    evaluator: &mut dyn BatchEvaluator,
+    checkpoint: &Checkpoint,
+    stop: &AtomicBool,
+    observer: &mut dyn Observer,
+) -> Result<(SynthResult, Outcome), RunError> {
+    let started = Instant::now();
+    let Prepared { settings, mut members } = prepared;
+    let settings = &settings;
 
     let mut previous_wall = 0.0;
     if checkpoint.exists() {
@@ -321,11 +413,10 @@ fn evaluate_round(
     Ok(RoundBatch { wall_s, eval_us })
 }
 
-/// Compiles `name` for the `hrc` task and sets up its swarm, seeded by the run seed and the
-/// structure name (docs/model.md §5.8).
-fn member(settings: &SynthSettings, name: &str) -> Result<Member, RunError> {
-    let model = Model::compile(name, Task::hrc(), "hrc")
-        .map_err(|source| RunError::Model { name: name.to_owned(), source })?;
+/// Compiles `name` for `task` and sets up its swarm, seeded by the run seed and the structure
+/// name (docs/model.md §5.8).
+fn member(settings: &SynthSettings, task: &SynthTask, name: &str) -> Result<Member, RunError> {
+    let model = task.compile(name).map_err(|source| RunError::Model { name: name.to_owned(), source })?;
     let run = structure_run(&model, name, &settings.objectives)?;
     let (lower, upper): (Vec<f64>, Vec<f64>) = run.parameters.iter().map(|p| (p.lower, p.upper)).unzip();
     let seed = SplitMix64::derive(settings.seed, &[Fnv1a64::hash(name.as_bytes())]).state();
@@ -350,16 +441,20 @@ fn structure_run(model: &Model, name: &str, objectives: &[String]) -> Result<Str
             maximize: o.direction() == Direction::Max,
         })
         .collect();
-    let available = || objective_meta.iter().map(|o| o.name.as_str()).collect::<Vec<_>>().join(", ");
-    let selected = objectives
-        .iter()
-        .map(|name| {
-            objective_meta
-                .iter()
-                .position(|o| &o.name == name)
-                .ok_or_else(|| RunError::Objective { name: name.clone(), available: available() })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    // The task's list is offered; the record also reports f1..f6 outside it (docs/model.md §5.3).
+    let offered: Vec<&str> = model.task().objectives().list.iter().map(|o| o.name()).collect();
+    let mut selected = Vec::with_capacity(objectives.len());
+    for name in objectives {
+        let k = objective_meta
+            .iter()
+            .position(|o| &o.name == name)
+            .filter(|_| offered.contains(&name.as_str()))
+            .ok_or_else(|| RunError::Objective { name: name.clone(), available: offered.join(", ") })?;
+        if selected.contains(&k) {
+            return Err(RunError::Settings(format!("objective {name:?} is listed twice")));
+        }
+        selected.push(k);
+    }
     if selected.is_empty() {
         return Err(RunError::Settings("no objectives selected".to_owned()));
     }
@@ -395,11 +490,6 @@ fn structure_run(model: &Model, name: &str, objectives: &[String]) -> Result<Str
         iterations: 0,
         wall_s: 0.0,
     })
-}
-
-/// The task's objective list (the default of `--objectives`).
-pub fn task_objectives() -> Vec<String> {
-    Task::hrc().objectives().list.iter().map(|o| o.name().to_owned()).collect()
 }
 
 /// Decodes the records of one batch into particles of `iteration`.
@@ -460,7 +550,8 @@ fn collect(settings: &SynthSettings, members: &[Member], wall_s: f64, time_limit
 }
 
 /// The first setting in which a checkpoint's run differs from `now` (the time limit and the
-/// evaluator may change between parts).
+/// evaluator may change between parts; the task is compared by its identity, so a task file may
+/// move but not change).
 fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<String> {
     let differs = |what: &str, a: String, b: String| (a != b).then(|| format!("{what}: {a} vs {b}"));
     differs("structures", saved.structures.join(","), now.structures.join(","))
@@ -468,7 +559,11 @@ fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<Str
         .or_else(|| differs("iterations", saved.iterations.to_string(), now.iterations.to_string()))
         .or_else(|| differs("seed", saved.seed.to_string(), now.seed.to_string()))
         .or_else(|| differs("objectives", saved.objectives.join(","), now.objectives.join(",")))
-        .or_else(|| differs("task", saved.task.clone(), now.task.clone()))
+        .or_else(|| {
+            (saved.task_id != now.task_id).then(|| {
+                format!("task: {} (id {}) vs {} (id {})", saved.task, saved.task_id, now.task, now.task_id)
+            })
+        })
 }
 
 #[cfg(test)]
@@ -506,8 +601,9 @@ mod tests {
             iterations: 3,
             time_limit_s: None,
             seed: 5,
-            objectives: task_objectives(),
+            objectives: SynthTask::hrc().objectives(),
             task: "hrc".to_owned(),
+            task_id: SynthTask::hrc().id(),
             evaluator: "in-process".to_owned(),
         }
     }
@@ -526,8 +622,9 @@ mod tests {
     fn run_with(evaluator: &mut dyn BatchEvaluator) -> SynthResult {
         let dir = tempfile::tempdir().expect("temporary folder");
         let checkpoint = Checkpoint::new(dir.path());
+        let prepared = prepare(&settings(), &SynthTask::hrc()).expect("prepare");
         let (result, outcome) =
-            run(&settings(), evaluator, &checkpoint, &AtomicBool::new(false), &mut Silent).expect("run");
+            run(prepared, evaluator, &checkpoint, &AtomicBool::new(false), &mut Silent).expect("run");
         assert_eq!(outcome, Outcome::Completed);
         result
     }
@@ -542,6 +639,70 @@ mod tests {
             assert_eq!(r.particles.len(), settings.particles * (settings.iterations as usize + 1));
             assert!(r.wall_s > 0.0, "{}: wall time charged", r.name);
         }
+    }
+
+    /// `HRC_TASK_TOML` optimizing f1 and f3 only.
+    fn two_objective_task() -> SynthTask {
+        let text = prfit_core::task::hrc::HRC_TASK_TOML
+            .replace(r#"list = ["f1", "f2", "f3", "f4", "f5", "f6"]"#, r#"list = ["f1", "f3"]"#);
+        let task = prfit_core::input::parse_task_file(&text).expect("task file");
+        SynthTask::new(task, text, "two.toml".to_owned())
+    }
+
+    #[test]
+    fn the_task_offers_its_objectives_and_compiles_the_models() {
+        let task = two_objective_task();
+        assert_eq!(task.objectives(), ["f1", "f3"]);
+        assert_ne!(task.id(), SynthTask::hrc().id());
+        assert_eq!(SynthTask::hrc().id(), format!("{:016x}", Fnv1a64::hash(b"hrc")));
+        let settings = SynthSettings {
+            objectives: task.objectives(),
+            task: task.label().to_owned(),
+            task_id: task.id(),
+            ..settings()
+        };
+        let prepared = prepare(&settings, &task).expect("prepare");
+        for (model, name) in prepared.models().zip(&settings.structures) {
+            let id =
+                prfit_core::evaluation::Model::compile(name, task.task.clone(), task.source()).unwrap().id();
+            assert_eq!(model.id(), id, "{name} is compiled for the task file");
+        }
+        let with = |objectives: &[&str]| SynthSettings {
+            objectives: objectives.iter().map(|s| s.to_string()).collect(),
+            ..settings.clone()
+        };
+        // f2 is reported in the record but not in the task's list.
+        let e = prepare(&with(&["f1", "f2"]), &task).err().expect("f2 refused");
+        assert!(
+            matches!(&e, RunError::Objective { name, available } if name == "f2" && available == "f1, f3"),
+            "{e}"
+        );
+        let e = prepare(&with(&["f3", "f3"]), &task).err().expect("twice refused");
+        assert!(e.to_string().contains("twice"), "{e}");
+        // The settings must name the task they are prepared with.
+        let e = prepare(&settings, &SynthTask::hrc()).err().expect("other task refused");
+        assert!(matches!(e, RunError::Settings(_)), "{e}");
+    }
+
+    #[test]
+    fn a_checkpoint_is_resumed_only_with_the_same_task() {
+        let task = two_objective_task();
+        let saved = SynthSettings { task: task.label().to_owned(), task_id: task.id(), ..settings() };
+        // The same file elsewhere: the same task.
+        let moved = SynthSettings { task: "elsewhere/two.toml".to_owned(), ..saved.clone() };
+        assert_eq!(settings_difference(&saved, &moved), None);
+        let detail = settings_difference(&saved, &settings()).expect("another task");
+        assert_eq!(
+            detail,
+            format!("task: two.toml (id {}) vs hrc (id {})", task.id(), SynthTask::hrc().id())
+        );
+
+        let dir = tempfile::tempdir().expect("temporary folder");
+        let checkpoint = Checkpoint::new(dir.path());
+        assert_eq!(checkpoint_difference(&saved, &checkpoint).unwrap(), None, "no checkpoint");
+        checkpoint.start(&RunState::new(&saved)).unwrap();
+        assert_eq!(checkpoint_difference(&moved, &checkpoint).unwrap(), None);
+        assert_eq!(checkpoint_difference(&settings(), &checkpoint).unwrap(), Some(detail));
     }
 
     #[test]
