@@ -1,7 +1,9 @@
 //! End-to-end tests of `prfit synth` (docs/interfaces.md §5, docs/model.md §5.8) with a small budget:
 //! every artifact exists and parses, Pareto sets are non-dominated, physical values finite,
 //! `soft_ok` matches the soft limits, seeded runs are reproducible bit for bit, the server and
-//! the in-process evaluation agree, and an interrupted run resumes to the same result.
+//! the in-process evaluation agree, an interrupted run exits 130 and resumes to the same result,
+//! a finished run is not overwritten without `--force`, a task file changes the run, input errors
+//! show before anything starts, and the results table goes to stdout.
 
 mod support;
 
@@ -15,7 +17,8 @@ use serde_json::Value;
 use support::reproducible_synth_files;
 
 /// The structures and budget of the small runs: two leg chains, and a seed for which the
-/// swarms find valid designs within the budget.
+/// swarms find valid designs within the budget (`6-RUS:G6P4` alone also in the smaller
+/// installation space of [`SMALL_SPACE_TASK`]).
 const STRUCTURES: &str = "6-RUS:G6P4,6-RRRS:G8P4";
 const PARTICLES: &str = "40";
 const ITERATIONS: &str = "25";
@@ -164,6 +167,7 @@ fn interrupted_run_resumes_to_the_same_result() {
     synth(&whole, &["--iterations", iterations, "--in-process"]);
 
     let child = synth_command(&parts, &["--iterations", iterations, "--in-process"])
+        .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("start prfit synth");
@@ -177,9 +181,12 @@ fn interrupted_run_resumes_to_the_same_result() {
     assert!(sent.success());
     let out = child.wait_with_output().expect("wait");
     let text = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "interrupted run failed: {text}");
-    assert!(text.contains("interrupted"), "the run was not interrupted (too fast?): {text}");
+    assert_eq!(out.status.code(), Some(130), "an interrupted run exits 130: {text}");
+    assert!(text.contains("interrupted after iteration"), "the run was not interrupted (too fast?): {text}");
     assert!(parts.join("checkpoint").is_dir(), "the checkpoint is kept");
+    // The artifacts of the iterations done, and their table on stdout.
+    assert!(parts.join("summary.json").is_file(), "an interrupted run writes what it did");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("prfit synth interrupted"), "table on stdout");
 
     let resumed = synth(&parts, &["--iterations", iterations, "--in-process"]);
     assert!(String::from_utf8_lossy(&resumed.stderr).contains("resuming"));
@@ -188,8 +195,12 @@ fn interrupted_run_resumes_to_the_same_result() {
     }
     assert_eq!(summary_without_times(&whole), summary_without_times(&parts));
 
-    // Other settings do not silently continue somebody else's checkpoint.
-    let mut interrupted = synth_command(&parts, &["--iterations", iterations, "--in-process"])
+    // A finished run again: refused. With --force it starts afresh; a second SIGINT right after
+    // the first aborts at once, also with 130, and keeps the checkpoint.
+    let again = synth_command(&parts, &["--iterations", iterations, "--in-process"]).output().expect("run");
+    assert_eq!(again.status.code(), Some(2), "{}", String::from_utf8_lossy(&again.stderr));
+    let mut aborted = synth_command(&parts, &["--iterations", iterations, "--in-process", "--force"])
+        .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .expect("start");
@@ -197,11 +208,35 @@ fn interrupted_run_resumes_to_the_same_result() {
     while !first.is_file() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(5));
     }
-    Command::new("kill").args(["-INT", &interrupted.id().to_string()]).status().expect("kill");
-    let _ = interrupted.wait();
+    for _ in 0..2 {
+        Command::new("kill").args(["-INT", &aborted.id().to_string()]).status().expect("kill");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut text = String::new();
+    std::io::Read::read_to_string(aborted.stderr.as_mut().expect("stderr"), &mut text).expect("stderr");
+    assert_eq!(aborted.wait().expect("wait").code(), Some(130), "{text}");
+    assert!(text.contains("aborted"), "{text}");
+    assert!(parts.join("checkpoint").join("run.json").is_file(), "the checkpoint is kept");
+
+    // Other settings do not silently continue somebody else's checkpoint: neither another
+    // budget nor another task; --force discards it.
     let other = synth_command(&parts, &["--iterations", "3", "--in-process"]).output().expect("run");
     assert_eq!(other.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&other.stderr).contains("other settings"));
+    let other =
+        synth_command(&parts, &["--iterations", iterations, "--in-process", "--task", SMALL_SPACE_TASK])
+            .output()
+            .expect("run");
+    let text = String::from_utf8_lossy(&other.stderr);
+    assert_eq!(other.status.code(), Some(2), "{text}");
+    assert!(
+        text.contains("task: hrc (id ") && text.contains(SMALL_SPACE_TASK) && text.contains("--force"),
+        "{text}"
+    );
+    let forced =
+        synth_command(&parts, &["--iterations", "1", "--in-process", "--force"]).output().expect("run");
+    assert_eq!(forced.status.code(), Some(0), "{}", String::from_utf8_lossy(&forced.stderr));
+    assert!(!parts.join("checkpoint").exists());
     for d in [whole, parts] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -210,11 +245,17 @@ fn interrupted_run_resumes_to_the_same_result() {
 #[test]
 fn bad_arguments_are_usage_errors() {
     let dir = out_dir("bad");
+    let bad_task = std::env::temp_dir().join(format!("prfit-synth-bad-task-{}.toml", std::process::id()));
+    std::fs::write(&bad_task, "[task]\nmounting = \"sideways\"\n").expect("write task file");
+    let bad_task = bad_task.to_str().expect("UTF-8 temp path");
     for (args, needle) in [
         (vec!["--structures", "6-XYZ:G1P1"], "6-XYZ"),
         (vec!["--objectives", "f1,nope"], "nope"),
+        (vec!["--objectives", "f1,f1"], "twice"),
         (vec!["--particles", "0"], "particles"),
         (vec!["--time-limit", "NaN"], "seconds"),
+        (vec!["--task", "no/such/task.toml"], "no/such/task.toml"),
+        (vec!["--task", bad_task], bad_task),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
             .args(["synth", "--in-process", "--out"])
@@ -225,5 +266,191 @@ fn bad_arguments_are_usage_errors() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&out.stderr).contains(needle), "{args:?}");
     }
+    assert!(!dir.exists(), "nothing is created for a run that cannot start");
+    let _ = std::fs::remove_file(bad_task);
+}
+
+#[test]
+fn objectives_are_checked_before_a_server_is_attached() {
+    let dir = out_dir("objectives");
+    // No server runs on this service: checking after attaching would fail with exit 1 instead.
+    let service = format!("prfit-synth-test-none-{}", std::process::id());
+    for server in [&["--server"][..], &[]] {
+        let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
+            .args(["synth", "--structures", "6-RUS:G6P4", "--objectives", "f1,f7", "--service", &service])
+            .args(server)
+            .arg("--out")
+            .arg(&dir)
+            .env_remove("PRFIT_SERVICE")
+            .output()
+            .expect("run");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{server:?}: {err}");
+        assert!(err.contains("\"f7\" is not one of the task's objectives (f1, f2, f3, f4, f5, f6)"), "{err}");
+        assert!(!err.contains("prfit-server"), "{server:?}: a server was looked for: {err}");
+        assert_eq!(err.lines().count(), 1, "one line: {err}");
+    }
+    assert!(!dir.exists());
+}
+
+/// The smallest run: one structure, four particles, one iteration (about a second).
+fn tiny_run(dir: &Path, extra: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_prfit"))
+        .args([
+            "synth",
+            "--in-process",
+            "--structures",
+            "6-RUS:G6P4",
+            "--particles",
+            "4",
+            "--iterations",
+            "1",
+        ])
+        .arg("--out")
+        .arg(dir)
+        .args(extra)
+        .env_remove("PRFIT_SERVICE")
+        .output()
+        .expect("run prfit synth")
+}
+
+#[test]
+fn a_finished_run_is_kept_without_force_and_the_table_goes_to_stdout() {
+    let dir = out_dir("force");
+    let first = tiny_run(&dir, &["--seed", "1", "--time-limit", "600"]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&first.stdout), String::from_utf8_lossy(&first.stderr));
+    assert_eq!(first.status.code(), Some(0), "{stderr}");
+    // The results table on stdout, progress and notices on stderr.
+    assert!(stdout.starts_with("prfit synth completed in "), "{stdout}");
+    assert!(stdout.contains("\nstructure ") && stdout.contains("\n6-RUS:G6P4 "), "{stdout}");
+    assert!(stdout.contains(" of 1 leg chain;"), "N counts the chains of the run: {stdout}");
+    assert!(!stdout.contains("iteration "), "progress on stdout: {stdout}");
+    assert!(stderr.contains("prfit synth: 1 structures") && !stderr.contains("structure  "), "{stderr}");
+    assert!(stderr.contains("iteration   1/1: ") && stderr.contains("ETA "), "{stderr}");
+    assert!(stderr.contains("time limit "), "the remaining --time-limit: {stderr}");
+    let summary = read(&dir.join("summary.json"));
+
+    // The same command again: refused in one line that says what to do; nothing changes.
+    let again = tiny_run(&dir, &["--seed", "1"]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("holds a finished run") && err.contains("--force") && err.contains("--out"),
+        "{err}"
+    );
+    assert!(again.stdout.is_empty());
+    assert_eq!(read(&dir.join("summary.json")), summary);
+
+    // --force overwrites: the new run's artifacts only (a stale structure folder goes), other
+    // files stay; --quiet keeps stderr silent but the table on stdout.
+    let stale = dir.join("structures").join("6-RRRS:G6P4");
+    std::fs::create_dir_all(&stale).expect("stale folder");
+    std::fs::write(stale.join("pareto.csv"), "structure\n").expect("stale file");
+    std::fs::write(dir.join("notes.txt"), "mine").expect("own file");
+    let forced = tiny_run(&dir, &["--seed", "2", "--force", "--quiet"]);
+    assert_eq!(forced.status.code(), Some(0), "{}", String::from_utf8_lossy(&forced.stderr));
+    assert!(forced.stderr.is_empty(), "{}", String::from_utf8_lossy(&forced.stderr));
+    assert!(String::from_utf8_lossy(&forced.stdout).contains("\n6-RUS:G6P4 "));
+    let summary: Value = serde_json::from_slice(&read(&dir.join("summary.json"))).expect("summary.json");
+    assert_eq!(summary["settings"]["seed"], 2);
+    assert!(!stale.exists(), "a stale structure folder of the previous run is removed");
+    assert!(dir.join("notes.txt").is_file(), "files that are not artifacts stay");
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The example task file of the smaller installation space (relative to this crate, as the
+/// tests run in it).
+const SMALL_SPACE_TASK: &str = "../../examples/tasks/hrc_small_installation_space.toml";
+
+#[test]
+fn the_small_space_example_is_the_builtin_task_with_a_smaller_installation_space() {
+    use prfit_core::input::parse_task_file;
+    use prfit_core::task::Task;
+    let text = String::from_utf8(read(Path::new(SMALL_SPACE_TASK))).expect("UTF-8");
+    let small = parse_task_file(&text).expect("the example parses");
+    assert_ne!(small, Task::hrc());
+    // Undoing the documented changes of the two cuboids gives the built-in task exactly.
+    let mut undone = text.clone();
+    for (small, builtin) in [
+        (
+            "min = [-0.45, -0.45, 0.8]\nmax = [0.45, 0.45, 2.1]\n",
+            "min = [-0.5, -0.5, 0.8]\nmax = [0.5, 0.5, 2.1]\n",
+        ),
+        (
+            "min = [-0.75, -0.75, 2.1]\nmax = [0.75, 0.75, 2.9]\n",
+            "min = [-1.0, -1.0, 2.1]\nmax = [1.0, 1.0, 3.1]\n",
+        ),
+    ] {
+        assert_eq!(undone.matches(small).count(), 1, "{small}");
+        undone = undone.replace(small, builtin);
+    }
+    assert_eq!(parse_task_file(&undone).expect("parses"), Task::hrc());
+}
+
+/// Rows of a Pareto CSV as a `prfit eval` parameter file.
+fn params_file(rows: &[ParetoRow], path: &Path) {
+    let text: String = rows
+        .iter()
+        .map(|r| {
+            let p: Vec<String> = r.params.iter().flatten().map(|v| format!("{v:?}")).collect();
+            p.join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(path, text).expect("write parameter file");
+}
+
+/// The stages `prfit eval --task task` gives the particles of `params`.
+fn stages(task: &str, params: &Path) -> Vec<String> {
+    let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
+        .args(["eval", "--structure", "6-RUS:G6P4", "--task", task, "--json", "--params-file"])
+        .arg(params)
+        .output()
+        .expect("run prfit eval");
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    v.as_array().expect("array").iter().map(|r| r["stage"].as_str().expect("stage").to_owned()).collect()
+}
+
+#[test]
+fn a_task_file_changes_the_run_and_its_designs_fit_its_space() {
+    let (builtin, small) = (out_dir("task-hrc"), out_dir("task-small"));
+    let run = |dir: &Path, task: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
+            .args(["synth", "--in-process", "--quiet", "--structures", "6-RUS:G6P4"])
+            .args(["--particles", PARTICLES, "--iterations", ITERATIONS, "--seed", SEED, "--task", task])
+            .arg("--out")
+            .arg(dir)
+            .env_remove("PRFIT_SERVICE")
+            .output()
+            .expect("run prfit synth");
+        assert_eq!(out.status.code(), Some(0), "{task}: {}", String::from_utf8_lossy(&out.stderr));
+        let summary: Value = serde_json::from_slice(&read(&dir.join("summary.json"))).expect("summary.json");
+        let table = read_pareto_csv(dir.join("pareto.csv")).expect("pareto.csv");
+        (summary, table.rows)
+    };
+    let (summary_hrc, pareto_hrc) = run(&builtin, "hrc");
+    let (summary_small, pareto_small) = run(&small, SMALL_SPACE_TASK);
+
+    // The task and its identity are recorded; the runs differ.
+    assert_eq!(summary_hrc["settings"]["task"], "hrc");
+    assert_eq!(summary_small["settings"]["task"], SMALL_SPACE_TASK);
+    let id = |s: &Value| s["settings"]["task_id"].as_str().expect("task_id").to_owned();
+    assert_eq!(id(&summary_hrc).len(), 16);
+    assert_ne!(id(&summary_hrc), id(&summary_small));
+    assert_ne!(read(&builtin.join("particles.parquet")), read(&small.join("particles.parquet")));
+    assert!(!pareto_small.is_empty(), "the budget finds valid designs in the smaller space");
+
+    // Its valid designs are valid for that task, and (a smaller space, all else equal) for `hrc`;
+    // some valid designs of the `hrc` run leave the smaller space.
+    let params = small.join("valid-small.csv");
+    params_file(&pareto_small, &params);
+    assert!(stages(SMALL_SPACE_TASK, &params).iter().all(|s| s == "valid"));
+    assert!(stages("hrc", &params).iter().all(|s| s == "valid"));
+    params_file(&pareto_hrc, &params);
+    let outside = stages(SMALL_SPACE_TASK, &params);
+    assert!(outside.iter().any(|s| s.ends_with("installation_space")), "{outside:?}");
+    for d in [builtin, small] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
