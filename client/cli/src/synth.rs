@@ -13,6 +13,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use prfit_client::{BatchEvaluator, EvaluatorError, InProcess, ServerEvaluator};
 use prfit_synth::checkpoint::Checkpoint;
 use prfit_synth::data::{StructureRun, SynthResult, SynthSettings, select_designs};
+use prfit_synth::mopso::{Dominance, Init};
 use prfit_synth::run::{self, Observer, Outcome};
 use prfit_synth::{artifacts, figures};
 
@@ -48,6 +49,17 @@ pub struct SynthArgs {
     /// The paper's scale: every admitted catalog variant, 100 particles × 50 iterations.
     #[arg(long)]
     full: bool,
+    /// Initial swarm: `feasible` (the least-penalty quarter of a scrambled Halton sample of
+    /// 4 × particles, all evaluated; it takes the budget of 3 iterations) or `uniform` in the
+    /// bounds (the reference) (docs/model.md §5.8).
+    #[arg(long, value_name = "uniform|feasible", default_value_t = Init::Feasible, value_parser = str::parse::<Init>)]
+    init: Init,
+    /// How particles are compared for personal bests and the repository: `penalty` (the
+    /// reference: Pareto dominance with the penalty in every objective of an invalid particle) or
+    /// `constrained` (feasible first, then the smaller total violation of the raw constraints G,
+    /// then the penalty) (docs/model.md §5.8).
+    #[arg(long, value_name = "penalty|constrained", default_value_t = Dominance::Penalty, value_parser = str::parse::<Dominance>)]
+    dominance: Dominance,
     /// Use a running prfit-server only (fail if there is none) [default: attach to a running
     /// server, else start one].
     #[arg(long, conflicts_with = "in_process")]
@@ -116,7 +128,7 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
             if resuming { "; resuming the checkpoint" } else { "" }
         );
     }
-    let mut observer = Progress::new(args.quiet, settings.iterations);
+    let mut observer = Progress::new(args.quiet, run::moves(&settings));
     let (result, outcome) = run::run(&settings, evaluator.0.as_mut(), &checkpoint, &stop, &mut observer)
         .map_err(|e| match e {
             run::RunError::Evaluator(_) | run::RunError::Checkpoint(_) | run::RunError::Record(_) => {
@@ -165,6 +177,8 @@ fn settings(args: &SynthArgs) -> Result<SynthSettings, CliError> {
         objectives,
         task: "hrc".to_owned(),
         evaluator: if args.in_process { "in-process" } else { "server" }.to_owned(),
+        init: args.init,
+        dominance: args.dominance,
     })
 }
 

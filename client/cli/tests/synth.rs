@@ -215,6 +215,8 @@ fn bad_arguments_are_usage_errors() {
         (vec!["--objectives", "f1,nope"], "nope"),
         (vec!["--particles", "0"], "particles"),
         (vec!["--time-limit", "NaN"], "seconds"),
+        (vec!["--init", "halton"], "uniform, feasible"),
+        (vec!["--dominance", "pareto"], "penalty, constrained"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
             .args(["synth", "--in-process", "--out"])

@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 use crate::data::{Particle, SynthSettings};
 use crate::mopso::Mopso;
 
-/// Format version of `state.json`.
-const VERSION: u32 = 1;
+/// Format version of `state.json` (2: swarms with violations, `--init`, `--dominance`).
+const VERSION: u32 = 2;
 
 /// Checkpoint failures.
 #[derive(Debug, thiserror::Error)]

@@ -5,6 +5,8 @@ use prfit_core::evaluation::Stage;
 use prfit_core::pareto;
 use serde::{Deserialize, Serialize};
 
+use crate::mopso::{Dominance, Init};
+
 /// One entry of the normalized parameter vector (docs/model.md §1.7), as `prfit layout` names it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ParameterMeta {
@@ -45,7 +47,8 @@ pub struct ConstraintMeta {
 /// One evaluated particle.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Particle {
-    /// MOPSO iteration that produced it; 0 = the initial swarm.
+    /// MOPSO iteration that produced it; 0 = the initial swarm (with `--init feasible` its
+    /// whole oversampled sample).
     pub iteration: u32,
     /// Normalized parameters in layout order (docs/model.md §1.7).
     #[serde(with = "json_f64::seq")]
@@ -107,7 +110,8 @@ pub struct StructureRun {
     /// The structure's Pareto set: indices into [`StructureRun::particles`] of the valid
     /// particles that are non-dominated in the selected normalized objectives (docs/model.md §5.8).
     pub pareto: Vec<usize>,
-    /// Completed MOPSO iterations after the initial swarm.
+    /// Completed MOPSO iterations after the initial swarm (at most [`SynthSettings::iterations`],
+    /// less the rounds an oversampled initial swarm took, `crate::run::moves`).
     pub iterations: u32,
     /// Wall time spent evaluating and updating this structure's swarm (s).
     pub wall_s: f64,
@@ -164,7 +168,9 @@ pub struct SynthSettings {
     pub structures: Vec<String>,
     /// Swarm size = repository size.
     pub particles: usize,
-    /// Iterations after the initial swarm.
+    /// Iterations after the initial swarm; the evaluation budget per structure is
+    /// `particles × (iterations + 1)`, of which `--init feasible` spends the first
+    /// `oversample × particles` on its initial sample (docs/model.md §5.8).
     pub iterations: u32,
     /// Wall-time limit (s): the run ends after the iteration in progress.
     pub time_limit_s: Option<f64>,
@@ -176,6 +182,12 @@ pub struct SynthSettings {
     pub task: String,
     /// `server` or `in-process`.
     pub evaluator: String,
+    /// The initial swarms (`--init`; absent in older files: the reference's `uniform`).
+    #[serde(default)]
+    pub init: Init,
+    /// How the swarms compare particles (`--dominance`; absent in older files: `penalty`).
+    #[serde(default)]
+    pub dominance: Dominance,
 }
 
 /// A whole run.
@@ -414,6 +426,8 @@ pub(crate) mod tests {
                 objectives: vec!["f1".into(), "f3".into(), "f4".into()],
                 task: "hrc".into(),
                 evaluator: "in-process".into(),
+                init: Init::Uniform,
+                dominance: Dominance::Penalty,
             },
             structures: vec![
                 run(

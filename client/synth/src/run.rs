@@ -24,7 +24,7 @@ use crate::checkpoint::{Checkpoint, CheckpointError, RunState, StructureState};
 use crate::data::{
     ConstraintMeta, ObjectiveMeta, ParameterMeta, Particle, StructureRun, SynthResult, SynthSettings,
 };
-use crate::mopso::{Mopso, MopsoError, MopsoSettings};
+use crate::mopso::{Init, Mopso, MopsoError, MopsoSettings, Violation};
 
 /// Structures of the default run: two coupling variants per leg chain, sized so that the
 /// default run finishes within 10 minutes on two cores (docs/interfaces.md §5).
@@ -50,6 +50,13 @@ pub const DEFAULT_TIME_LIMIT_S: f64 = 540.0;
 pub const FULL_PARTICLES: usize = 100;
 /// Iterations with `--full`.
 pub const FULL_ITERATIONS: u32 = 50;
+/// Samples per particle of `--init feasible` (docs/model.md §5.8): the initial batch has
+/// `INIT_OVERSAMPLE × particles` positions and takes the budget of that many rounds.
+pub const INIT_OVERSAMPLE: usize = 4;
+/// The value of an unreached constraint (G = NaN, docs/model.md §5.4) in a particle's total
+/// violation, and the cap of one reached G: violated, as the `unreached` default of the Python
+/// adapters (docs/model.md §9.5).
+pub const UNREACHED_G: f64 = 1e6;
 
 /// Why a run could not be carried out.
 #[derive(Debug, thiserror::Error)]
@@ -232,7 +239,8 @@ pub fn run(
     let mut result = collect(settings, &members, previous_wall, false);
     observer.begin(&result);
     let mut outcome = Outcome::Completed;
-    'rounds: for round in 0..=settings.iterations {
+    let moves = moves(settings);
+    'rounds: for round in 0..=moves {
         let batch = evaluate_round(evaluator, &mut members, round)?;
         for (k, m) in members.iter_mut().enumerate() {
             if m.swarm.iteration() > round {
@@ -241,9 +249,15 @@ pub fn run(
             let t0 = Instant::now();
             let new = particles(&m.model, m.swarm.positions(), &m.records, round)?;
             let fitness: Vec<f64> = new.iter().flat_map(|p| fitness(p, &m.run.selected)).collect();
-            m.swarm.tell(&fitness)?;
+            let violations: Vec<Violation> = new.iter().map(|p| violation(p, &m.run.constraints)).collect();
+            m.swarm.tell_constrained(&fitness, &violations)?;
             m.cost.clear();
-            m.cost.extend(m.records.chunks_exact(m.model.record().width()).map(|r| r[RecordLayout::EVAL_US]));
+            // An oversampled initial batch has more rows than the swarm: no prediction then.
+            if new.len() == m.swarm.batch_len() {
+                m.cost.extend(
+                    m.records.chunks_exact(m.model.record().width()).map(|r| r[RecordLayout::EVAL_US]),
+                );
+            }
             let share = batch.share(m.cost.iter().sum());
             m.run.wall_s += share + t0.elapsed().as_secs_f64();
             m.run.iterations = round;
@@ -259,7 +273,7 @@ pub fn run(
             observer.iteration(k, &m.run);
         }
         let elapsed = started.elapsed().as_secs_f64();
-        if round < settings.iterations {
+        if round < moves {
             if stop.load(Ordering::Relaxed) {
                 outcome = Outcome::Interrupted;
                 break 'rounds;
@@ -306,7 +320,7 @@ fn evaluate_round(
         .iter_mut()
         .filter(|m| m.swarm.iteration() <= round)
         .map(|m| {
-            let n = m.swarm.n_particles();
+            let n = m.swarm.batch_len();
             m.records.clear();
             m.records.resize(n * m.model.record().width(), f64::NAN);
             BatchPart { cost: &m.cost, ..BatchPart::new(&m.model, m.swarm.positions(), &mut m.records) }
@@ -321,6 +335,23 @@ fn evaluate_round(
     Ok(RoundBatch { wall_s, eval_us })
 }
 
+/// Samples per particle of the initial batch: 1 for `--init uniform`, [`INIT_OVERSAMPLE`] for
+/// `--init feasible` (at most the whole budget, `iterations + 1`).
+fn oversample(settings: &SynthSettings) -> usize {
+    match settings.init {
+        Init::Uniform => 1,
+        Init::Feasible => INIT_OVERSAMPLE.min(settings.iterations as usize + 1),
+    }
+}
+
+/// Moves of every swarm after its initial batch: `--iterations` less the extra rounds of
+/// evaluations an oversampled initial batch took, so that every structure evaluates
+/// `particles × (iterations + 1)` positions whatever `--init` (docs/model.md §5.8).
+pub fn moves(settings: &SynthSettings) -> u32 {
+    // `oversample ≤ iterations + 1`, so the difference is in 0..=iterations.
+    settings.iterations - (oversample(settings) as u32 - 1)
+}
+
 /// Compiles `name` for the `hrc` task and sets up its swarm, seeded by the run seed and the
 /// structure name (docs/model.md §5.8).
 fn member(settings: &SynthSettings, name: &str) -> Result<Member, RunError> {
@@ -331,7 +362,10 @@ fn member(settings: &SynthSettings, name: &str) -> Result<Member, RunError> {
     let seed = SplitMix64::derive(settings.seed, &[Fnv1a64::hash(name.as_bytes())]).state();
     let mopso = MopsoSettings {
         particles: settings.particles,
-        iterations: settings.iterations,
+        iterations: moves(settings),
+        init: settings.init,
+        oversample: oversample(settings),
+        dominance: settings.dominance,
         ..MopsoSettings::default()
     };
     let swarm = Mopso::new(mopso, &lower, &upper, run.selected.len(), seed)?;
@@ -446,6 +480,21 @@ fn fitness<'a>(p: &'a Particle, selected: &'a [usize]) -> impl Iterator<Item = f
     })
 }
 
+/// The constrained-domination key of a particle (docs/model.md §5.8): total violation 0 if it is
+/// valid, else the sum over the hard constraints (the hierarchy value among them, so the sum is
+/// positive) of `max(0, G)`, each term capped at [`UNREACHED_G`] and an unreached G counting
+/// [`UNREACHED_G`]; the penalty is `fval` (`f64::MAX` if not finite).
+fn violation(p: &Particle, constraints: &[ConstraintMeta]) -> Violation {
+    let penalty = if p.fval.is_finite() { p.fval.max(0.0) } else { f64::MAX };
+    if p.is_valid() {
+        return Violation { total: 0.0, penalty };
+    }
+    let term = |g: f64| if g.is_nan() { UNREACHED_G } else { g.clamp(0.0, UNREACHED_G) };
+    let total: f64 =
+        constraints.iter().zip(&p.constraints).filter(|(c, _)| c.hard).map(|(_, &g)| term(g)).sum();
+    Violation { total: total.max(f64::MIN_POSITIVE), penalty }
+}
+
 /// The result of the members so far.
 fn collect(settings: &SynthSettings, members: &[Member], wall_s: f64, time_limited: bool) -> SynthResult {
     let mut result = SynthResult {
@@ -469,12 +518,16 @@ fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<Str
         .or_else(|| differs("seed", saved.seed.to_string(), now.seed.to_string()))
         .or_else(|| differs("objectives", saved.objectives.join(","), now.objectives.join(",")))
         .or_else(|| differs("task", saved.task.clone(), now.task.clone()))
+        .or_else(|| differs("init", saved.init.to_string(), now.init.to_string()))
+        .or_else(|| differs("dominance", saved.dominance.to_string(), now.dominance.to_string()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mopso::Dominance;
     use prfit_client::{Evaluated, InProcess};
+    use prfit_core::evaluation::Stage;
 
     /// The in-process evaluator through the trait's default `evaluate_parts`: one batch per swarm,
     /// its particles in row order.
@@ -509,6 +562,8 @@ mod tests {
             objectives: task_objectives(),
             task: "hrc".to_owned(),
             evaluator: "in-process".to_owned(),
+            init: Init::Uniform,
+            dominance: Dominance::Penalty,
         }
     }
 
@@ -523,25 +578,87 @@ mod tests {
             .collect()
     }
 
-    fn run_with(evaluator: &mut dyn BatchEvaluator) -> SynthResult {
+    fn run_with(settings: &SynthSettings, evaluator: &mut dyn BatchEvaluator) -> SynthResult {
         let dir = tempfile::tempdir().expect("temporary folder");
         let checkpoint = Checkpoint::new(dir.path());
         let (result, outcome) =
-            run(&settings(), evaluator, &checkpoint, &AtomicBool::new(false), &mut Silent).expect("run");
+            run(settings, evaluator, &checkpoint, &AtomicBool::new(false), &mut Silent).expect("run");
         assert_eq!(outcome, Outcome::Completed);
         result
     }
 
     #[test]
     fn one_batch_per_round_is_the_run_of_one_batch_per_swarm() {
-        let swarm_by_swarm = run_with(&mut SwarmBySwarm(InProcess::with_threads(1).unwrap()));
-        let one_batch = run_with(&mut InProcess::with_threads(2).unwrap());
+        let swarm_by_swarm = run_with(&settings(), &mut SwarmBySwarm(InProcess::with_threads(1).unwrap()));
+        let one_batch = run_with(&settings(), &mut InProcess::with_threads(2).unwrap());
         assert_eq!(found(&one_batch), found(&swarm_by_swarm));
         let settings = settings();
         for r in &one_batch.structures {
             assert_eq!(r.particles.len(), settings.particles * (settings.iterations as usize + 1));
             assert!(r.wall_s > 0.0, "{}: wall time charged", r.name);
         }
+    }
+
+    #[test]
+    fn feasible_init_spends_the_same_budget_and_repeats_bit_for_bit() {
+        let s = SynthSettings {
+            init: Init::Feasible,
+            dominance: Dominance::Constrained,
+            iterations: 5,
+            ..settings()
+        };
+        let a = run_with(&s, &mut InProcess::with_threads(2).unwrap());
+        let b = run_with(&s, &mut SwarmBySwarm(InProcess::with_threads(1).unwrap()));
+        assert_eq!(found(&a), found(&b), "same seed, same result");
+        assert_eq!(moves(&s), 5 - (INIT_OVERSAMPLE as u32 - 1));
+        for r in &a.structures {
+            assert_eq!(r.particles.len(), s.particles * (s.iterations as usize + 1), "{}: budget", r.name);
+            let initial = r.particles.iter().filter(|p| p.iteration == 0).count();
+            assert_eq!(initial, INIT_OVERSAMPLE * s.particles, "{}: the whole sample is recorded", r.name);
+            assert_eq!(r.iterations, moves(&s));
+        }
+        let other =
+            run_with(&SynthSettings { seed: 6, ..s.clone() }, &mut InProcess::with_threads(2).unwrap());
+        assert_ne!(found(&a), found(&other));
+        // A budget smaller than the oversampling is all sample.
+        let tiny = SynthSettings { iterations: 1, ..s };
+        assert_eq!(moves(&tiny), 0);
+        let r = run_with(&tiny, &mut InProcess::with_threads(2).unwrap());
+        assert!(r.structures.iter().all(|r| r.particles.len() == 2 * tiny.particles && r.iterations == 0));
+    }
+
+    #[test]
+    fn the_violation_sums_hard_constraints_and_counts_unreached_ones() {
+        let meta =
+            |name: &str, hard| ConstraintMeta { name: name.into(), hard, limit: None, unit: "1".into() };
+        let constraints = [
+            meta("condition", true),
+            meta("detection_torque", false),
+            meta("joint_range", true),
+            meta("hierarchy", true),
+        ];
+        let particle = |stage: Stage, fval: f64, g: [f64; 4]| Particle {
+            iteration: 0,
+            params: vec![0.0],
+            fval,
+            stage,
+            assembly_mode: None,
+            norm: vec![fval],
+            phys: vec![f64::NAN],
+            constraints: g.to_vec(),
+            link_section: [f64::NAN; 2],
+        };
+        let invalid = Stage::from_code(10).expect("condition stage");
+        // Soft constraints do not count, satisfied ones add nothing, NaN counts as violated.
+        let p = particle(invalid, 7e6, [2.5, 9.0, f64::NAN, 1.0 + 7e3f64.log10()]);
+        let v = violation(&p, &constraints);
+        assert_eq!(v.total, 2.5 + UNREACHED_G + 1.0 + 7e3f64.log10());
+        assert_eq!(v.penalty, 7e6);
+        let q = particle(invalid, 6e6, [0.5, 9.0, -0.2, 1.0 + 6e3f64.log10()]);
+        assert!(violation(&q, &constraints).total < v.total);
+        // A valid particle is feasible even with a soft violation.
+        let valid = particle(Stage::Valid, 420.0, [-0.5, 3.0, -0.1, -1.0]);
+        assert_eq!(violation(&valid, &constraints), Violation { total: 0.0, penalty: 420.0 });
     }
 
     #[test]

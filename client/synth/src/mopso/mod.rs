@@ -5,8 +5,14 @@
 //! (one batch), [`Mopso::tell`] takes their fitness and moves the swarm. The complete state is
 //! plain data (serde) so a run can be checkpointed between iterations and resumed bit for bit;
 //! every random number comes from one SplitMix64 stream seeded by the caller.
+//!
+//! Beyond the reference, each switchable (docs/model.md §5.8): [`Init::Feasible`] starts from the
+//! least-penalty part of an oversampled scrambled Halton sample, and [`Dominance::Constrained`]
+//! compares candidates by constrained domination on their [`Violation`] instead of the penalty
+//! carried in their objectives.
 
 mod grid;
+mod halton;
 mod repository;
 
 use prfit_core::math::SplitMix64;
@@ -38,11 +44,114 @@ pub struct MopsoSettings {
     /// Planned iterations `T` (`--iterations`): the swarm's last third is re-drawn with the
     /// decaying fraction `(1 − t/T)^(5d)`; 0 disables that part.
     pub iterations: u32,
+    /// How the initial swarm is drawn (`--init`).
+    pub init: Init,
+    /// Samples per particle of [`Init::Feasible`] (≥ 1): the first batch has
+    /// `oversample · particles` positions.
+    pub oversample: usize,
+    /// How personal bests and the repository compare candidates (`--dominance`).
+    pub dominance: Dominance,
+}
+
+/// The initial swarm (`--init`, docs/model.md §5.8).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Init {
+    /// The reference: positions uniform in the bounds.
+    #[default]
+    Uniform,
+    /// A scrambled Halton sample of `oversample · particles` positions, all evaluated as the first
+    /// batch (all of them enter the repository); the `particles` of least penalty (smallest
+    /// [`Violation`] key of the swarm's [`Dominance`]) become the swarm, in sample order.
+    Feasible,
+}
+
+/// How two evaluated positions are compared (`--dominance`, docs/model.md §5.8).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Dominance {
+    /// The reference: Pareto dominance of the fitness vectors, in which an invalid particle
+    /// carries its penalty in every objective.
+    #[default]
+    Penalty,
+    /// Constrained domination (Deb 2000, as NSGA-II's): a feasible position dominates an
+    /// infeasible one; of two infeasible ones the smaller total violation dominates, at equal
+    /// violation the smaller penalty; of two feasible ones Pareto dominance of the fitness.
+    Constrained,
+}
+
+/// How far an evaluated position is from feasibility, the key of [`Dominance::Constrained`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Violation {
+    /// Total constraint violation (≥ 0, 0 = feasible; finite).
+    pub total: f64,
+    /// The scalar penalty (`fval`, docs/model.md §5.2; finite): the tie-break among infeasible
+    /// positions and the key of [`Init::Feasible`].
+    pub penalty: f64,
+}
+
+impl Violation {
+    /// A feasible position of penalty 0 (unconstrained problems).
+    pub const FEASIBLE: Violation = Violation { total: 0.0, penalty: 0.0 };
+
+    /// Whether the position is feasible.
+    pub fn is_feasible(&self) -> bool {
+        self.total <= 0.0
+    }
+}
+
+/// `FromStr`/`Display` with the lowercase names of a flag's values.
+macro_rules! flag_values {
+    ($type:ty { $($variant:ident => $name:literal),+ }) => {
+        impl std::str::FromStr for $type {
+            type Err = String;
+
+            fn from_str(s: &str) -> Result<Self, String> {
+                match s {
+                    $($name => Ok(<$type>::$variant),)+
+                    _ => Err(format!("`{s}` is not one of {}", [$($name),+].join(", "))),
+                }
+            }
+        }
+
+        impl std::fmt::Display for $type {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(match self { $(<$type>::$variant => $name,)+ })
+            }
+        }
+    };
+}
+
+flag_values!(Init { Uniform => "uniform", Feasible => "feasible" });
+flag_values!(Dominance { Penalty => "penalty", Constrained => "constrained" });
+
+impl Dominance {
+    /// Whether `(fa, va)` dominates `(fb, vb)` (fitness minimized).
+    pub fn dominates(self, (fa, va): (&[f64], &Violation), (fb, vb): (&[f64], &Violation)) -> bool {
+        match self {
+            Dominance::Penalty => dominates(fa, fb),
+            Dominance::Constrained => match (va.is_feasible(), vb.is_feasible()) {
+                (true, true) => dominates(fa, fb),
+                (true, false) => true,
+                (false, true) => false,
+                (false, false) => va.total < vb.total || (va.total == vb.total && va.penalty < vb.penalty),
+            },
+        }
+    }
+
+    /// The order of [`Init::Feasible`]: by penalty ([`Dominance::Penalty`]) or by total violation,
+    /// then penalty ([`Dominance::Constrained`]); `Less` = better.
+    fn init_order(self, a: &Violation, b: &Violation) -> std::cmp::Ordering {
+        match self {
+            Dominance::Penalty => a.penalty.total_cmp(&b.penalty),
+            Dominance::Constrained => a.total.total_cmp(&b.total).then(a.penalty.total_cmp(&b.penalty)),
+        }
+    }
 }
 
 impl Default for MopsoSettings {
     /// 50 particles, `w = 0.4`, `c1 = c2 = 2`, 20 grid divisions, velocity ≤ 5 % of the range,
-    /// mutation rate `1/d` (docs/model.md §5.8).
+    /// mutation rate `1/d`, uniform initial swarm, penalty dominance (docs/model.md §5.8).
     fn default() -> Self {
         Self {
             particles: 50,
@@ -53,6 +162,9 @@ impl Default for MopsoSettings {
             max_velocity_fraction: 0.05,
             mutation_rate: None,
             iterations: 0,
+            init: Init::Uniform,
+            oversample: 4,
+            dominance: Dominance::Penalty,
         }
     }
 }
@@ -97,12 +209,28 @@ pub enum MopsoError {
         value: f64,
     },
     /// [`Mopso::tell`] got a fitness slice of the wrong length.
-    #[error("fitness has {actual} values, expected {expected} (particles × objectives)")]
+    #[error("fitness has {actual} values, expected {expected} (positions × objectives)")]
     FitnessLength {
-        /// `n_particles · n_objectives`.
+        /// Positions of the batch × objectives.
         expected: usize,
         /// Length received.
         actual: usize,
+    },
+    /// [`Mopso::tell_constrained`] got a violation slice of the wrong length.
+    #[error("{actual} violations for {expected} positions")]
+    ViolationLength {
+        /// Positions of the batch.
+        expected: usize,
+        /// Length received.
+        actual: usize,
+    },
+    /// [`Mopso::tell_constrained`] got a negative or non-finite violation or penalty.
+    #[error("violation of position {particle} is not finite and non-negative ({value})")]
+    InvalidViolation {
+        /// Position index in the batch.
+        particle: usize,
+        /// The offending total or penalty.
+        value: f64,
     },
     /// [`Mopso::tell`] got a NaN or infinite fitness value.
     #[error("fitness of particle {particle}, objective {objective} is not finite ({value})")]
@@ -132,7 +260,8 @@ pub struct Mopso {
     n_objectives: usize,
     iteration: u32,
     rng_state: u64,
-    /// `n × d` positions to evaluate next.
+    /// `n × d` positions to evaluate next (`oversample · n × d` for the first batch of
+    /// [`Init::Feasible`]).
     positions: Vec<f64>,
     /// `n × d` velocities that produced `positions`.
     velocities: Vec<f64>,
@@ -140,6 +269,8 @@ pub struct Mopso {
     pbest_positions: Vec<f64>,
     /// `n × m` personal best fitness; empty before the first [`Mopso::tell`].
     pbest_fitness: Vec<f64>,
+    /// `n` personal best violations; empty before the first [`Mopso::tell`].
+    pbest_violation: Vec<Violation>,
     repository: Repository,
 }
 
@@ -160,8 +291,10 @@ impl<'de> Deserialize<'de> for Mopso {
 }
 
 impl Mopso {
-    /// A swarm with positions uniform in `[lower, upper]` and zero velocities; the random
-    /// stream is `SplitMix64::new(seed)` (docs/model.md §5.8). `lower_j = upper_j` fixes parameter j.
+    /// A swarm with zero velocities whose first batch is uniform in `[lower, upper]`
+    /// ([`Init::Uniform`]) or a scrambled Halton sample of `oversample · n` positions
+    /// ([`Init::Feasible`]); the random stream is `SplitMix64::new(seed)` (docs/model.md §5.8).
+    /// `lower_j = upper_j` fixes parameter j.
     pub fn new(
         settings: MopsoSettings,
         lower: &[f64],
@@ -173,7 +306,10 @@ impl Mopso {
         let n = settings.particles;
         let d = lower.len();
         let mut rng = SplitMix64::new(seed);
-        let positions: Vec<f64> = (0..n * d).map(|k| rng.uniform(lower[k % d], upper[k % d])).collect();
+        let positions: Vec<f64> = match settings.init {
+            Init::Uniform => (0..n * d).map(|k| rng.uniform(lower[k % d], upper[k % d])).collect(),
+            Init::Feasible => halton::scrambled_halton(settings.oversample * n, lower, upper, &mut rng),
+        };
         Ok(Self {
             settings,
             lower: lower.to_vec(),
@@ -182,16 +318,23 @@ impl Mopso {
             iteration: 0,
             rng_state: rng.state(),
             velocities: vec![0.0; n * d],
-            pbest_positions: positions.clone(),
+            pbest_positions: positions[..n * d].to_vec(),
             positions,
             pbest_fitness: Vec::new(),
+            pbest_violation: Vec::new(),
             repository: Repository::default(),
         })
     }
 
-    /// The positions to evaluate next, `n × d` row-major.
+    /// The positions to evaluate next, row-major with d columns: n rows, or
+    /// `oversample · n` for the first batch of [`Init::Feasible`].
     pub fn positions(&self) -> &[f64] {
         &self.positions
+    }
+
+    /// Number of rows of [`Mopso::positions`].
+    pub fn batch_len(&self) -> usize {
+        self.positions.len() / self.dimension()
     }
 
     /// The velocities of the last move, `n × d` row-major (zero before the first move).
@@ -245,13 +388,21 @@ impl Mopso {
         self.repository.len(self.n_objectives)
     }
 
-    /// Takes the fitness (`n × m` row-major, minimized, finite) of [`Mopso::positions`],
-    /// updates the personal bests and the repository, then moves the swarm to new positions
-    /// (docs/model.md §5.8). On error the state is unchanged.
+    /// [`Mopso::tell_constrained`] of an unconstrained problem: every position feasible with
+    /// penalty 0.
     pub fn tell(&mut self, fitness: &[f64]) -> Result<(), MopsoError> {
-        let (n, d, m) = (self.n_particles(), self.dimension(), self.n_objectives);
-        if fitness.len() != n * m {
-            return Err(MopsoError::FitnessLength { expected: n * m, actual: fitness.len() });
+        self.tell_constrained(fitness, &vec![Violation::FEASIBLE; self.batch_len()])
+    }
+
+    /// Takes the fitness (row-major, [`Mopso::batch_len`] rows × m, minimized, finite) and the
+    /// violations (one per row) of [`Mopso::positions`], updates the personal bests and the
+    /// repository, then moves the swarm to new positions (docs/model.md §5.8). The first batch
+    /// of [`Init::Feasible`] enters the repository whole; its best n rows become the swarm. On
+    /// error the state is unchanged.
+    pub fn tell_constrained(&mut self, fitness: &[f64], violation: &[Violation]) -> Result<(), MopsoError> {
+        let (rows, d, m) = (self.batch_len(), self.dimension(), self.n_objectives);
+        if fitness.len() != rows * m {
+            return Err(MopsoError::FitnessLength { expected: rows * m, actual: fitness.len() });
         }
         if let Some(k) = fitness.iter().position(|f| !f.is_finite()) {
             return Err(MopsoError::NonFiniteFitness {
@@ -260,30 +411,58 @@ impl Mopso {
                 value: fitness[k],
             });
         }
+        if violation.len() != rows {
+            return Err(MopsoError::ViolationLength { expected: rows, actual: violation.len() });
+        }
+        let bad = |v: f64| !(v >= 0.0 && v.is_finite());
+        if let Some((particle, v)) =
+            violation.iter().enumerate().find(|(_, v)| bad(v.total) || bad(v.penalty))
+        {
+            let value = if bad(v.total) { v.total } else { v.penalty };
+            return Err(MopsoError::InvalidViolation { particle, value });
+        }
         let mut rng = SplitMix64::new(self.rng_state);
-        self.update_personal_bests(fitness, &mut rng);
-        let capacity = (self.settings.particles, self.settings.grid_divisions);
-        self.repository.update(&self.positions, fitness, (d, m), capacity, &mut rng);
+        self.update_personal_bests(fitness, violation, &mut rng);
+        self.repository.update(&self.positions, fitness, violation, (d, m), &self.settings, &mut rng);
+        if self.positions.len() != self.pbest_positions.len() {
+            // The oversampled first batch: the swarm is its kept rows.
+            self.positions.clone_from(&self.pbest_positions);
+        }
         self.move_swarm(&mut rng);
         self.rng_state = rng.state();
         self.iteration = self.iteration.saturating_add(1);
         Ok(())
     }
 
-    /// Personal bests: the first evaluation initializes them; later a new position replaces
-    /// its personal best if it dominates it, or with probability 1/2 if neither dominates.
-    fn update_personal_bests(&mut self, fitness: &[f64], rng: &mut SplitMix64) {
+    /// Personal bests: the first evaluation initializes them (with [`Init::Feasible`] the n
+    /// least-penalty rows of the first batch, in sample order); later a new
+    /// position replaces its personal best if it dominates it, or with probability 1/2 if
+    /// neither dominates (the swarm's [`Dominance`]).
+    fn update_personal_bests(&mut self, fitness: &[f64], violation: &[Violation], rng: &mut SplitMix64) {
+        let (n, d, m) = (self.n_particles(), self.dimension(), self.n_objectives);
         if self.pbest_fitness.is_empty() {
-            self.pbest_positions.copy_from_slice(&self.positions);
-            self.pbest_fitness = fitness.to_vec();
+            let mut kept: Vec<usize> = (0..violation.len()).collect();
+            if kept.len() > n {
+                let order = self.settings.dominance;
+                // Stable: equal keys keep the sample order.
+                kept.sort_by(|&a, &b| order.init_order(&violation[a], &violation[b]));
+                kept.truncate(n);
+                kept.sort_unstable();
+            }
+            self.pbest_positions =
+                kept.iter().flat_map(|&i| self.positions[i * d..(i + 1) * d].to_vec()).collect();
+            self.pbest_fitness = kept.iter().flat_map(|&i| fitness[i * m..(i + 1) * m].to_vec()).collect();
+            self.pbest_violation = kept.iter().map(|&i| violation[i]).collect();
             return;
         }
-        let (d, m) = (self.dimension(), self.n_objectives);
-        for (i, new) in fitness.chunks_exact(m).enumerate() {
-            let best = &self.pbest_fitness[i * m..(i + 1) * m];
-            let replace = dominates(new, best) || (!dominates(best, new) && rng.next_f64() < 0.5);
+        let rule = self.settings.dominance;
+        for (i, (new, v)) in fitness.chunks_exact(m).zip(violation).enumerate() {
+            let best = (&self.pbest_fitness[i * m..(i + 1) * m], &self.pbest_violation[i]);
+            let replace =
+                rule.dominates((new, v), best) || (!rule.dominates(best, (new, v)) && rng.next_f64() < 0.5);
             if replace {
                 self.pbest_fitness[i * m..(i + 1) * m].copy_from_slice(new);
+                self.pbest_violation[i] = *v;
                 self.pbest_positions[i * d..(i + 1) * d].copy_from_slice(&self.positions[i * d..(i + 1) * d]);
             }
         }
@@ -368,18 +547,26 @@ impl Mopso {
         check_problem(&self.settings, &self.lower, &self.upper, self.n_objectives)?;
         let (n, d, m) = (self.n_particles(), self.dimension(), self.n_objectives);
         let bad = MopsoError::InconsistentState;
-        if self.positions.len() != n * d
+        let told = self.iteration > 0;
+        let first_batch = match self.settings.init {
+            Init::Feasible if !told => self.settings.oversample * n,
+            _ => n,
+        };
+        if self.positions.len() != first_batch * d
             || self.velocities.len() != n * d
             || self.pbest_positions.len() != n * d
         {
             return Err(bad("swarm arrays do not have particles × dimension entries"));
         }
-        let told = self.iteration > 0;
-        if self.pbest_fitness.len() != if told { n * m } else { 0 } {
-            return Err(bad("personal best fitness does not match the iteration"));
+        let pbests = if told { n } else { 0 };
+        if self.pbest_fitness.len() != pbests * m || self.pbest_violation.len() != pbests {
+            return Err(bad("personal bests do not match the iteration"));
         }
         let r = self.repository.len(m);
-        if self.repository.fitness.len() != r * m || self.repository.positions.len() != r * d {
+        if self.repository.fitness.len() != r * m
+            || self.repository.positions.len() != r * d
+            || self.repository.violation.len() != r
+        {
             return Err(bad("repository arrays do not fit together"));
         }
         if r > n || (told && r == 0) {
@@ -394,7 +581,11 @@ impl Mopso {
             &self.repository.positions,
             &self.repository.fitness,
         ];
-        if !arrays.iter().all(|a| finite(a)) {
+        let violations = self.pbest_violation.iter().chain(&self.repository.violation);
+        let proper = |v: f64| v >= 0.0 && v.is_finite();
+        if !arrays.iter().all(|a| finite(a))
+            || !violations.into_iter().all(|v| proper(v.total) && proper(v.penalty))
+        {
             return Err(bad("non-finite value"));
         }
         Ok(())
@@ -446,8 +637,14 @@ fn check_problem(
     if s.grid_divisions == 0 {
         return Err(MopsoError::InvalidSetting { name: "grid_divisions", value: 0.0 });
     }
-    let too_large =
-        s.particles.checked_mul(lower.len().max(n_objectives)).is_none_or(|k| k > isize::MAX as usize / 8);
+    if s.oversample == 0 {
+        return Err(MopsoError::InvalidSetting { name: "oversample", value: 0.0 });
+    }
+    let too_large = s
+        .particles
+        .checked_mul(s.oversample)
+        .and_then(|rows| rows.checked_mul(lower.len().max(n_objectives)))
+        .is_none_or(|k| k > isize::MAX as usize / 8);
     if too_large {
         return Err(MopsoError::InvalidSetting { name: "particles", value: s.particles as f64 });
     }

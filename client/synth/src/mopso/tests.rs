@@ -1,5 +1,5 @@
 use super::*;
-use prfit_core::pareto::{hypervolume_2d, non_dominated};
+use prfit_core::pareto::{dominates, hypervolume_2d, non_dominated};
 
 /// ZDT1 (`convex = true`) or ZDT2 of `x ∈ [0, 1]ᵈ`.
 fn zdt(x: &[f64], convex: bool) -> [f64; 2] {
@@ -271,4 +271,165 @@ fn initial_swarm_is_uniform_in_the_bounds() {
     assert!(x.iter().all(|p| (-2.0..2.0).contains(&p[0]) && (10.0..11.0).contains(&p[1])));
     let mean = x.iter().map(|p| p[0]).sum::<f64>() / 400.0;
     assert!(mean.abs() < 0.25, "mean {mean}");
+}
+
+#[test]
+fn constrained_domination_is_feasibility_first() {
+    let feasible = Violation::FEASIBLE;
+    let slightly = Violation { total: 0.5, penalty: 2e6 };
+    let badly = Violation { total: 3.0, penalty: 1e3 };
+    let tied = Violation { total: 0.5, penalty: 1e6 };
+    let good: &[f64] = &[1.0, 1.0];
+    let worse: &[f64] = &[2.0, 2.0];
+    let c = Dominance::Constrained;
+    // Feasible beats infeasible whatever the fitness; never the other way round.
+    assert!(c.dominates((worse, &feasible), (good, &slightly)));
+    assert!(!c.dominates((good, &slightly), (worse, &feasible)));
+    // Among feasible: Pareto dominance of the fitness.
+    assert!(c.dominates((good, &feasible), (worse, &feasible)));
+    assert!(!c.dominates((worse, &feasible), (good, &feasible)));
+    assert!(!c.dominates(([1.0, 3.0].as_slice(), &feasible), ([2.0, 2.0].as_slice(), &feasible)));
+    // Among infeasible: smaller total violation, then smaller penalty; fitness ignored.
+    assert!(c.dominates((worse, &slightly), (good, &badly)));
+    assert!(!c.dominates((good, &badly), (worse, &slightly)));
+    assert!(c.dominates((worse, &tied), (good, &slightly)));
+    assert!(!c.dominates((good, &slightly), (good, &slightly)), "irreflexive");
+    // The reference rule looks at the fitness only.
+    let p = Dominance::Penalty;
+    assert!(p.dominates((good, &badly), (worse, &feasible)));
+    assert!(!p.dominates((worse, &feasible), (good, &badly)));
+    // Flag names round-trip.
+    for rule in [Dominance::Penalty, Dominance::Constrained] {
+        assert_eq!(rule.to_string().parse::<Dominance>(), Ok(rule));
+    }
+    for init in [Init::Uniform, Init::Feasible] {
+        assert_eq!(init.to_string().parse::<Init>(), Ok(init));
+    }
+    assert!("halton".parse::<Init>().unwrap_err().contains("uniform, feasible"));
+}
+
+#[test]
+fn the_reference_rule_ignores_violations() {
+    // Penalty dominance with arbitrary violations is the unconstrained swarm, bit for bit.
+    let mut plain = Mopso::new(settings(12), &[0.0; 3], &[1.0; 3], 2, 8).unwrap();
+    let mut told = plain.clone();
+    for t in 0..6 {
+        let f = evaluate(&plain, true);
+        plain.tell(&f).unwrap();
+        let v: Vec<Violation> =
+            (0..12).map(|i| Violation { total: ((i + t) % 3) as f64, penalty: i as f64 }).collect();
+        told.tell_constrained(&f, &v).unwrap();
+        assert_eq!(fingerprint(&plain), fingerprint(&told));
+    }
+}
+
+/// A constrained test problem on `[0, 1]²`: feasible iff `x0 + x1 ≥ 1.5`, violation
+/// `1.5 − x0 − x1`, penalty 1e3 + 1e3 × violation; fitness (x0, x1) for feasible points, the
+/// penalty in both objectives otherwise (the encoding of docs/model.md §5.7).
+fn corner(x: &[f64]) -> ([f64; 2], Violation) {
+    let gap = 1.5 - x[0] - x[1];
+    if gap <= 0.0 {
+        ([x[0], x[1]], Violation { total: 0.0, penalty: 0.5 * (x[0] + x[1]) })
+    } else {
+        let penalty = 1e3 * (1.0 + gap);
+        ([penalty; 2], Violation { total: gap, penalty })
+    }
+}
+
+fn tell_corner(mopso: &mut Mopso) -> usize {
+    let (f, v): (Vec<[f64; 2]>, Vec<Violation>) = mopso.positions().chunks_exact(2).map(corner).unzip();
+    let feasible = v.iter().filter(|v| v.is_feasible()).count();
+    mopso.tell_constrained(&f.concat(), &v).unwrap();
+    feasible
+}
+
+#[test]
+fn feasible_init_evaluates_an_oversampled_sample_and_keeps_the_least_penalty() {
+    let s = MopsoSettings {
+        init: Init::Feasible,
+        oversample: 5,
+        dominance: Dominance::Constrained,
+        ..settings(8)
+    };
+    let (lower, upper) = ([0.0, 0.0], [1.0, 1.0]);
+    let mopso = Mopso::new(s.clone(), &lower, &upper, 2, 3).unwrap();
+    assert_eq!(mopso.batch_len(), 40, "oversample × particles positions in the first batch");
+    assert_eq!(mopso.n_particles(), 8);
+    assert!(mopso.positions().iter().all(|x| (0.0..=1.0).contains(x)));
+    // Deterministic per seed, another seed scrambles differently.
+    assert_eq!(mopso, Mopso::new(s.clone(), &lower, &upper, 2, 3).unwrap());
+    assert_ne!(mopso.positions(), Mopso::new(s.clone(), &lower, &upper, 2, 4).unwrap().positions());
+    // A checkpoint before the first tell holds the whole sample.
+    let back: Mopso = serde_json::from_str(&serde_json::to_string(&mopso).unwrap()).unwrap();
+    assert_eq!(back, mopso);
+
+    let sample: Vec<Vec<f64>> = mopso.positions().chunks_exact(2).map(<[f64]>::to_vec).collect();
+    let mut keys: Vec<(f64, f64)> =
+        sample.iter().map(|x| corner(x).1).map(|v| (v.total, v.penalty)).collect();
+    keys.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let mut swarm = mopso.clone();
+    tell_corner(&mut swarm);
+    assert_eq!(swarm.batch_len(), 8, "the swarm proper after the first batch");
+    assert_eq!(swarm.iteration(), 1);
+    // The personal bests are the 8 sample points of least (violation, penalty), in sample order.
+    let kept: Vec<Vec<f64>> = sample
+        .iter()
+        .filter(|x| {
+            let v = corner(x).1;
+            (v.total, v.penalty) <= keys[7]
+        })
+        .cloned()
+        .collect();
+    assert_eq!(kept.len(), 8);
+    assert_eq!(swarm.pbest_positions, kept.concat());
+    // Every sample point took part in the repository: it holds the feasible front of all 40.
+    let feasible_front: Vec<&Vec<f64>> = sample
+        .iter()
+        .filter(|x| corner(x).1.is_feasible())
+        .filter(|x| {
+            !sample.iter().any(|y| corner(y).1.is_feasible() && dominates(&corner(y).0, &corner(x).0))
+        })
+        .collect();
+    assert!(!feasible_front.is_empty());
+    let members: Vec<&[f64]> = swarm.repository().map(|(x, _)| x).collect();
+    assert_eq!(members.len(), feasible_front.len());
+    assert!(feasible_front.iter().all(|x| members.contains(&x.as_slice())));
+    // Later batches are the swarm; the state stays consistent through a checkpoint.
+    for _ in 0..5 {
+        tell_corner(&mut swarm);
+        assert_eq!(swarm.batch_len(), 8);
+        assert!(swarm.positions().iter().all(|x| (0.0..=1.0).contains(x)));
+    }
+    let back: Mopso = serde_json::from_str(&serde_json::to_string(&swarm).unwrap()).unwrap();
+    assert_eq!(back, swarm);
+    // The reference rule keeps the least fval instead (here the same order on this problem).
+    let penalty = MopsoSettings { dominance: Dominance::Penalty, ..s };
+    let mut reference = Mopso::new(penalty, &lower, &upper, 2, 3).unwrap();
+    assert_eq!(reference.positions(), mopso.positions(), "the sample does not depend on the rule");
+    tell_corner(&mut reference);
+    assert_eq!(reference.pbest_positions, kept.concat());
+}
+
+#[test]
+fn violations_are_checked() {
+    let mut mopso = Mopso::new(settings(2), &[0.0], &[1.0], 1, 0).unwrap();
+    let before = mopso.clone();
+    let ok = Violation::FEASIBLE;
+    assert_eq!(
+        mopso.tell_constrained(&[0.0, 0.0], &[ok]),
+        Err(MopsoError::ViolationLength { expected: 2, actual: 1 })
+    );
+    let negative = Violation { total: -1.0, penalty: 0.0 };
+    assert!(matches!(
+        mopso.tell_constrained(&[0.0, 0.0], &[ok, negative]),
+        Err(MopsoError::InvalidViolation { particle: 1, .. })
+    ));
+    let nan = Violation { total: 1.0, penalty: f64::NAN };
+    assert!(mopso.tell_constrained(&[0.0, 0.0], &[nan, ok]).is_err());
+    assert_eq!(mopso, before);
+    let zero = MopsoSettings { init: Init::Feasible, oversample: 0, ..settings(2) };
+    assert!(matches!(
+        Mopso::new(zero, &[0.0], &[1.0], 1, 0),
+        Err(MopsoError::InvalidSetting { name: "oversample", .. })
+    ));
 }
