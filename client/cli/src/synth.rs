@@ -49,10 +49,15 @@ pub struct SynthArgs {
     /// The paper's scale: every admitted catalog variant, 100 particles × 50 iterations.
     #[arg(long)]
     full: bool,
-    /// Initial swarm: `feasible` (the least-penalty quarter of a scrambled Halton sample of
-    /// 4 × particles, all evaluated; it takes the budget of 3 iterations) or `uniform` in the
-    /// bounds (the reference) (docs/model.md §5.8).
-    #[arg(long, value_name = "uniform|feasible", default_value_t = Init::Feasible, value_parser = str::parse::<Init>)]
+    /// Initial swarm: `uniform` in the bounds (the reference) or `feasible` (the least-penalty
+    /// quarter of a scrambled Halton sample of 4 × particles, all evaluated; it takes the budget
+    /// of 3 iterations) (docs/model.md §5.8).
+    #[arg(
+        long,
+        value_name = "uniform|feasible",
+        default_value_t = Init::Uniform,
+        value_parser = str::parse::<Init>
+    )]
     init: Init,
     /// How particles are compared for personal bests and the repository: `penalty` (the
     /// reference: Pareto dominance with the penalty in every objective of an invalid particle) or
