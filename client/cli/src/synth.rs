@@ -17,6 +17,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use prfit_client::{BatchEvaluator, EvaluatorError, InProcess, ServerEvaluator};
 use prfit_synth::checkpoint::{Checkpoint, CheckpointError};
 use prfit_synth::data::{StructureRun, SynthResult, SynthSettings, select_designs};
+use prfit_synth::mopso::{Dominance, Init};
 use prfit_synth::run::{self, Observer, Outcome, SynthTask};
 use prfit_synth::{artifacts, figures};
 
@@ -65,6 +66,22 @@ pub struct SynthArgs {
     /// settings resumed].
     #[arg(long)]
     force: bool,
+    /// Initial swarm: `uniform` in the bounds (the reference) or `feasible` (the least-penalty
+    /// quarter of a scrambled Halton sample of 4 × particles, all evaluated; it takes the budget
+    /// of 3 iterations) (docs/model.md §5.8).
+    #[arg(
+        long,
+        value_name = "uniform|feasible",
+        default_value_t = Init::Uniform,
+        value_parser = str::parse::<Init>
+    )]
+    init: Init,
+    /// How particles are compared for personal bests and the repository: `penalty` (the
+    /// reference: Pareto dominance with the penalty in every objective of an invalid particle) or
+    /// `constrained` (feasible first, then the smaller total violation of the raw constraints G,
+    /// then the penalty) (docs/model.md §5.8).
+    #[arg(long, value_name = "penalty|constrained", default_value_t = Dominance::Penalty, value_parser = str::parse::<Dominance>)]
+    dominance: Dominance,
     /// Use a running prfit-server only (fail if there is none) [default: attach to a running
     /// server, else start one].
     #[arg(long, conflicts_with = "in_process")]
@@ -298,6 +315,8 @@ fn settings(args: &SynthArgs, task: &SynthTask) -> Result<SynthSettings, CliErro
         task: task.label().to_owned(),
         task_id: task.id(),
         evaluator: if args.in_process { "in-process" } else { "server" }.to_owned(),
+        init: args.init,
+        dominance: args.dominance,
     })
 }
 
@@ -363,7 +382,7 @@ impl Progress {
         Progress {
             quiet,
             bars: None,
-            iterations: settings.iterations,
+            iterations: run::moves(settings),
             time_limit_s: settings.time_limit_s,
             first_round: None,
             reported_round: None,

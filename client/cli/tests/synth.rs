@@ -256,6 +256,8 @@ fn bad_arguments_are_usage_errors() {
         (vec!["--time-limit", "NaN"], "seconds"),
         (vec!["--task", "no/such/task.toml"], "no/such/task.toml"),
         (vec!["--task", bad_task], bad_task),
+        (vec!["--init", "halton"], "uniform, feasible"),
+        (vec!["--dominance", "pareto"], "penalty, constrained"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
             .args(["synth", "--in-process", "--out"])

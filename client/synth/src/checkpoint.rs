@@ -16,8 +16,9 @@ use serde::{Deserialize, Serialize};
 use crate::data::{Particle, SynthSettings};
 use crate::mopso::Mopso;
 
-/// Format version of `run.json` (2: the settings name the task's identity, `task_id`).
-const VERSION: u32 = 2;
+/// Format version of `run.json` and `state.json` (3: the settings name the task's identity,
+/// `task_id`, `--init` and `--dominance`; swarms with violations).
+const VERSION: u32 = 3;
 
 /// Checkpoint failures.
 #[derive(Debug, thiserror::Error)]
