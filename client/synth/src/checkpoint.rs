@@ -241,7 +241,7 @@ mod tests {
         fs::write(checkpoint.run_path(), br#"{"version":1,"settings":{},"wall_s":0}"#).unwrap();
         let e = checkpoint.load_run().unwrap_err();
         assert!(matches!(&e, CheckpointError::Malformed { .. }), "{e}");
-        assert!(e.to_string().contains("format version 1 (expected 2)"), "{e}");
+        assert!(e.to_string().contains(&format!("format version 1 (expected {VERSION})")), "{e}");
         fs::write(checkpoint.run_path(), b"[]").unwrap();
         assert!(checkpoint.load_run().unwrap_err().to_string().contains("format version none"));
     }

@@ -677,7 +677,7 @@ mod tests {
     fn run_with(settings: &SynthSettings, evaluator: &mut dyn BatchEvaluator) -> SynthResult {
         let dir = tempfile::tempdir().expect("temporary folder");
         let checkpoint = Checkpoint::new(dir.path());
-        let prepared = prepare(&settings(), &SynthTask::hrc()).expect("prepare");
+        let prepared = prepare(settings, &SynthTask::hrc()).expect("prepare");
         let (result, outcome) =
             run(prepared, evaluator, &checkpoint, &AtomicBool::new(false), &mut Silent).expect("run");
         assert_eq!(outcome, Outcome::Completed);
