@@ -297,31 +297,27 @@ fn mode_collision(ws: &Workspace, mode: &AssemblyMode) -> CollisionMeasure {
 /// Installation excess of `mode` over the IK points from the per-track tables (the value of
 /// [`super::geometry::installation_excess`] over the mode's configurations).
 fn mode_excess(ws: &Workspace, mode: &AssemblyMode) -> f64 {
-    let cache = &ws.ref_geometry;
-    let tracks = mode.tracks();
-    let mut excess = 0.0_f64;
-    for k in 0..ws.assembly.n_points() {
-        excess = max_propagating_nan(excess, cache.base_excess[k]);
-        for &t in &tracks {
-            excess = max_propagating_nan(excess, cache.leg_excess[k * MAX_TRACKS + t]);
-        }
-    }
-    excess
+    mode_max(ws, mode, &ws.ref_geometry.base_excess, &ws.ref_geometry.leg_excess)
 }
 
 /// Obstacle depth of `mode` over the IK points from the per-track tables (the value of
 /// [`super::geometry::obstacle_depth`] over the mode's configurations).
 fn mode_depth(ws: &Workspace, mode: &AssemblyMode) -> f64 {
-    let cache = &ws.ref_geometry;
+    mode_max(ws, mode, &ws.ref_geometry.other_depth, &ws.ref_geometry.leg_depth)
+}
+
+/// Maximum (NaN propagating, from 0) over the IK points `k` of `shared[k]` and of
+/// `per_track[k · MAX_TRACKS + t]` for the tracks `t` of `mode`.
+fn mode_max(ws: &Workspace, mode: &AssemblyMode, shared: &[f64], per_track: &[f64]) -> f64 {
     let tracks = mode.tracks();
-    let mut depth = 0.0_f64;
+    let mut value = 0.0_f64;
     for k in 0..ws.assembly.n_points() {
-        depth = max_propagating_nan(depth, cache.other_depth[k]);
+        value = max_propagating_nan(value, shared[k]);
         for &t in &tracks {
-            depth = max_propagating_nan(depth, cache.leg_depth[k * MAX_TRACKS + t]);
+            value = max_propagating_nan(value, per_track[k * MAX_TRACKS + t]);
         }
     }
-    depth
+    value
 }
 
 /// Fills [`TrackData`] of track `t` (leg `leg`, 0-based) once per particle: per IK point the
