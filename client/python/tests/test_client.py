@@ -396,7 +396,6 @@ def test_pickled_client_reconnects_and_models_travel(client, null17):
     c2.close()
 
 
-@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork() on this platform")
 def test_client_inherited_through_fork_is_disowned(server, client, null17):
     import multiprocessing
 
