@@ -452,13 +452,20 @@ mod tests {
         assert_eq!(record_json(&info, &[1.0]), Value::Null);
 
         let info = RecordInfo::with_extras(&["f1"], &["g1"], &crate::RECORD_EXTRAS);
-        assert_eq!((info.width, info.layout().n_extras), (9, 2));
-        assert_eq!(info.fields[7..], ["link_outer_diameter", "link_wall_thickness"]);
-        let v = record_json(&info, &[2.0, 0.0, 1.0, 3.5, 0.25, 0.5, -1.0, 0.04, f64::NAN]);
+        assert_eq!((info.width, info.layout().n_extras), (15, 8));
+        assert_eq!(info.fields[7..9], ["link_outer_diameter", "link_wall_thickness"]);
+        assert_eq!(info.fields[14], "elbow_sign_6");
+        let mut values = vec![2.0, 0.0, 1.0, 3.5, 0.25, 0.5, -1.0, 0.04, f64::NAN];
+        values.extend([1.0, -1.0, 0.0, 1.0, 1.0, -1.0]);
+        let v = record_json(&info, &values);
         assert_eq!(v["constraints"].as_object().unwrap().len(), 1);
         assert_eq!(v["physical"]["f1"], 0.5);
         assert_eq!(v["physical"]["link_outer_diameter"], 0.04);
         assert_eq!(v["physical"]["link_wall_thickness"], Value::Null);
+        assert_eq!(
+            (v["physical"]["elbow_sign_2"].as_f64(), v["physical"]["elbow_sign_3"].as_f64()),
+            (Some(-1.0), Some(0.0))
+        );
     }
 
     #[test]

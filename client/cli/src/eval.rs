@@ -494,6 +494,7 @@ mod tests {
             assert_eq!(p["fval"], 1e14);
             assert!(p["assembly_mode"].is_null() && p["physical"]["f1"].is_null());
             assert!(p["physical"]["link_wall_thickness"].is_null());
+            assert!(p["physical"]["elbow_sign_1"].is_null());
         }
         let mut empty = Vec::new();
         write_json(&mut empty, &names, &[]).unwrap();

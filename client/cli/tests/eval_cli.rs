@@ -95,7 +95,7 @@ fn layout_json_has_the_interface_keys() {
     // The record: width and one name per value.
     let fields = l["record"]["fields"].as_array().unwrap();
     assert_eq!(l["record"]["width"].as_u64().unwrap() as usize, fields.len());
-    assert_eq!(fields.len(), 4 + 2 * 6 + names(&l["constraints"]).len() + 2);
+    assert_eq!(fields.len(), 4 + 2 * 6 + names(&l["constraints"]).len() + 8);
     assert_eq!(fields[..4], ["fval", "stage_code", "assembly_mode", "eval_us"]);
 }
 
@@ -190,7 +190,7 @@ fn assert_particle_shape(p: &Value, l: &Value) {
     let objectives = names(&l["objectives"]);
     assert_eq!(key_set(&p["objectives"]), set(&objectives));
     let mut physical = objectives.clone();
-    physical.extend(["link_outer_diameter", "link_wall_thickness"]);
+    physical.extend(prfit_core::evaluation::model::RECORD_EXTRAS);
     assert_eq!(key_set(&p["physical"]), set(&physical));
     assert_eq!(key_set(&p["constraints"]), set(&names(&l["constraints"])));
     for group in ["objectives", "physical", "constraints"] {

@@ -10,7 +10,7 @@
 use serde::Serialize;
 use serde::ser::{SerializeMap, SerializeSeq, Serializer};
 
-use crate::evaluation::model::{RECORD_EXTRAS, RECORD_HEAD};
+use crate::evaluation::model::{RECORD_EXTRA_UNITS, RECORD_EXTRAS, RECORD_HEAD};
 use crate::evaluation::{Detail, DetailSample, Evaluation, Model};
 
 // ---------------------------------------------------------------------------------------------
@@ -163,7 +163,7 @@ pub struct Names {
     pub objectives: Vec<&'static str>,
     /// Units of [`Names::physical`].
     pub units: Vec<&'static str>,
-    /// Objectives, then the link section [`RECORD_EXTRAS`] (docs/model.md §5.7).
+    /// Objectives, then the [`RECORD_EXTRAS`]: link section and elbow signs (docs/model.md §5.7).
     pub physical: Vec<&'static str>,
     /// Reported constraints.
     pub constraints: Vec<&'static str>,
@@ -176,7 +176,7 @@ impl Names {
     pub fn new(model: &Model) -> Self {
         let record = model.record();
         let objectives: Vec<_> = record.objectives.iter().map(|o| o.name()).collect();
-        let units = record.objectives.iter().map(|o| o.unit()).chain(RECORD_EXTRAS.map(|_| "m")).collect();
+        let units = record.objectives.iter().map(|o| o.unit()).chain(RECORD_EXTRA_UNITS).collect();
         let physical = objectives.iter().copied().chain(RECORD_EXTRAS).collect();
         Names {
             objectives,
@@ -188,10 +188,12 @@ impl Names {
     }
 }
 
-/// Physical objective values followed by the link section, in [`Names::physical`] order.
+/// Physical objective values followed by the link section and the elbow signs (NaN without a
+/// mode), in [`Names::physical`] order.
 pub fn physical_values(names: &Names, e: &Evaluation) -> Vec<f64> {
     let n = names.objectives.len();
-    e.physical[..n].iter().chain(&e.link_section).copied().collect()
+    let signs = e.elbow_signs.map_or([f64::NAN; 6], |s| s.map(f64::from));
+    e.physical[..n].iter().chain(&e.link_section).chain(&signs).copied().collect()
 }
 
 /// A finite number, or `None` (`null` in JSON: not reached).
@@ -296,7 +298,9 @@ mod tests {
         let l = layout_value(&model);
         assert_eq!(l["structure"], "6-RUS:G6P4");
         assert_eq!(l["record"]["fields"].as_array().unwrap().len(), model.record().width());
-        assert_eq!(l["record"]["fields"][model.record().width() - 1], "link_wall_thickness");
+        let w = model.record().width();
+        assert_eq!(l["record"]["fields"][w - 7], "link_wall_thickness");
+        assert_eq!(l["record"]["fields"][w - 1], "elbow_sign_6");
         assert_eq!(l["parameters"].as_array().unwrap().len(), model.dimension());
 
         let names = Names::new(&model);
@@ -305,6 +309,7 @@ mod tests {
         assert_eq!(v["stage"], "invalid_input");
         assert_eq!(v["eval_us"], 2.5);
         assert_eq!(v["physical"]["link_outer_diameter"], serde_json::Value::Null);
+        assert_eq!(v["physical"]["elbow_sign_1"], serde_json::Value::Null);
         assert_eq!(v["objectives"].as_object().unwrap().len(), names.objectives.len());
         assert!(v.get("detail").is_none());
         let detail = Detail { samples: Vec::new() };

@@ -251,7 +251,7 @@ mod tests {
         let model = Model::compile("6-RUS:G6P4", Task::hrc(), "hrc").unwrap();
         let w = m.record_info().width as usize;
         assert_eq!(w, model.record().width());
-        assert_eq!(m.record_info().layout().n_extras, 2);
+        assert_eq!(m.record_info().layout().n_extras, 8);
         assert_eq!(m.layout_json(), &layout_value(&model));
         let row = vec![0.1; m.dimension()];
         let (mut got, mut want) = (vec![f64::NAN; w], vec![f64::NAN; w]);
@@ -263,6 +263,7 @@ mod tests {
         let v = m.evaluate_detail(&[f64::NAN]);
         assert_eq!(v["stage"], "invalid_input");
         assert!(v["physical"].get("link_wall_thickness").is_some());
+        assert!(v["physical"]["elbow_sign_6"].is_null(), "no mode, no elbow signs");
         assert!(v["detail"].is_array());
     }
 

@@ -569,8 +569,9 @@ fn core_model_records_match_in_process() {
     let (d, w) = (model.dimension(), model.record().width());
     assert_eq!((h.dim, h.record.width as usize, h.model_id), (d, w, model.id()));
     assert_eq!(h.description, "6-RUS:G6P4\nhrc");
-    assert_eq!(h.record.layout().n_extras, 2);
-    assert_eq!(h.layout["record"]["fields"][w - 1], "link_wall_thickness");
+    assert_eq!(h.record.layout().n_extras, 8);
+    assert_eq!(h.layout["record"]["fields"][w - 7], "link_wall_thickness");
+    assert_eq!(h.layout["record"]["fields"][w - 1], "elbow_sign_6");
 
     let bounds: Vec<(f64, f64)> = model.layout().parameters().iter().map(|p| (p.lower, p.upper)).collect();
     let mut x: Vec<f64> = Vec::new();
@@ -583,7 +584,7 @@ fn core_model_records_match_in_process() {
     x.extend(&bad);
     let n = x.len() / d;
     let r = client.evaluate(h.model_id, &x, n).unwrap();
-    assert_eq!((r.info.n_particles, r.info.layout.width(), r.info.layout.n_extras), (n, w, 2));
+    assert_eq!((r.info.n_particles, r.info.layout.width(), r.info.layout.n_extras), (n, w, 8));
     let mut ws = Workspace::new(&model);
     let mut expected = vec![0.0; w];
     for (i, (row, rec)) in x.chunks_exact(d).zip(r.records.chunks_exact(w)).enumerate() {

@@ -13,7 +13,9 @@ pub mod record;
 pub mod stage;
 
 pub use hash::{Fnv1a64, fnv1a64, format_model_id, model_id, model_id_of, parse_model_id};
-pub use record::{RECORD_EXTRAS, RECORD_HEAD, Record, RecordLayout, fill_invalid_input_record};
+pub use record::{
+    RECORD_EXTRA_UNITS, RECORD_EXTRAS, RECORD_HEAD, Record, RecordLayout, fill_invalid_input_record,
+};
 pub use stage::{
     Band, FVAL_INVALID_INPUT, N_STAGES, NumericErrorGroup, STAGE_INVALID_INPUT, STAGE_NAMES,
     STAGE_NUMERIC_ERROR, STAGE_VALID, Stage, UnknownStage, stage_code, stage_name,

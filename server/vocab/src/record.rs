@@ -26,10 +26,23 @@ pub struct RecordLayout {
     pub n_extras: u32,
 }
 
-/// Names of the record extras of the fitness models, in record order: the link tube section
-/// chosen by the design optimization of docs/model.md §7, outer diameter and wall thickness in m, NaN
-/// when it did not run (docs/model.md §5.7).
-pub const RECORD_EXTRAS: [&str; 2] = ["link_outer_diameter", "link_wall_thickness"];
+/// Names of the record extras of the fitness models, in record order (docs/model.md §5.7): the link
+/// tube section chosen by the design optimization of docs/model.md §7, outer diameter and wall
+/// thickness in m, NaN when it did not run; then the elbow sign `s_i ∈ {−1, 0, +1}` of every leg
+/// of the chosen assembly mode (docs/model.md §2.3), NaN when no mode was formed.
+pub const RECORD_EXTRAS: [&str; 8] = [
+    "link_outer_diameter",
+    "link_wall_thickness",
+    "elbow_sign_1",
+    "elbow_sign_2",
+    "elbow_sign_3",
+    "elbow_sign_4",
+    "elbow_sign_5",
+    "elbow_sign_6",
+];
+
+/// Units of the [`RECORD_EXTRAS`], in the same order (`1` = dimensionless).
+pub const RECORD_EXTRA_UNITS: [&str; 8] = ["m", "m", "1", "1", "1", "1", "1", "1"];
 
 impl RecordLayout {
     /// Number of leading scalar fields (`fval`, `stage_code`, `assembly_mode`, `eval_us`).
@@ -188,14 +201,15 @@ mod tests {
     #[test]
     fn record_extras_follow_the_constraints() {
         let l = RecordLayout::new(1, 2).with_extras(RECORD_EXTRAS.len() as u32);
-        assert_eq!((l.width(), l.extras_offset()), (4 + 2 + 2 + 2, 8));
+        assert_eq!((l.width(), l.extras_offset()), (4 + 2 + 2 + 8, 8));
+        assert_eq!(RECORD_EXTRA_UNITS.len(), RECORD_EXTRAS.len());
         let payload: Vec<f64> = (0..l.width()).map(|v| v as f64).collect();
         let r = l.record(&payload, 0).unwrap();
         assert_eq!(r.constraints(), &[6.0, 7.0]);
-        assert_eq!(r.extras(), &[8.0, 9.0]);
+        assert_eq!(r.extras(), &[8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0, 15.0]);
         assert!(Record::new(l, &payload[1..]).is_none());
         let json = serde_json::to_string(&l).unwrap();
-        assert_eq!(json, r#"{"n_objectives":1,"n_constraints":2,"n_extras":2}"#);
+        assert_eq!(json, r#"{"n_objectives":1,"n_constraints":2,"n_extras":8}"#);
         let old: RecordLayout = serde_json::from_str(r#"{"n_objectives":1,"n_constraints":2}"#).unwrap();
         assert_eq!(old, RecordLayout::new(1, 2), "n_extras defaults to 0");
     }

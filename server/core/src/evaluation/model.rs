@@ -15,10 +15,11 @@ use crate::task::{Constraint, ConstraintInfo, Objective, Task};
 
 /// Head fields and trailing extras of every record (docs/model.md §5.7, §9.3), defined with the wire
 /// layout in `prfit-vocab`.
-pub use prfit_vocab::{RECORD_EXTRAS, RECORD_HEAD};
+pub use prfit_vocab::{RECORD_EXTRA_UNITS, RECORD_EXTRAS, RECORD_HEAD};
 
 /// Names and order of the per-particle output values (docs/model.md §5.7, §9.3):
-/// `[fval, stage_code, assembly_mode, eval_us, obj_norm[n_obj], obj_phys[n_obj], g[n_con], extras[2]]`.
+/// `[fval, stage_code, assembly_mode, eval_us, obj_norm[n_obj], obj_phys[n_obj], g[n_con], extras[8]]`
+/// ([`RECORD_EXTRAS`]: link section and elbow signs).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordLayout {
     /// Reported objectives: f1..f6, then the enabled reference objectives in task order.
@@ -263,7 +264,7 @@ mod layout_tests {
         assert_eq!(record.weights, [1.0; 6]);
         let n_con = record.n_constraints();
         assert_eq!(n_con, model.task().constraints().len());
-        assert_eq!(record.width(), 4 + 2 * 6 + n_con + 2);
+        assert_eq!(record.width(), 4 + 2 * 6 + n_con + 8);
         let mass = custom_model(|d| {
             d.objectives = ObjectiveSettings {
                 list: vec![Objective::Mass, Objective::F2],
@@ -275,8 +276,8 @@ mod layout_tests {
         assert_eq!(r.n_objectives(), 7);
         assert_eq!(r.objectives[6], Objective::Mass);
         assert_eq!(r.weights, [0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
-        assert_eq!(r.width(), 4 + 2 * 7 + r.n_constraints() + 2);
-        assert_eq!(RECORD_HEAD.len() + RECORD_EXTRAS.len(), 6);
+        assert_eq!(r.width(), 4 + 2 * 7 + r.n_constraints() + 8);
+        assert_eq!(RECORD_HEAD.len() + RECORD_EXTRAS.len(), 12);
     }
 
     #[test]

@@ -22,13 +22,14 @@ pub(super) fn particle_evaluation(model: &Model, penalty: Penalty) -> Evaluation
     e
 }
 
-/// The reported evaluation of a mode (docs/model.md §5.7).
-pub(super) fn mode_evaluation(model: &Model, rec: &ModeRecord) -> Evaluation {
+/// The reported evaluation of a mode with the elbow signs of its legs (docs/model.md §2.3, §5.7).
+pub(super) fn mode_evaluation(model: &Model, rec: &ModeRecord, elbow_signs: [i8; 6]) -> Evaluation {
     let record = model.record();
     let penalty = rec.penalty;
     let v = &rec.values;
     let mut e = Evaluation::penalty(penalty.stage(), penalty.value(), record);
     e.assembly_mode = Some(rec.index);
+    e.elbow_signs = Some(elbow_signs);
     let valid = penalty.stage().is_valid();
     for (k, &o) in record.objectives.iter().enumerate() {
         if valid {

@@ -126,7 +126,8 @@ fn run<'a>(
         let penalty = Penalty::numeric_error(NumericErrorGroup::ReferencePoints);
         return (particle_evaluation(model, penalty), None);
     };
-    let evaluation = mode_evaluation(model, &ws.modes[chosen]);
+    // `ws.modes[m]` is the record of `ws.assembly.modes()[m]`.
+    let evaluation = mode_evaluation(model, &ws.modes[chosen], ws.assembly.modes()[chosen].elbow_signs);
     (evaluation, Some(particle))
 }
 
@@ -228,6 +229,10 @@ mod tests {
             let f1 = phys(Objective::F1);
             assert!((e.objectives[0] - crate::evaluation::normalize(Objective::F1, f1)).abs() < 1e-12);
             assert!(e.link_section.iter().all(|v| v.is_nan()), "default section suffices");
+            // The elbow signs are those of the chosen mode of the assembly-mode search.
+            let index = usize::from(e.assembly_mode.unwrap());
+            let mode = ws.assembly.mode(index).expect("the chosen mode exists");
+            assert_eq!(e.elbow_signs, Some(mode.elbow_signs));
         }
     }
 

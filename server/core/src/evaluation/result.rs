@@ -29,7 +29,13 @@ pub struct Evaluation {
     /// Link section after the design optimization (docs/model.md §7): outer diameter and wall
     /// thickness (m), `NaN` if it did not run.
     pub link_section: [f64; 2],
+    /// Elbow sign `s_i ∈ {−1, 0, +1}` of every leg of the chosen assembly mode at the first IK
+    /// point (docs/model.md §2.3), if any mode was formed.
+    pub elbow_signs: Option<[i8; 6]>,
 }
+
+/// Offset of the first elbow sign in the record extras (after the link section).
+const ELBOW_SIGNS_EXTRA: usize = 2;
 
 impl Evaluation {
     /// An evaluation that stopped at `stage` with penalty `fval` before anything was computed:
@@ -44,6 +50,7 @@ impl Evaluation {
             physical: [f64::NAN; MAX_OBJECTIVES],
             constraints: [f64::NAN; MAX_CONSTRAINTS],
             link_section: [f64::NAN; 2],
+            elbow_signs: None,
         };
         e.objectives[..record.n_objectives()].fill(fval);
         e
@@ -64,7 +71,13 @@ impl Evaluation {
         out[wire.obj_norm_offset()..][..n_obj].copy_from_slice(&self.objectives[..n_obj]);
         out[wire.obj_phys_offset()..][..n_obj].copy_from_slice(&self.physical[..n_obj]);
         out[wire.constraints_offset()..][..n_con].copy_from_slice(&self.constraints[..n_con]);
-        out[wire.extras_offset()..].copy_from_slice(&self.link_section);
+        let extras = &mut out[wire.extras_offset()..];
+        extras[..ELBOW_SIGNS_EXTRA].copy_from_slice(&self.link_section);
+        let signs = &mut extras[ELBOW_SIGNS_EXTRA..];
+        match self.elbow_signs {
+            Some(s) => signs.iter_mut().zip(s).for_each(|(v, s)| *v = f64::from(s)),
+            None => signs.fill(f64::NAN),
+        }
     }
 
     /// Reads a record written by [`Evaluation::write_record`]; returns the evaluation and `eval_us`.
@@ -83,11 +96,34 @@ impl Evaluation {
             physical: [f64::NAN; MAX_OBJECTIVES],
             constraints: [f64::NAN; MAX_CONSTRAINTS],
             link_section: [f64::NAN; 2],
+            elbow_signs: None,
         };
         e.objectives[..n_obj].copy_from_slice(r.obj_norm());
         e.physical[..n_obj].copy_from_slice(r.obj_phys());
         e.constraints[..n_con].copy_from_slice(r.constraints());
-        e.link_section.copy_from_slice(r.extras());
+        let (section, signs) = r.extras().split_at(ELBOW_SIGNS_EXTRA);
+        e.link_section.copy_from_slice(section);
+        e.elbow_signs = elbow_signs(signs);
         Some((e, r.eval_us()))
     }
+}
+
+/// The elbow signs of a record: six values −1, 0 or +1, else `None` (NaN: no mode was formed).
+fn elbow_signs(values: &[f64]) -> Option<[i8; 6]> {
+    let mut signs = [0i8; 6];
+    if values.len() != signs.len() {
+        return None;
+    }
+    for (s, &v) in signs.iter_mut().zip(values) {
+        *s = if v == 1.0 {
+            1
+        } else if v == -1.0 {
+            -1
+        } else if v == 0.0 {
+            0
+        } else {
+            return None;
+        };
+    }
+    Some(signs)
 }

@@ -92,6 +92,13 @@ pub(crate) fn check_invariants(model: &Model, e: &Evaluation) {
         assert!((hierarchy - (1.0 + (e.fval / 1e3).log10())).abs() < 1e-12);
         assert!(e.objectives[..record.n_objectives()].iter().all(|&o| o == e.fval));
     }
+    // The elbow signs belong to the chosen mode (docs/model.md §2.3), and the record carries both.
+    assert_eq!(e.elbow_signs.is_some(), e.assembly_mode.is_some(), "{}", e.stage);
+    let mut out = vec![0.0; record.width()];
+    e.write_record(record, 0.0, &mut out);
+    let (back, _) = Evaluation::read_record(record, &out).expect("own record");
+    assert_eq!((back.assembly_mode, back.elbow_signs), (e.assembly_mode, e.elbow_signs));
+    assert_eq!(back.link_section.map(f64::to_bits), e.link_section.map(f64::to_bits));
 }
 
 /// One assembly mode of a particle after groups 1–4 (docs/model.md §5.1): its context, the workspace
