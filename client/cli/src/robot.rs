@@ -45,15 +45,10 @@ pub struct RobotArgs {
     )]
     acceleration: [f64; 6],
 
-    /// IK start angles Q1..Q6 for every leg (deg); they pick the assembly mode.
-    #[arg(
-        long = "start-deg",
-        value_name = "Q1,..,Q6",
-        allow_hyphen_values = true,
-        value_parser = parse_list::<6>,
-        default_value = "0,0,0,0,0,0"
-    )]
-    start_deg: [f64; 6],
+    /// IK start angles Q1..Q6 for every leg (deg); they pick the assembly mode. Default: the
+    /// per-leg start angles of the file's `[robot.assembly]`, else all zero.
+    #[arg(long = "start-deg", value_name = "Q1,..,Q6", allow_hyphen_values = true, value_parser = parse_list::<6>)]
+    start_deg: Option<[f64; 6]>,
 
     /// Print one JSON object (SI units, radians) instead of tables.
     #[arg(long)]
@@ -71,7 +66,7 @@ impl RobotArgs {
             pose,
             velocity: self.velocity,
             acceleration: self.acceleration,
-            start: self.start_deg.map(f64::to_radians),
+            start: self.start_deg.unwrap_or_default().map(f64::to_radians),
         }
     }
 }
@@ -83,7 +78,11 @@ pub fn run(args: &RobotArgs) -> Result<(), CliError> {
     let path = args.file.display();
     let text = fs::read_to_string(&args.file)
         .map_err(|e| CliError::Input(format!("cannot read robot file `{path}`: {e}")))?;
-    let spec = parse_robot_file(&text).map_err(|e| CliError::Input(format!("{path}: {e}")))?;
+    let mut spec = parse_robot_file(&text).map_err(|e| CliError::Input(format!("{path}: {e}")))?;
+    if args.start_deg.is_some() {
+        // The flag's start angles replace the file's per-leg ones.
+        spec.ik_start = None;
+    }
     let query = args.query();
     let analysis = analyze_pose(&spec, &query).map_err(|e| {
         if matches!(e, PoseError::Unreachable { .. }) {
@@ -285,7 +284,7 @@ mod tests {
             pose: [0.1, 0.2, 0.3, 90.0, -180.0, 45.0],
             velocity: [1.0; 6],
             acceleration: [2.0; 6],
-            start_deg: [60.0, -120.0, 0.0, 0.0, 0.0, 0.0],
+            start_deg: Some([60.0, -120.0, 0.0, 0.0, 0.0, 0.0]),
             json: false,
         };
         let q = args.query();
@@ -295,5 +294,7 @@ mod tests {
         // Velocity and acceleration angular parts are rad/s Euler rates: passed unchanged.
         assert_eq!((q.velocity, q.acceleration), ([1.0; 6], [2.0; 6]));
         assert!((q.start[1] + 120.0 * d).abs() < 1e-15);
+        let zeros = RobotArgs { start_deg: None, ..args };
+        assert_eq!(zeros.query().start, [0.0; 6]);
     }
 }

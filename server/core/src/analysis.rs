@@ -24,6 +24,10 @@ pub struct RobotSpec {
     pub inertia: InertialModel,
     /// Joint limits for every leg, if given.
     pub joint_limits: Option<JointLimits>,
+    /// IK start angles `[leg][joint]` (rad), if given (`[robot.assembly]` of the robot file):
+    /// each leg's IK starts there instead of at [`PoseQuery::start`], which picks the assembly
+    /// mode (docs/model.md §2.3).
+    pub ik_start: Option<[[f64; 6]; 6]>,
 }
 
 /// The pose and motion to analyse, all in the base frame (SI, Euler-angle rates).
@@ -35,7 +39,8 @@ pub struct PoseQuery {
     pub velocity: [f64; 6],
     /// `ẍ` (m/s²; rad/s² Euler accelerations).
     pub acceleration: [f64; 6],
-    /// IK start angles for every leg (rad).
+    /// IK start angles for every leg (rad), unless the robot has per-leg ones
+    /// ([`RobotSpec::ik_start`]).
     pub start: [f64; 6],
 }
 
@@ -91,14 +96,16 @@ pub enum PoseError {
     },
 }
 
-/// Solves the IK from the query's start angles (with the robot's joint limits, if any, a converged
-/// solution outside them is retried from seeded random starts, docs/model.md §2.2) and computes
-/// Jacobians (§2.5), joint motion (§2.4) and dynamics (§3) at the queried pose.
+/// Solves the IK from the robot's per-leg start angles, else the query's (with the robot's joint
+/// limits, if any, a converged solution outside them is retried from seeded random starts,
+/// docs/model.md §2.2) and computes Jacobians (§2.5), joint motion (§2.4) and dynamics (§3) at the
+/// queried pose.
 pub fn analyze_pose(spec: &RobotSpec, query: &PoseQuery) -> Result<PoseAnalysis, PoseError> {
     let x = query.pose;
     let motion = FrameMotion { x, xd: query.velocity, xdd: query.acceleration };
+    let starts = spec.ik_start.unwrap_or([query.start; 6]);
     if let Some(v) =
-        x.iter().chain(&motion.xd).chain(&motion.xdd).chain(&query.start).find(|v| !v.is_finite())
+        x.iter().chain(&motion.xd).chain(&motion.xdd).chain(starts.as_flattened()).find(|v| !v.is_finite())
     {
         return Err(PoseError::InvalidPose(format!("non-finite value {v}")));
     }
@@ -121,7 +128,7 @@ pub fn analyze_pose(spec: &RobotSpec, query: &PoseQuery) -> Result<PoseAnalysis,
         },
     };
     let mut frames = [LegFrames::default(); 6];
-    let ik = pkm_ik(&robot, &t_0_e, &[query.start; 6], LEG_IK_MAX_ITER, &restarts, &mut frames)
+    let ik = pkm_ik(&robot, &t_0_e, &starts, LEG_IK_MAX_ITER, &restarts, &mut frames)
         .map_err(|f| PoseError::Unreachable { leg: f.leg })?;
     let q = ik.q;
     let residual = closure_residual(&robot, &t_0_e, &frames);

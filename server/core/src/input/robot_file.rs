@@ -75,6 +75,7 @@ pub fn parse_robot_file(text: &str) -> Result<RobotSpec> {
         "links",
         "payload",
         "joint_limits",
+        "assembly",
     ])?;
 
     let structure = read_structure(&robot)?;
@@ -95,6 +96,7 @@ pub fn parse_robot_file(text: &str) -> Result<RobotSpec> {
         inertia.payload = read_payload(&payload)?;
     }
     let joint_limits = robot.table("joint_limits")?.map(|s| read_joint_limits(&s)).transpose()?;
+    let ik_start = robot.table("assembly")?.map(|s| read_assembly(&s)).transpose()?;
 
     let description = RobotDescription {
         structure,
@@ -108,7 +110,7 @@ pub fn parse_robot_file(text: &str) -> Result<RobotSpec> {
         ee_rotation,
         gravity: GRAVITY_WORLD,
     };
-    Ok(RobotSpec { description, inertia, joint_limits })
+    Ok(RobotSpec { description, inertia, joint_limits, ik_start })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -347,6 +349,27 @@ fn read_joint_limits(limits: &Section<'_>) -> Result<JointLimits> {
     Ok(JointLimits { lower: lower.map(f64::to_radians), upper: upper.map(f64::to_radians) })
 }
 
+/// `[robot.assembly]`: `start_deg`, six rows (legs 1..6) of six IK start angles (joints 1..6,
+/// deg → rad) that pick the assembly mode (docs/model.md §2.3).
+fn read_assembly(assembly: &Section<'_>) -> Result<[[f64; 6]; 6]> {
+    assembly.check_keys(&["start_deg"])?;
+    let field = assembly.required("start_deg")?;
+    let expected = "an array of 6 arrays (legs) of 6 numbers (joints)";
+    let rows = field.elements(expected)?;
+    if rows.len() != 6 {
+        return Err(RobotFileError::WrongType {
+            key: field.key,
+            expected: expected.to_string(),
+            found: format!("an array of {} elements", rows.len()),
+        });
+    }
+    let mut start = [[0.0; 6]; 6];
+    for (leg, row) in start.iter_mut().zip(&rows) {
+        *leg = row.numbers::<6>()?.map(f64::to_radians);
+    }
+    Ok(start)
+}
+
 /// [`RobotFileError::NotApplicable`] for key `k` of `section`.
 fn not_applicable(section: &Section<'_>, k: &str, reason: String) -> RobotFileError {
     RobotFileError::NotApplicable { key: section.key(k), reason }
@@ -383,7 +406,7 @@ fn admit(structure: &Structure) -> Result<CatalogEntry> {
 
 #[cfg(test)]
 mod tests {
-    use std::f64::consts::FRAC_PI_2;
+    use std::f64::consts::{FRAC_PI_2, PI};
 
     use super::*;
     use crate::fixtures::case_a::ROBOT_FILE as EXAMPLE;
@@ -547,6 +570,32 @@ radius = 0.1
         assert!((d.leg.alpha[2] - 45f64.to_radians()).abs() < 1e-15);
         assert_eq!(d.leg.alpha[4], FRAC_PI_2);
         assert_eq!(d.leg.d[2], -0.04);
+    }
+
+    #[test]
+    fn assembly_start_angles() {
+        assert_eq!(parse_robot_file(MINIMAL).unwrap().ik_start, None);
+        let rows: Vec<String> = (0..6).map(|i| format!("[{i}, 90, -45, 0, 0, 180]")).collect();
+        let text = format!("{MINIMAL}[robot.assembly]\nstart_deg = [{}]\n", rows.join(", "));
+        let start = parse_robot_file(&text).unwrap().ik_start.unwrap();
+        assert_eq!(start[3][0], 3f64.to_radians());
+        for (v, want) in [(start[5][1], FRAC_PI_2), (start[0][2], -FRAC_PI_2 / 2.0), (start[2][5], PI)] {
+            assert!((v - want).abs() < 1e-15, "{v} vs {want}");
+        }
+        for (edit_from, edit_to, key) in [
+            (rows[5].as_str(), "", "robot.assembly.start_deg"),
+            (rows[1].as_str(), "[1, 2, 3]", "robot.assembly.start_deg[1]"),
+            (rows[2].as_str(), "\"zero\"", "robot.assembly.start_deg[2]"),
+        ] {
+            let bad = text.replace(&format!(", {edit_from}"), &format!(", {edit_to}")).replace(", ]", "]");
+            let e = err(&bad);
+            assert!(matches!(e, RobotFileError::WrongType { .. }), "{e:?}");
+            assert_key(&e, key);
+        }
+        let e = err(&format!("{MINIMAL}[robot.assembly]\nmode = 3\n"));
+        assert!(matches!(e, RobotFileError::UnknownKey { .. }), "{e:?}");
+        let e = err(&format!("{MINIMAL}[robot.assembly]\n"));
+        assert_key(&e, "robot.assembly.start_deg");
     }
 
     #[test]
