@@ -230,6 +230,25 @@ pub struct ParameterInfo {
     pub meaning: String,
 }
 
+/// Unit of the physical value a parameter sets (docs/model.md §1.7, column "physical value").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PhysicalUnit {
+    /// A length or position (m).
+    Metre,
+    /// An angle (rad).
+    Radian,
+}
+
+impl PhysicalUnit {
+    /// `m` or `rad`.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            PhysicalUnit::Metre => "m",
+            PhysicalUnit::Radian => "rad",
+        }
+    }
+}
+
 /// What a parameter sets.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Slot {
@@ -565,6 +584,57 @@ impl ParameterLayout {
         })
     }
 
+    /// Unit of the physical value of every parameter, in vector order ([`ParameterLayout::physical`]).
+    pub fn physical_units(&self) -> Vec<PhysicalUnit> {
+        self.slots
+            .iter()
+            .map(|slot| match slot {
+                Slot::Leg(_, DhKind::Alpha)
+                | Slot::EeRotation(_)
+                | Slot::BaseRotation(_)
+                | Slot::BaseElevation
+                | Slot::PlatformAxisAngle => PhysicalUnit::Radian,
+                _ => PhysicalUnit::Metre,
+            })
+            .collect()
+    }
+
+    /// The physical value of every parameter of `p`, in vector order and SI units
+    /// ([`ParameterLayout::physical_units`]; docs/model.md §1.7, column "physical value"), read
+    /// from [`ParameterLayout::to_robot`]: the scale `s` (m); the MDH parameter (a, d in m — the
+    /// value of legs 1, 3, 5 of a mirrored structure —, α in rad); the base origin coordinate in
+    /// the world (m); `r_P_E` (m), `φ_PE` and `φ_b` (rad); `r_b`, `r_p`, `d_b`, `d_p` (m); γ and ψ
+    /// (rad). Allocates; not for per-particle use.
+    pub fn physical(&self, p: &[f64]) -> Result<Vec<f64>, ParamError> {
+        let desc = self.to_robot(p)?;
+        let pkin = self.structure.chain.pkin();
+        let mut values = Vec::with_capacity(self.slots.len());
+        for (i, slot) in self.slots.iter().enumerate() {
+            values.push(match *slot {
+                Slot::Scale => self.checked(i, p[i])?,
+                Slot::Leg(k, kind) => {
+                    let j = pkin[k].joint - 1;
+                    match kind {
+                        DhKind::A => desc.leg.a[j],
+                        DhKind::Alpha => desc.leg.alpha[j],
+                        DhKind::D => desc.leg.d[j],
+                    }
+                }
+                Slot::BasePosition(k, _) => desc.base_position[k],
+                Slot::EePosition(k) => desc.ee_position[k],
+                Slot::EeRotation(k) => desc.ee_rotation[k],
+                Slot::BaseRotation(k) => desc.base_rotation[k],
+                Slot::BaseRadius(_) => desc.base.radius,
+                Slot::PlatformRadius(_) => desc.platform.radius,
+                Slot::BasePairDistance => desc.base.pair_distance,
+                Slot::BaseElevation => desc.base.angle,
+                Slot::PlatformPairDistance => desc.platform.pair_distance,
+                Slot::PlatformAxisAngle => desc.platform.angle,
+            });
+        }
+        Ok(values)
+    }
+
     /// The normalized vector of a physical robot of this structure at the given `scale` (m;
     /// the scale is redundant with the relative lengths, so the caller chooses it): the
     /// inverse of [`ParameterLayout::to_robot`] for everything the layout optimizes. Values
@@ -812,6 +882,45 @@ mod tests {
         for (a, b) in q.iter().zip(&p) {
             assert!((a - b).abs() < 1e-12, "{a} vs {b}");
         }
+    }
+
+    #[test]
+    fn physical_values_follow_the_mapping() {
+        // Relative settings: every physical value differs from its normalized one.
+        let l = layout("6-RUUR:G8P8", &everything());
+        let p: Vec<f64> = l.parameters().iter().map(|q| q.lower + 0.3 * (q.upper - q.lower)).collect();
+        let d = l.to_robot(&p).unwrap();
+        let (values, units) = (l.physical(&p).unwrap(), l.physical_units());
+        assert_eq!((values.len(), units.len()), (l.len(), l.len()));
+        let get = |name: &str| {
+            let i = l.index_of(name).unwrap();
+            (values[i], units[i])
+        };
+        let (m, rad) = (PhysicalUnit::Metre, PhysicalUnit::Radian);
+        assert_eq!(get("scale"), (p[0], m));
+        assert_eq!(get("leg_a2"), (d.leg.a[1], m));
+        assert_eq!(get("leg_alpha2"), (d.leg.alpha[1], rad));
+        assert_eq!(get("leg_d2"), (d.leg.d[1], m));
+        assert_eq!(get("base_z"), (d.base_position.z, m));
+        assert_eq!(get("ee_y"), (d.ee_position.y, m));
+        assert_eq!(get("ee_rot_z"), (d.ee_rotation.z, rad));
+        assert_eq!(get("base_tilt_x"), (d.base_rotation.x, rad));
+        assert_eq!(get("base_rot_z"), (d.base_rotation.z, rad));
+        assert_eq!(get("base_radius"), (d.base.radius, m));
+        assert_eq!(get("platform_radius"), (d.platform.radius, m));
+        assert_eq!(get("base_pair_distance"), (d.base.pair_distance, m));
+        assert_eq!(get("base_elevation"), (d.base.angle, rad));
+        assert_eq!(get("platform_axis_angle"), (d.platform.angle, rad));
+        assert_ne!(get("leg_a2").0, p[l.index_of("leg_a2").unwrap()]);
+        assert_eq!((m.symbol(), rad.symbol()), ("m", "rad"));
+        // P4's pair distance is a length; invalid vectors are refused as by `to_robot`.
+        let l = layout("6-RUS:G6P4", &ParameterSettings::hrc());
+        let p = crate::fixtures::valid::VALID_6_RUS_G6P4;
+        let i = l.index_of("platform_pair_distance").unwrap();
+        let values = l.physical(&p).unwrap();
+        assert_eq!(values[i], l.to_robot(&p).unwrap().platform.pair_distance);
+        assert_eq!(l.physical_units()[i], PhysicalUnit::Metre);
+        assert_eq!(l.physical(&p[..5]), Err(ParamError::WrongLength { expected: 13, got: 5 }));
     }
 
     #[test]
