@@ -152,9 +152,9 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
 
     let designs = select_designs(&result);
     remove_previous_artifacts(&args.out)?;
-    let figures = figures::write_figures(&result, &designs, &args.out.join("figures"))
+    let figures = figures::write_figures(&result, &designs, &task, &args.out.join("figures"))
         .map_err(|e| CliError::System(format!("figures: {e}")))?;
-    artifacts::write_artifacts(&result, &designs, &figures, &args.out)
+    artifacts::write_artifacts(&result, &designs, &figures, &task, &args.out)
         .map_err(|e| CliError::System(format!("results: {e}")))?;
     if outcome != Outcome::Interrupted {
         checkpoint.remove().map_err(|e| CliError::System(e.to_string()))?;

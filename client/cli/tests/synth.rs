@@ -12,7 +12,7 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use prfit_core::pareto::dominates;
-use prfit_synth::artifacts::{ParetoRow, read_pareto_csv, read_particles_parquet};
+use prfit_synth::artifacts::{ParetoRow, read_parameters_csv, read_pareto_csv, read_particles_parquet};
 use serde_json::Value;
 use support::reproducible_synth_files;
 
@@ -126,8 +126,32 @@ fn check_artifacts(dir: &Path) {
             for b in rows {
                 assert!(!dominates(&norm(b), &norm(a)), "{s}: Pareto set has a dominated row");
             }
+            // The physical additions: mode, one elbow sign per leg, rated power f5·f6.
+            let x = &a.extra;
+            assert!(x.assembly_mode.is_some_and(|m| (0..64).contains(&m)), "{s}: {x:?}");
+            assert!(x.elbow_signs.as_ref().is_some_and(|e| e.len() == 6), "{s}: {x:?}");
+            assert_eq!(x.rated_power_w, Some(phys(a, "f5") * phys(a, "f6")), "{s}");
         }
+        let parameters = read_parameters_csv(dir.join("structures").join(s).join("parameters.csv"))
+            .expect("parameters.csv");
+        assert_eq!(parameters.rows.len(), rows.len(), "{s}: one parameters row per Pareto row");
+        assert!(parameters.columns.iter().any(|c| c == "base_radius_m"), "{:?}", parameters.columns);
         assert!(summary.to_string().contains(s), "summary lacks {s}");
+    }
+    // Every selected design is a robot file that `prfit robot` solves at the pose its header names.
+    let designs = summary["selected_designs"].as_array().expect("selected designs");
+    assert!(!designs.is_empty());
+    for d in designs {
+        let file = dir.join("designs").join(format!("{}.toml", d["label"].as_str().expect("label")));
+        let text = String::from_utf8(read(&file)).expect("UTF-8 design file");
+        let pose = text.lines().find_map(|l| l.split("--pose=").nth(1)).expect("prfit robot command");
+        let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
+            .args(["robot", file.to_str().expect("path"), &format!("--pose={pose}"), "--json"])
+            .output()
+            .expect("run prfit robot");
+        assert!(out.status.success(), "{}: {}", file.display(), String::from_utf8_lossy(&out.stderr));
+        let v: Value = serde_json::from_slice(&out.stdout).expect("robot JSON");
+        assert_eq!(v["converged"], true, "{}", file.display());
     }
     let combined = read_pareto_csv(dir.join("pareto.csv")).expect("combined pareto.csv");
     assert!(!combined.rows.is_empty());
@@ -452,6 +476,34 @@ fn a_task_file_changes_the_run_and_its_designs_fit_its_space() {
     params_file(&pareto_hrc, &params);
     let outside = stages(SMALL_SPACE_TASK, &params);
     assert!(outside.iter().any(|s| s.ends_with("installation_space")), "{outside:?}");
+
+    // Its selected designs are robot files of that task: each solves its own start pose.
+    let designs: Vec<_> =
+        std::fs::read_dir(small.join("designs")).expect("designs/").map(|e| e.unwrap().path()).collect();
+    assert!(!designs.is_empty(), "the small-space run exports its selected designs");
+    for file in designs {
+        let text = String::from_utf8(read(&file)).expect("UTF-8 robot file");
+        let pose = text
+            .lines()
+            .find_map(|l| l.split_once(" --pose=").map(|(_, p)| p.trim().to_owned()))
+            .expect("the header names the start pose");
+        let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
+            .arg("robot")
+            .arg(&file)
+            .arg(format!("--pose={pose}"))
+            .arg("--json")
+            .output()
+            .expect("run prfit robot");
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}: {}",
+            file.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let robot: Value = serde_json::from_slice(&out.stdout).expect("robot JSON");
+        assert_eq!(robot["converged"], true, "{}", file.display());
+    }
     for d in [builtin, small] {
         let _ = std::fs::remove_dir_all(d);
     }

@@ -71,6 +71,10 @@ pub struct Particle {
     pub stage: Stage,
     /// Chosen assembly mode (docs/model.md §2.3), if any mode was formed.
     pub assembly_mode: Option<u8>,
+    /// Elbow sign `s_i ∈ {−1, 0, +1}` of every leg of the chosen mode (docs/model.md §2.3), if any
+    /// mode was formed. Checkpoints written before the field existed read as `None`.
+    #[serde(default)]
+    pub elbow_signs: Option<[i8; 6]>,
     /// Normalized objectives of every reported objective ([`StructureRun::objectives`] order).
     #[serde(with = "json_f64::seq")]
     pub norm: Vec<f64>,
@@ -84,6 +88,23 @@ pub struct Particle {
     /// Link outer diameter and wall thickness after the design optimization (m, docs/model.md §7).
     #[serde(with = "json_f64::seq")]
     pub link_section: [f64; 2],
+}
+
+/// Elbow signs as text, one character per leg: `+`, `-`, or `0` for an elbow within 1 % of
+/// `L_leg` of the line `A_i B_i` (docs/model.md §2.3).
+pub fn elbow_signs_text(signs: &[i8; 6]) -> String {
+    signs
+        .iter()
+        .map(|&s| {
+            if s > 0 {
+                '+'
+            } else if s < 0 {
+                '-'
+            } else {
+                '0'
+            }
+        })
+        .collect()
 }
 
 impl Particle {
@@ -541,6 +562,7 @@ pub(crate) mod tests {
             fval: if stage == Stage::Valid { norm.iter().sum::<f64>() / 3.0 } else { 2.0e6 },
             stage,
             assembly_mode: (stage == Stage::Valid).then_some(3),
+            elbow_signs: (stage == Stage::Valid).then_some([1, -1, 1, -1, 0, -1]),
             norm: norm.to_vec(),
             phys: norm.iter().map(|v| v / 100.0).collect(),
             constraints: g.to_vec(),
@@ -787,6 +809,17 @@ pub(crate) mod tests {
         assert!(r.structures[0].particles[0].soft_ok(c));
         assert!(!r.structures[0].particles[2].soft_ok(c));
         assert!(r.structures[0].particles[1].soft_ok(c));
+    }
+
+    #[test]
+    fn elbow_signs_as_text_and_absent_in_old_checkpoints() {
+        assert_eq!(elbow_signs_text(&[1, -1, 1, -1, 0, -1]), "+-+-0-");
+        let p = &sample_result().structures[0].particles[0];
+        let mut v = serde_json::to_value(p).unwrap();
+        assert_eq!(v["elbow_signs"], serde_json::json!([1, -1, 1, -1, 0, -1]));
+        v.as_object_mut().unwrap().remove("elbow_signs");
+        let old: Particle = serde_json::from_value(v).unwrap();
+        assert_eq!(old, Particle { elbow_signs: None, ..p.clone() });
     }
 
     #[test]

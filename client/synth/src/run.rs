@@ -180,7 +180,7 @@ impl SynthTask {
     }
 
     /// Compiles structure `name` for the task.
-    fn compile(&self, name: &str) -> Result<Model, ModelError> {
+    pub fn compile(&self, name: &str) -> Result<Model, ModelError> {
         Model::compile(name, self.task.clone(), &self.source)
     }
 }
@@ -464,7 +464,11 @@ fn member(settings: &SynthSettings, task: &SynthTask, name: &str) -> Result<Memb
 }
 
 /// The metadata of `model` as a run with no particles yet.
-fn structure_run(model: &Model, name: &str, objectives: &[String]) -> Result<StructureRun, RunError> {
+pub(crate) fn structure_run(
+    model: &Model,
+    name: &str,
+    objectives: &[String],
+) -> Result<StructureRun, RunError> {
     let record = model.record();
     let objective_meta: Vec<ObjectiveMeta> = record
         .objectives
@@ -527,7 +531,12 @@ fn structure_run(model: &Model, name: &str, objectives: &[String]) -> Result<Str
 }
 
 /// Decodes the records of one batch into particles of `iteration`.
-fn particles(model: &Model, x: &[f64], records: &[f64], iteration: u32) -> Result<Vec<Particle>, RunError> {
+pub(crate) fn particles(
+    model: &Model,
+    x: &[f64],
+    records: &[f64],
+    iteration: u32,
+) -> Result<Vec<Particle>, RunError> {
     let (d, w) = (model.dimension(), model.record().width());
     let (n_obj, n_con) = (model.record().n_objectives(), model.record().n_constraints());
     let malformed = || RunError::Record(model.structure().short_name());
@@ -545,6 +554,7 @@ fn particles(model: &Model, x: &[f64], records: &[f64], iteration: u32) -> Resul
                 fval: e.fval,
                 stage: e.stage,
                 assembly_mode: e.assembly_mode,
+                elbow_signs: e.elbow_signs,
                 norm: e.objectives[..n_obj].to_vec(),
                 phys: e.physical[..n_obj].to_vec(),
                 constraints: e.constraints[..n_con].to_vec(),
@@ -804,6 +814,7 @@ mod tests {
             fval,
             stage,
             assembly_mode: None,
+            elbow_signs: None,
             norm: vec![fval],
             phys: vec![f64::NAN],
             constraints: g.to_vec(),

@@ -71,16 +71,25 @@ impl Drop for TempFile {
 
 /// The files of a `prfit synth` run in `dir` over the comma-separated `structures` whose bytes
 /// equal runs reproduce (everything but timings): the Pareto CSV and Parquet files, the particle
-/// log, each structure's Pareto CSV and the SVG figures in name order.
+/// log, each structure's Pareto and parameters CSV, the design robot files and the SVG figures,
+/// each group in name order.
 pub fn reproducible_synth_files(dir: &Path, structures: &str) -> Vec<PathBuf> {
     let mut files = vec![dir.join("pareto.csv"), dir.join("pareto.parquet"), dir.join("particles.parquet")];
-    files.extend(structures.split(',').map(|s| dir.join("structures").join(s).join("pareto.csv")));
-    let mut figures: Vec<PathBuf> = std::fs::read_dir(dir.join("figures"))
-        .expect("figures folder")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
-        .collect();
-    figures.sort();
+    for s in structures.split(',') {
+        let sub = dir.join("structures").join(s);
+        files.extend([sub.join("pareto.csv"), sub.join("parameters.csv")]);
+    }
+    let listed = |folder: &str, ext: &str| -> Vec<PathBuf> {
+        let mut found: Vec<PathBuf> = std::fs::read_dir(dir.join(folder))
+            .unwrap_or_else(|e| panic!("{folder} folder of {}: {e}", dir.display()))
+            .map(|e| e.expect("entry").path())
+            .filter(|p| p.extension().is_some_and(|e| e == ext))
+            .collect();
+        found.sort();
+        found
+    };
+    files.extend(listed("designs", "toml"));
+    let figures = listed("figures", "svg");
     assert!(!figures.is_empty(), "the run in {} draws figures", dir.display());
     files.extend(figures);
     files

@@ -17,9 +17,11 @@ use parquet::file::writer::SerializedFileWriter;
 use parquet::record::Field;
 use parquet::schema::parser::parse_message_type;
 
-use super::table::{self, ObjectiveValue, ParetoRow, ParetoTable, ParticleRow};
+use super::table::{
+    self, ObjectiveValue, PARETO_EXTRA_COLUMNS, ParetoExtra, ParetoRow, ParetoTable, ParticleRow,
+};
 use super::{ArtifactError, ROW_GROUP_ROWS};
-use crate::data::SynthResult;
+use crate::data::{SynthResult, elbow_signs_text};
 
 /// Physical column type.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,6 +48,8 @@ impl ColumnSpec {
 /// One value of a row (`None` = NULL).
 enum Cell<'a> {
     Str(&'a str),
+    /// An optional string, owned (built per row).
+    Text(Option<String>),
     Int(Option<i32>),
     Double(Option<f64>),
     Bool(bool),
@@ -133,6 +137,9 @@ impl<'p> TableWriter<'p> {
                     v.push(ByteArray::from(*s));
                     true
                 }
+                (Values::Utf8(v), Cell::Text(x)) => {
+                    x.as_deref().map(|s| v.push(ByteArray::from(s))).is_some()
+                }
                 (Values::Int32(v), Cell::Int(x)) => x.map(|x| v.push(x)).is_some(),
                 (Values::Double(v), Cell::Double(x)) => x.map(|x| v.push(x)).is_some(),
                 (Values::Bool(v), Cell::Bool(x)) => {
@@ -216,6 +223,7 @@ pub(super) fn write_particles_parquet(result: &SynthResult, path: &Path) -> Resu
         ColumnSpec::new("stage", Kind::Utf8, false),
         ColumnSpec::new("stage_code", Kind::Int32, false),
         ColumnSpec::new("assembly_mode", Kind::Int32, true),
+        ColumnSpec::new("elbow_signs", Kind::Utf8, true),
     ]);
     columns.extend(table::objective_columns(&names).map(|c| ColumnSpec::new(c, Kind::Double, true)));
     columns
@@ -239,6 +247,7 @@ pub(super) fn write_particles_parquet(result: &SynthResult, path: &Path) -> Resu
             row.push(Cell::Str(p.stage.name()));
             row.push(Cell::Int(Some(i32::from(p.stage.code()))));
             row.push(Cell::Int(p.assembly_mode.map(i32::from)));
+            row.push(Cell::Text(p.elbow_signs.as_ref().map(elbow_signs_text)));
             for &k in &indices {
                 row.push(Cell::Double(value(&p.phys, k)));
                 row.push(Cell::Double(value(&p.norm, k)));
@@ -266,6 +275,8 @@ pub(super) fn write_pareto_parquet_grouped(
     columns.extend(table::param_columns(t.parameters).map(|c| ColumnSpec::new(c, Kind::Double, true)));
     columns.extend(table::objective_columns(&t.objectives).map(|c| ColumnSpec::new(c, Kind::Double, true)));
     columns.push(ColumnSpec::new("soft_ok", Kind::Bool, false));
+    let extra_kinds = [Kind::Int32, Kind::Utf8, Kind::Double, Kind::Double, Kind::Double];
+    columns.extend(PARETO_EXTRA_COLUMNS.iter().zip(extra_kinds).map(|(c, k)| ColumnSpec::new(*c, k, true)));
     let mut w = TableWriter::create(path, "pareto", &columns, group_rows)?;
     let mut row = Vec::with_capacity(columns.len());
     for r in &t.rows {
@@ -277,6 +288,10 @@ pub(super) fn write_pareto_parquet_grouped(
             row.push(Cell::Double(o.norm));
         }
         row.push(Cell::Bool(r.soft_ok));
+        let x = &r.extra;
+        row.push(Cell::Int(x.assembly_mode));
+        row.push(Cell::Text(x.elbow_signs.clone()));
+        row.extend([x.rated_power_w, x.link_outer_diameter_m, x.link_wall_thickness_m].map(Cell::Double));
         w.push(&row)?;
     }
     w.finish()
@@ -329,6 +344,14 @@ impl Fields<'_> {
         }
     }
 
+    fn text(&self, k: usize) -> Result<Option<String>, ArtifactError> {
+        match self.get(k)? {
+            Field::Str(s) => Ok(Some(s.clone())),
+            Field::Null => Ok(None),
+            _ => Err(self.bad(k, "a string")),
+        }
+    }
+
     fn int(&self, k: usize) -> Result<Option<i32>, ArtifactError> {
         match self.get(k)? {
             Field::Int(v) => Ok(Some(*v)),
@@ -373,6 +396,8 @@ pub fn read_particles_parquet(path: impl AsRef<Path>) -> Result<Vec<ParticleRow>
         col("valid")?,
         col("soft_ok")?,
     );
+    // Absent in files written before the column existed.
+    let elbow_signs = names.iter().position(|n| n == "elbow_signs");
     let params: Vec<usize> = table::param_columns(names.len()).map_while(|c| col(&c).ok()).collect();
     // Objective columns: `<name>_phys` immediately followed by `<name>_norm`.
     let mut objectives: Vec<(String, usize)> = Vec::new();
@@ -395,6 +420,7 @@ pub fn read_particles_parquet(path: impl AsRef<Path>) -> Result<Vec<ParticleRow>
                 stage: f.string(stage)?,
                 stage_code: f.int(stage_code)?.ok_or_else(|| f.bad(stage_code, "a value"))?,
                 assembly_mode: f.int(assembly_mode)?,
+                elbow_signs: elbow_signs.map(|k| f.text(k)).transpose()?.flatten(),
                 objectives: objectives
                     .iter()
                     .map(|(name, k)| {
@@ -414,6 +440,7 @@ pub fn read_pareto_parquet(path: impl AsRef<Path>) -> Result<ParetoTable, Artifa
     let (names, rows) = read_rows(path)?;
     let (parameters, objectives) =
         ParetoTable::layout_from_header(&names).map_err(|m| ArtifactError::format(path, m))?;
+    let at = ParetoTable::soft_ok_column(&names);
     let rows = rows
         .iter()
         .map(|fields| {
@@ -430,7 +457,14 @@ pub fn read_pareto_parquet(path: impl AsRef<Path>) -> Result<ParetoTable, Artifa
                         Ok(ObjectiveValue { name: name.clone(), phys: f.double(k)?, norm: f.double(k + 1)? })
                     })
                     .collect::<Result<_, ArtifactError>>()?,
-                soft_ok: f.bool(names.len() - 1)?,
+                soft_ok: f.bool(at)?,
+                extra: ParetoExtra {
+                    assembly_mode: f.int(at + 1)?,
+                    elbow_signs: f.text(at + 2)?,
+                    rated_power_w: f.double(at + 3)?,
+                    link_outer_diameter_m: f.double(at + 4)?,
+                    link_wall_thickness_m: f.double(at + 5)?,
+                },
             })
         })
         .collect::<Result<_, ArtifactError>>()?;

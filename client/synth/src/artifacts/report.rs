@@ -6,9 +6,12 @@ use std::fmt::Write as _;
 
 use prfit_core::task::Objective;
 
+use super::design::{DesignExport, DesignSheet};
 use super::summary::{Best, best_values};
 use crate::convergence::{self, convergence, describe};
-use crate::data::{Figure, ObjectiveMeta, SelectedDesign, StructureRun, SynthResult, compromise_objectives};
+use crate::data::{
+    Figure, ObjectiveMeta, SelectedDesign, StructureRun, SynthResult, compromise_objectives, elbow_signs_text,
+};
 use crate::markup::escape;
 use crate::units::{ObjectiveDisplay, display_unit};
 
@@ -42,8 +45,13 @@ fn value_cell(phys: Option<f64>, norm: Option<f64>) -> String {
     format!("{}<br><small>{}</small>", escape(&num(phys)), escape(&num(norm)))
 }
 
-/// Renders the report.
-pub(super) fn render(result: &SynthResult, designs: &[SelectedDesign], figures: &[Figure]) -> String {
+/// Renders the report; `sheets` are the physical sheets of `designs` ([`super::design::sheets`]).
+pub(super) fn render(
+    result: &SynthResult,
+    designs: &[SelectedDesign],
+    figures: &[Figure],
+    sheets: &[DesignSheet],
+) -> String {
     let metas = objective_metas(result);
     let criteria = criteria(result, &metas);
     let bests: Vec<Vec<Best>> = result.structures.iter().map(best_values).collect();
@@ -57,6 +65,7 @@ pub(super) fn render(result: &SynthResult, designs: &[SelectedDesign], figures: 
     structures_section(&mut h, result, figures);
     ranking_section(&mut h, result, &criteria, &bests);
     designs_section(&mut h, result, designs, &metas);
+    dimensions_section(&mut h, sheets);
     figures_section(&mut h, figures);
     objectives_section(&mut h, result, &metas);
     h.push_str("</body>\n</html>\n");
@@ -390,4 +399,73 @@ fn objectives_section(h: &mut String, r: &SynthResult, metas: &[&ObjectiveMeta])
         let items: Vec<String> = soft.iter().map(|s| format!("<li>{}</li>", escape(s))).collect();
         let _ = writeln!(h, "<p>Soft limits of this run:</p>\n<ul>{}</ul>", items.concat());
     }
+}
+
+/// The physical dimensions of the selected designs (docs/interfaces.md §5 "Additions"): one column
+/// per design, one row per parameter of any of their structures (lengths in mm, angles in deg;
+/// `–` where the structure has no such parameter), then the assembly mode, the elbow signs, the
+/// link section and the robot file.
+fn dimensions_section(h: &mut String, sheets: &[DesignSheet]) {
+    if sheets.is_empty() {
+        return;
+    }
+    h.push_str(
+        "<h2>Dimensions of the selected designs</h2>\n<p>The physical values of the design parameters \
+         (lengths in mm, angles in degrees, base position in the world frame), as in \
+         <code>structures/&lt;NAME&gt;/parameters.csv</code>; each design is also written as a robot \
+         file for <code>prfit robot</code>.</p>\n<table>\n<tr><th class=\"l\">Quantity</th>",
+    );
+    for sheet in sheets {
+        let _ = write!(
+            h,
+            "<th>{}<br><small>{}</small></th>",
+            escape(&sheet.design.label),
+            escape(&sheet.structure)
+        );
+    }
+    h.push_str("</tr>\n");
+    let mut rows: Vec<&str> = Vec::new();
+    for v in sheets.iter().flat_map(|s| &s.dimensions) {
+        if !rows.contains(&v.column.as_str()) {
+            rows.push(&v.column);
+        }
+    }
+    for column in rows {
+        let (name, unit, scale) = match column.strip_suffix("_m") {
+            Some(name) => (name, "mm", 1e3),
+            None => (column.strip_suffix("_deg").unwrap_or(column), "deg", 1.0),
+        };
+        let _ = write!(h, "<tr><td class=\"l\">{} [{unit}]</td>", escape(name));
+        for sheet in sheets {
+            let v = sheet.dimensions.iter().find(|v| v.column == column).map(|v| v.value * scale);
+            let _ = write!(h, "<td>{}</td>", escape(&num(v)));
+        }
+        h.push_str("</tr>\n");
+    }
+    type Cell = fn(&DesignExport) -> String;
+    let facts: [(&str, Cell); 3] = [
+        ("assembly mode", |e| e.assembly_mode.map_or("–".to_owned(), |m| m.to_string())),
+        ("elbow signs (legs 1–6)", |e| e.elbow_signs.as_ref().map_or("–".to_owned(), elbow_signs_text)),
+        ("link tube D × e [mm]", |e| {
+            let s = e.spec.inertia.section;
+            format!("{} × {}", num(Some(s.outer_diameter * 1e3)), num(Some(s.wall_thickness * 1e3)))
+        }),
+    ];
+    for (title, cell) in facts {
+        let _ = write!(h, "<tr><td class=\"l\">{title}</td>");
+        for sheet in sheets {
+            let text = sheet.robot.as_ref().map_or("–".to_owned(), |(e, _)| cell(e));
+            let _ = write!(h, "<td>{}</td>", escape(&text));
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("<tr><td class=\"l\">robot file</td>");
+    for sheet in sheets {
+        let text = match &sheet.robot {
+            Ok(_) => format!("<code>designs/{}.toml</code>", escape(&sheet.design.label)),
+            Err(reason) => format!("<small>not written: {}</small>", escape(reason)),
+        };
+        let _ = write!(h, "<td>{text}</td>");
+    }
+    h.push_str("</tr>\n</table>\n");
 }

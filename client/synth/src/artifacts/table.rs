@@ -1,7 +1,9 @@
 //! Typed rows of the Pareto tables and of `particles.parquet`, and their column layout
 //! (docs/interfaces.md §5).
 
-use crate::data::{Particle, StructureRun, SynthResult};
+use prfit_core::evaluation::Model;
+
+use crate::data::{Particle, StructureRun, SynthResult, elbow_signs_text};
 
 /// Physical and normalized value of one objective in one row (`None` = NaN / not reached /
 /// not reported by the row's structure).
@@ -26,6 +28,49 @@ pub struct ParetoRow {
     pub objectives: Vec<ObjectiveValue>,
     /// Every soft-limit G ≤ 0 (docs/model.md §5.8).
     pub soft_ok: bool,
+    /// The physical additions after `soft_ok`.
+    pub extra: ParetoExtra,
+}
+
+/// The columns after `soft_ok` ([`PARETO_EXTRA_COLUMNS`], docs/interfaces.md §5 "Additions").
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParetoExtra {
+    /// Chosen assembly mode (docs/model.md §2.3).
+    pub assembly_mode: Option<i32>,
+    /// Elbow signs of legs 1..6 as `+`, `-` or `0` ([`crate::data::elbow_signs_text`]).
+    pub elbow_signs: Option<String>,
+    /// Rated power f5·f6 (W, docs/model.md §5.8): largest actuator torque (Nm) times largest
+    /// actuator speed (rad/s); `None` if either is not reported or not reached.
+    pub rated_power_w: Option<f64>,
+    /// Link outer diameter chosen by the design search (m, docs/model.md §7); `None` if it did not
+    /// run (the default section of §3.4 is used).
+    pub link_outer_diameter_m: Option<f64>,
+    /// Link wall thickness chosen by the design search (m); `None` if it did not run.
+    pub link_wall_thickness_m: Option<f64>,
+}
+
+/// Names of the columns after `soft_ok`, in file order.
+pub const PARETO_EXTRA_COLUMNS: [&str; 5] =
+    ["assembly_mode", "elbow_signs", "rated_power_w", "link_outer_diameter_m", "link_wall_thickness_m"];
+
+impl ParetoExtra {
+    /// The additions of particle `p` of `run`.
+    fn of(run: &StructureRun, p: &Particle) -> Self {
+        let phys = |name: &str| {
+            run.objectives.iter().position(|o| o.name == name).and_then(|k| p.phys.get(k)).copied()
+        };
+        let rated_power_w = match (phys("f5"), phys("f6")) {
+            (Some(torque), Some(speed)) => value(torque * speed),
+            _ => None,
+        };
+        ParetoExtra {
+            assembly_mode: p.assembly_mode.map(i32::from),
+            elbow_signs: p.elbow_signs.as_ref().map(elbow_signs_text),
+            rated_power_w,
+            link_outer_diameter_m: value(p.link_section[0]),
+            link_wall_thickness_m: value(p.link_section[1]),
+        }
+    }
 }
 
 /// A Pareto table: header and typed rows.
@@ -40,24 +85,36 @@ pub struct ParetoTable {
 }
 
 impl ParetoTable {
-    /// The header: `structure`, `p1..pn`, `<name>_phys`, `<name>_norm` per objective, `soft_ok`.
+    /// The header: `structure`, `p1..pn`, `<name>_phys`, `<name>_norm` per objective, `soft_ok`,
+    /// then the [`PARETO_EXTRA_COLUMNS`].
     pub fn header(&self) -> Vec<String> {
         let mut h = vec!["structure".to_owned()];
         h.extend(param_columns(self.parameters));
         h.extend(objective_columns(&self.objectives));
         h.push("soft_ok".to_owned());
+        h.extend(PARETO_EXTRA_COLUMNS.map(str::to_owned));
         h
+    }
+
+    /// Index of the `soft_ok` column of a header written by [`ParetoTable::header`].
+    pub(super) fn soft_ok_column(header: &[String]) -> usize {
+        header.len().saturating_sub(1 + PARETO_EXTRA_COLUMNS.len())
     }
 
     /// Parameter count and objective names of a header written by [`ParetoTable::header`].
     pub(super) fn layout_from_header(header: &[String]) -> Result<(usize, Vec<String>), String> {
-        let (Some(first), Some(last)) = (header.first(), header.last()) else {
-            return Err("empty header".to_owned());
-        };
-        if first != "structure" || last != "soft_ok" || header.len() < 2 {
-            return Err(format!("header must start with `structure` and end with `soft_ok`: {header:?}"));
+        let soft_ok = Self::soft_ok_column(header);
+        if header.len() < 2 + PARETO_EXTRA_COLUMNS.len()
+            || header[0] != "structure"
+            || header[soft_ok] != "soft_ok"
+            || !header[soft_ok + 1..].iter().eq(PARETO_EXTRA_COLUMNS.iter())
+        {
+            return Err(format!(
+                "header must start with `structure` and end with `soft_ok`, {}: {header:?}",
+                PARETO_EXTRA_COLUMNS.join(", ")
+            ));
         }
-        let inner = &header[1..header.len() - 1];
+        let inner = &header[1..soft_ok];
         let parameters = inner.iter().zip(param_columns(inner.len())).take_while(|(h, p)| **h == *p).count();
         let rest = &inner[parameters..];
         if !rest.len().is_multiple_of(2) {
@@ -91,6 +148,9 @@ pub struct ParticleRow {
     pub stage_code: i32,
     /// Chosen assembly mode, if any (docs/model.md §2.3).
     pub assembly_mode: Option<i32>,
+    /// Elbow signs of the chosen mode as `+`, `-`, `0` per leg, if any (`None` in files written
+    /// before the column existed).
+    pub elbow_signs: Option<String>,
     /// Objectives in file column order.
     pub objectives: Vec<ObjectiveValue>,
     /// Stage `valid`.
@@ -181,8 +241,45 @@ pub(super) fn pareto_table(
                 params: padded_params(p, parameters),
                 objectives: objective_values(p, &objectives, &indices[s]),
                 soft_ok: p.soft_ok(&run.constraints),
+                extra: ParetoExtra::of(run, p),
             }
         })
         .collect();
     ParetoTable { parameters, objectives, rows }
+}
+
+/// `structures/<NAME>/parameters.csv` (docs/interfaces.md §5 "Additions"): per Pareto member the
+/// normalized parameters under their `prfit layout` names, then their physical values
+/// (`<name>_m`, `<name>_deg`; [`super::design::physical_values`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParametersTable {
+    /// Column names: the layout names, then the physical columns (none without a model).
+    pub columns: Vec<String>,
+    /// One row per Pareto member, in `pareto.csv` order; `None` = empty field.
+    pub rows: Vec<Vec<Option<f64>>>,
+}
+
+/// The parameters table of structure `run` with the physical values of `model` (the structure's
+/// model, [`super::design::models`]; without it the normalized columns only).
+pub(super) fn parameters_table(run: &StructureRun, model: Option<&Model>) -> ParametersTable {
+    let n = run.parameters.len();
+    let mut columns: Vec<String> = run.parameters.iter().map(|p| p.name.clone()).collect();
+    let physical = model.map(super::design::physical_columns).unwrap_or_default();
+    columns.extend(physical.iter().cloned());
+    let rows = run
+        .pareto
+        .iter()
+        .map(|&i| {
+            let p = &run.particles[i];
+            let mut row = padded_params(p, n);
+            if let Some(m) = model {
+                match super::design::physical_values(m, &p.params) {
+                    Some(values) => row.extend(values.iter().map(|v| value(v.value))),
+                    None => row.extend(physical.iter().map(|_| None)),
+                }
+            }
+            row
+        })
+        .collect();
+    ParametersTable { columns, rows }
 }

@@ -6,6 +6,7 @@ use prfit_core::evaluation::Stage;
 use super::*;
 use crate::data::tests::sample_result;
 use crate::data::{ParameterMeta, Particle, StructureRun, select_designs};
+use crate::run::SynthTask;
 
 fn figures() -> Vec<Figure> {
     vec![
@@ -60,10 +61,15 @@ fn assert_pareto_row(row: &ParetoRow, run: &StructureRun, i: usize, n: usize, na
         assert_eq!(bits(o.norm), nan_null(p.norm[k]), "{} {}_norm", run.name, o.name);
     }
     assert_eq!(row.soft_ok, p.soft_ok(&run.constraints));
+    let x = &row.extra;
+    assert_eq!(x.assembly_mode, p.assembly_mode.map(i32::from));
+    assert_eq!(x.elbow_signs, p.elbow_signs.as_ref().map(crate::data::elbow_signs_text));
+    assert_eq!(bits(x.link_outer_diameter_m), nan_null(p.link_section[0]));
+    assert_eq!(bits(x.link_wall_thickness_m), nan_null(p.link_section[1]));
 }
 
 fn write(r: &SynthResult, dir: &Path) {
-    write_artifacts(r, &select_designs(r), &figures(), dir).unwrap();
+    write_artifacts(r, &select_designs(r), &figures(), &SynthTask::hrc(), dir).unwrap();
 }
 
 #[test]
@@ -93,14 +99,17 @@ fn csv_header_is_the_interface() {
     let dir = tempfile::tempdir().unwrap();
     write(&r, dir.path());
     let first_line = |p: &Path| fs::read_to_string(p).unwrap().lines().next().unwrap().to_owned();
+    let extra = "assembly_mode,elbow_signs,rated_power_w,link_outer_diameter_m,link_wall_thickness_m";
     assert_eq!(
         first_line(&dir.path().join("pareto.csv")),
-        "structure,p1,p2,p3,f1_phys,f1_norm,f3_phys,f3_norm,f4_phys,f4_norm,soft_ok"
+        format!("structure,p1,p2,p3,f1_phys,f1_norm,f3_phys,f3_norm,f4_phys,f4_norm,soft_ok,{extra}")
     );
     assert_eq!(
         first_line(&dir.path().join("structures/6-RUS:G6P4/pareto.csv")),
-        "structure,p1,p2,f1_phys,f1_norm,f3_phys,f3_norm,f4_phys,f4_norm,soft_ok"
+        format!("structure,p1,p2,f1_phys,f1_norm,f3_phys,f3_norm,f4_phys,f4_norm,soft_ok,{extra}")
     );
+    // The sample's structures are not the layouts of their names: named normalized columns only.
+    assert_eq!(first_line(&dir.path().join("structures/6-RRRS:G6P4/parameters.csv")), "a,b,c");
     let t = read_pareto_csv(dir.path().join("pareto.csv")).unwrap();
     assert_eq!(t.parameters, 3);
     assert_eq!(t.objectives, ["f1", "f3", "f4"]);
@@ -145,6 +154,8 @@ fn pareto_rows_are_the_pareto_members_bit_for_bit() {
     let lines: Vec<&str> = text.lines().collect();
     assert!(lines[1].starts_with("6-RUS:G6P4,-0,0.5,,100,"), "{}", lines[1]);
     assert!(lines[2].contains(",inf,"), "{}", lines[2]);
+    // Mode, elbow signs, no f5/f6 for a rated power, the link section.
+    assert!(lines[1].ends_with(",true,3,+-+-0-,,0.03,0.002"), "{}", lines[1]);
 }
 
 #[test]
@@ -167,6 +178,7 @@ fn particles_parquet_holds_every_particle() {
         assert_eq!(row.stage, p.stage.name());
         assert_eq!(row.stage_code, i32::from(p.stage.code()));
         assert_eq!(row.assembly_mode, p.assembly_mode.map(i32::from));
+        assert_eq!(row.elbow_signs, p.elbow_signs.as_ref().map(crate::data::elbow_signs_text));
         for (k, o) in row.objectives.iter().enumerate() {
             assert_eq!(o.name, run.objectives[k].name);
             assert_eq!(bits(o.phys), nan_null(p.phys[k]));
@@ -176,7 +188,8 @@ fn particles_parquet_holds_every_particle() {
         assert_eq!(row.soft_ok, p.soft_ok(&run.constraints));
     }
     assert_eq!(rows[1].stage, "ref_ik_failed");
-    assert!(rows[1].fval.is_nan() && rows[1].assembly_mode.is_none());
+    assert!(rows[1].fval.is_nan() && rows[1].assembly_mode.is_none() && rows[1].elbow_signs.is_none());
+    assert_eq!(rows[0].elbow_signs.as_deref(), Some("+-+-0-"));
 }
 
 #[test]
@@ -342,7 +355,7 @@ fn report_says_which_fronts_still_move_in_display_units() {
         Figure { stem: "convergence".into(), title: "Convergence".into(), caption: "c".into() },
         Figure { stem: "stage_mix".into(), title: "Stage mix".into(), caption: "s".into() },
     ];
-    write_artifacts(&r, &select_designs(&r), &figures, dir.path()).unwrap();
+    write_artifacts(&r, &select_designs(&r), &figures, &SynthTask::hrc(), dir.path()).unwrap();
     let html = fs::read_to_string(dir.path().join("report.html")).unwrap();
     assert!(html.contains("<strong>Still moving:</strong> 6-RUS:G6P4 — more iterations"), "moving statement");
     assert!(html.contains("still moving (new front in the last 1 iterations)"));
@@ -425,6 +438,8 @@ fn writing_twice_is_byte_identical() {
         "structures/6-RUS:G6P4/pareto.parquet",
         "structures/6-RRRS:G6P4/pareto.csv",
         "structures/6-RRRS:G6P4/pareto.parquet",
+        "structures/6-RUS:G6P4/parameters.csv",
+        "structures/6-RRRS:G6P4/parameters.csv",
     ];
     for f in files {
         assert_eq!(fs::read(a.path().join(f)).unwrap(), fs::read(b.path().join(f)).unwrap(), "{f}");
@@ -436,14 +451,34 @@ fn inconsistent_results_are_rejected() {
     let dir = tempfile::tempdir().unwrap();
     let mut r = sample_result();
     r.structures[0].name = "../escape".into();
-    assert!(matches!(write_artifacts(&r, &[], &[], dir.path()), Err(ArtifactError::Inconsistent(_))));
+    assert!(matches!(
+        write_artifacts(&r, &[], &[], &SynthTask::hrc(), dir.path()),
+        Err(ArtifactError::Inconsistent(_))
+    ));
     let r = sample_result();
     let mut designs = select_designs(&r);
     designs[0].member = (0, 99);
-    assert!(matches!(write_artifacts(&r, &designs, &[], dir.path()), Err(ArtifactError::Inconsistent(_))));
+    assert!(matches!(
+        write_artifacts(&r, &designs, &[], &SynthTask::hrc(), dir.path()),
+        Err(ArtifactError::Inconsistent(_))
+    ));
     let mut r = sample_result();
     r.combined_pareto.push((5, 0));
-    assert!(matches!(write_artifacts(&r, &[], &[], dir.path()), Err(ArtifactError::Inconsistent(_))));
+    assert!(matches!(
+        write_artifacts(&r, &[], &[], &SynthTask::hrc(), dir.path()),
+        Err(ArtifactError::Inconsistent(_))
+    ));
+    // Design labels are file names, each once.
+    let r = sample_result();
+    for labels in [["a/b", "c"], ["..", "c"], ["same", "same"]] {
+        let mut designs = select_designs(&r);
+        for (d, label) in designs.iter_mut().zip(labels) {
+            d.label = label.to_owned();
+        }
+        let e = write_artifacts(&r, &designs, &[], &SynthTask::hrc(), dir.path()).unwrap_err();
+        assert!(matches!(e, ArtifactError::Inconsistent(_)), "{e}");
+        assert!(e.to_string().contains("design label"), "{e}");
+    }
 }
 
 #[test]
@@ -452,8 +487,195 @@ fn readers_report_bad_files() {
     let p = dir.path().join("bad.csv");
     fs::write(&p, "structure,p1,f1_phys,soft_ok\nx,1,2,true\n").unwrap();
     assert!(matches!(read_pareto_csv(&p), Err(ArtifactError::Format { .. })));
-    fs::write(&p, "structure,p1,f1_phys,f1_norm,soft_ok\nx,1,oops,2,true\n").unwrap();
-    assert!(matches!(read_pareto_csv(&p), Err(ArtifactError::Format { .. })));
+    let extra = "assembly_mode,elbow_signs,rated_power_w,link_outer_diameter_m,link_wall_thickness_m";
+    fs::write(&p, "structure,p1,f1_phys,f1_norm,soft_ok\nx,1,2,2,true\n").unwrap();
+    assert!(matches!(read_pareto_csv(&p), Err(ArtifactError::Format { .. })), "no extra columns");
+    for row in ["x,1,oops,2,true,,,,,", "x,1,1,2,true,1.5,,,,", "x,1,1,2,true,,+-+,,,"] {
+        fs::write(&p, format!("structure,p1,f1_phys,f1_norm,soft_ok,{extra}\n{row}\n")).unwrap();
+        assert!(matches!(read_pareto_csv(&p), Err(ArtifactError::Format { .. })), "{row}");
+    }
+    fs::write(&p, format!("structure,p1,f1_phys,f1_norm,soft_ok,{extra}\nx,1,1,2,true,7,+-0+-+,2.5,,\n"))
+        .unwrap();
+    let ok = read_pareto_csv(&p).unwrap();
+    assert_eq!(ok.rows[0].extra.elbow_signs.as_deref(), Some("+-0+-+"));
+    assert_eq!((ok.rows[0].extra.assembly_mode, ok.rows[0].extra.rated_power_w), (Some(7), Some(2.5)));
+    fs::write(&p, "scale,scale_m\n1,x\n").unwrap();
+    assert!(matches!(read_parameters_csv(&p), Err(ArtifactError::Format { .. })));
     assert!(matches!(read_pareto_csv(dir.path().join("missing.csv")), Err(ArtifactError::Io { .. })));
     assert!(matches!(read_particles_parquet(&p), Err(ArtifactError::Parquet { .. })));
+}
+
+/// A result of real evaluations: the committed valid HRC particles of two structures
+/// (docs/model.md §4.4), decoded as the run decodes its records.
+fn real_result() -> SynthResult {
+    use prfit_core::evaluation::{Model, Workspace, evaluate_record};
+    use prfit_core::task::Task;
+    use prfit_testkit::valid::VALID;
+
+    let names = ["6-RUS:G6P4", "6-RRRS:G6P4"];
+    let objectives = SynthTask::hrc().objectives();
+    let structures = names
+        .iter()
+        .map(|&name| {
+            let model = Model::compile(name, Task::hrc(), "hrc").unwrap();
+            let mut run = crate::run::structure_run(&model, name, &objectives).unwrap();
+            let set = VALID.iter().find(|v| v.structure == name).unwrap();
+            let w = model.record().width();
+            let mut records = vec![0.0; set.particles.len() * w];
+            let mut ws = Workspace::new(&model);
+            for (p, out) in set.particles.iter().zip(records.chunks_exact_mut(w)) {
+                evaluate_record(&model, p, &mut ws, out);
+            }
+            let x: Vec<f64> = set.particles.iter().flat_map(|p| p.iter().copied()).collect();
+            run.particles = crate::run::particles(&model, &x, &records, 0).unwrap();
+            run
+        })
+        .collect();
+    let mut result = SynthResult {
+        settings: crate::data::SynthSettings {
+            structures: names.map(str::to_owned).to_vec(),
+            particles: 2,
+            iterations: 0,
+            time_limit_s: None,
+            seed: 1,
+            objectives,
+            task: "hrc".into(),
+            task_id: SynthTask::hrc().id(),
+            evaluator: "in-process".into(),
+            init: crate::mopso::Init::Uniform,
+            dominance: crate::mopso::Dominance::Penalty,
+        },
+        structures,
+        combined_pareto: Vec::new(),
+        wall_s: 1.0,
+        time_limited: false,
+    };
+    result.update_pareto();
+    assert!(result.structures.iter().all(|r| !r.pareto.is_empty()), "valid particles form Pareto sets");
+    result
+}
+
+#[test]
+fn real_designs_carry_their_physical_description() {
+    use prfit_core::evaluation::{Model, Workspace, evaluate_detail};
+    use prfit_core::task::Task;
+
+    let r = real_result();
+    let designs = select_designs(&r);
+    assert!(!designs.is_empty());
+    let (dir, again) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    write_artifacts(&r, &designs, &[], &SynthTask::hrc(), dir.path()).unwrap();
+    write_artifacts(&r, &designs, &[], &SynthTask::hrc(), again.path()).unwrap();
+
+    // pareto.csv: mode and elbow signs of the particle, rated power f5·f6, no design search.
+    let combined = read_pareto_csv(dir.path().join("pareto.csv")).unwrap();
+    let parquet = read_pareto_parquet(dir.path().join("pareto.parquet")).unwrap();
+    assert_eq!(combined.rows, parquet.rows);
+    for (row, &(s, i)) in combined.rows.iter().zip(&r.combined_pareto) {
+        let (run, p) = (&r.structures[s], &r.structures[s].particles[i]);
+        let phys = |name: &str| p.phys[run.objectives.iter().position(|o| o.name == name).unwrap()];
+        let x = &row.extra;
+        assert_eq!(x.assembly_mode, p.assembly_mode.map(i32::from));
+        let signs = x.elbow_signs.as_deref().expect("a valid design has elbow signs");
+        assert_eq!(signs, crate::data::elbow_signs_text(&p.elbow_signs.unwrap()));
+        assert!(signs.len() == 6 && signs.bytes().all(|b| b"+-0".contains(&b)), "{signs}");
+        assert_eq!(x.rated_power_w, Some(phys("f5") * phys("f6")));
+        assert!(x.rated_power_w.unwrap() > 0.0);
+        assert_eq!((x.link_outer_diameter_m, x.link_wall_thickness_m), (None, None), "default section");
+    }
+
+    for run in &r.structures {
+        let model = Model::compile(&run.name, Task::hrc(), "hrc").unwrap();
+        let layout = model.layout();
+        // parameters.csv: the layout names, then the physical values in m and deg.
+        let t = read_parameters_csv(dir.path().join("structures").join(&run.name).join("parameters.csv"))
+            .unwrap();
+        let n = layout.len();
+        let names: Vec<&str> = layout.parameters().iter().map(|p| p.name).collect();
+        assert_eq!(t.columns[..n], names[..]);
+        assert_eq!(t.columns.len(), 2 * n);
+        assert_eq!(t.columns[n], "scale_m");
+        assert!(
+            t.columns.contains(&"leg_alpha2_deg".to_owned())
+                && t.columns.contains(&"base_radius_m".to_owned())
+        );
+        assert_eq!(t.rows.len(), run.pareto.len());
+        for (row, &i) in t.rows.iter().zip(&run.pareto) {
+            let p = &run.particles[i].params;
+            let physical = layout.physical(p).unwrap();
+            for (k, unit) in layout.physical_units().into_iter().enumerate() {
+                assert_eq!(bits(row[k]), bits(Some(p[k])), "{} normalized", names[k]);
+                let want =
+                    if t.columns[n + k].ends_with("_deg") { physical[k].to_degrees() } else { physical[k] };
+                assert_eq!(bits(row[n + k]), bits(Some(want)), "{} ({unit:?})", t.columns[n + k]);
+            }
+        }
+    }
+
+    // designs/<label>.toml: the robot of the layout, its mode at the trajectory start.
+    for d in &designs {
+        let name = format!("designs/{}.toml", d.label);
+        let text = fs::read_to_string(dir.path().join(&name)).unwrap();
+        assert_eq!(fs::read(again.path().join(&name)).unwrap(), text.as_bytes(), "{name} reproducible");
+        let run = &r.structures[d.member.0];
+        let p = &run.particles[d.member.1];
+        let spec = prfit_core::input::parse_robot_file(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let model = Model::compile(&run.name, Task::hrc(), "hrc").unwrap();
+        let want = model.layout().to_robot(&p.params).unwrap();
+        let got = &spec.description;
+        assert_eq!(
+            (got.structure, got.mounting, got.base_position),
+            (want.structure, want.mounting, want.base_position)
+        );
+        assert_eq!(
+            (got.leg.a, got.leg.d, got.base.radius, got.platform.pair_distance),
+            (want.leg.a, want.leg.d, want.base.radius, want.platform.pair_distance)
+        );
+        assert!((got.base_rotation.z - want.base_rotation.z).abs() < 1e-14);
+        assert_eq!(spec.inertia.payload, model.task().inertial_model().payload, "the task's payload");
+        let signs = crate::data::elbow_signs_text(&p.elbow_signs.unwrap());
+        assert!(
+            text.contains(&format!("assembly mode {}, elbow signs {signs}", p.assembly_mode.unwrap())),
+            "{text}"
+        );
+        // The header's command reproduces the evaluation's joint positions at the trajectory start.
+        let pose_arg = text.lines().find_map(|l| l.split("--pose=").nth(1)).expect("prfit robot command");
+        let deg: Vec<f64> = pose_arg.split(',').map(|v| v.parse().unwrap()).collect();
+        let pose = [deg[0], deg[1], deg[2], deg[3].to_radians(), deg[4].to_radians(), deg[5].to_radians()];
+        let query = prfit_core::analysis::PoseQuery { pose, ..Default::default() };
+        let a = prfit_core::analysis::analyze_pose(&spec, &query).unwrap();
+        let (_, detail) = evaluate_detail(&model, &p.params, &mut Workspace::new(&model));
+        let robot = prfit_core::robot::Robot::new(&want);
+        let mut frames = prfit_core::kinematics::LegFrames::default();
+        for (leg, q) in detail.samples[0].q.iter().enumerate() {
+            prfit_core::kinematics::leg_fk(&robot.legs[leg], q, &mut frames);
+            for (j, o) in frames.pos.iter().enumerate() {
+                let o = robot.base_frames[leg].transform_point(o);
+                let got = nalgebra::Vector3::from(a.joint_positions[leg][j]);
+                assert!((got - o).norm() < 1e-9, "{name} leg {} O{j}: {got} vs {o}", leg + 1);
+            }
+        }
+    }
+
+    // The report's dimension table names every design's file and its quantities.
+    let html = fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(html.contains("<h2>Dimensions of the selected designs</h2>"));
+    assert!(
+        html.contains("base_radius [mm]")
+            && html.contains("leg_alpha2 [deg]")
+            && html.contains("elbow signs")
+    );
+    for d in &designs {
+        assert!(html.contains(&format!("<code>designs/{}.toml</code>", d.label)), "{}", d.label);
+    }
+}
+
+#[test]
+fn designs_of_a_foreign_layout_are_reported_not_written() {
+    let r = sample_result();
+    let dir = tempfile::tempdir().unwrap();
+    write(&r, dir.path());
+    assert_eq!(fs::read_dir(dir.path().join("designs")).unwrap().count(), 0);
+    let html = fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(html.contains("not written: the parameter layout of"), "the report says why");
 }

@@ -23,6 +23,7 @@ mod style;
 use std::path::{Path, PathBuf};
 
 use crate::data::{Figure, SelectedDesign, SynthResult};
+use crate::run::SynthTask;
 
 /// Why the figures could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -66,13 +67,15 @@ struct Drawn {
 /// Pareto diagrams `pareto_f3_f4`, `pareto_f3_f5`, `pareto_f1_f5`, `pareto_f5_f6` (those whose
 /// objectives are reported), `convergence` and `stage_mix` (if the run has structures), per kind
 /// of `designs` (`compromise`, `best_f1`, … in order of appearance) the radar chart
-/// `radar_<kind>` of its designs, then per design the robot sketch `robot_<label>`. Designs that
+/// `radar_<kind>` of its designs, then per design the robot sketch `robot_<label>` (on `task`,
+/// the run's task). Designs that
 /// do not exist in `result` are skipped; a design whose sketch cannot be computed gets a figure
 /// stating why. System fonts are loaded once; without fonts the PNG files lack text
 /// (docs/interfaces.md §5, docs/model.md §5.8).
 pub fn write_figures(
     result: &SynthResult,
     designs: &[SelectedDesign],
+    task: &SynthTask,
     dir: &Path,
 ) -> Result<Vec<Figure>, FigureError> {
     std::fs::create_dir_all(dir).map_err(|source| FigureError::Io { path: dir.to_owned(), source })?;
@@ -114,7 +117,7 @@ pub fn write_figures(
         }
     }
     for design in designs {
-        if let Some(drawn) = robot::draw(result, design)? {
+        if let Some(drawn) = robot::draw(result, design, task)? {
             emit(drawn)?;
         }
     }
@@ -171,7 +174,7 @@ mod tests {
         let designs = select_designs(&r);
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("figures");
-        let figures = write_figures(&r, &designs, &out).unwrap();
+        let figures = write_figures(&r, &designs, &SynthTask::hrc(), &out).unwrap();
         let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
         // Only (f3, f4) of the Pareto pairs is reported by the sample (f1, f3, f4); one radar
         // chart per kind of selection, one sketch per selected design.
@@ -209,7 +212,7 @@ mod tests {
     fn transparency_marks_exactly_the_soft_violators() {
         let r = sample_result();
         let dir = tempfile::tempdir().unwrap();
-        write_figures(&r, &[], dir.path()).unwrap();
+        write_figures(&r, &[], &SynthTask::hrc(), dir.path()).unwrap();
         let svg = check_files(dir.path(), "pareto_f3_f4");
         let violators: usize = r
             .structures
@@ -229,8 +232,8 @@ mod tests {
         let r = result_with_real_robot();
         let designs = select_designs(&r);
         let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-        let figures = write_figures(&r, &designs, a.path()).unwrap();
-        assert_eq!(write_figures(&r, &designs, b.path()).unwrap(), figures);
+        let figures = write_figures(&r, &designs, &SynthTask::hrc(), a.path()).unwrap();
+        assert_eq!(write_figures(&r, &designs, &SynthTask::hrc(), b.path()).unwrap(), figures);
         for f in &figures {
             for ext in ["svg", "png"] {
                 assert!(read(a.path(), &f.stem, ext) == read(b.path(), &f.stem, ext), "{}.{ext}", f.stem);
@@ -252,7 +255,7 @@ mod tests {
         let designs = select_designs(&r);
         assert!(designs.is_empty());
         let dir = tempfile::tempdir().unwrap();
-        let figures = write_figures(&r, &designs, dir.path()).unwrap();
+        let figures = write_figures(&r, &designs, &SynthTask::hrc(), dir.path()).unwrap();
         let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
         assert_eq!(stems, ["pareto_f3_f4", "convergence", "stage_mix"]);
         assert!(check_files(dir.path(), "pareto_f3_f4").contains("no valid designs"));
@@ -261,7 +264,7 @@ mod tests {
 
         r.structures.clear();
         r.combined_pareto.clear();
-        assert!(write_figures(&r, &[], dir.path()).unwrap().is_empty());
+        assert!(write_figures(&r, &[], &SynthTask::hrc(), dir.path()).unwrap().is_empty());
         // A design pointing nowhere is skipped.
         let ghost = SelectedDesign {
             label: "best_f1_6-RUS".into(),
@@ -270,7 +273,7 @@ mod tests {
             title: "Best f1 of 6-RUS".into(),
             member: (3, 7),
         };
-        assert!(write_figures(&r, &[ghost], dir.path()).unwrap().is_empty());
+        assert!(write_figures(&r, &[ghost], &SynthTask::hrc(), dir.path()).unwrap().is_empty());
     }
 
     #[test]
@@ -291,7 +294,7 @@ mod tests {
             }
         }
         let dir = tempfile::tempdir().unwrap();
-        let figures = write_figures(&r, &[], dir.path()).unwrap();
+        let figures = write_figures(&r, &[], &SynthTask::hrc(), dir.path()).unwrap();
         let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
         assert_eq!(
             stems,
@@ -317,7 +320,7 @@ mod tests {
             }
         }
         let dir = tempfile::tempdir().unwrap();
-        let figures = write_figures(&r, &[], dir.path()).unwrap();
+        let figures = write_figures(&r, &[], &SynthTask::hrc(), dir.path()).unwrap();
         // The front members have f3 = 1.0 m and 2.1 m: the limit 1.5 m is inside the range.
         let svg = check_files(dir.path(), "pareto_f3_f4");
         assert!(svg.contains("f3 ≥ 1500 mm"), "limit label");

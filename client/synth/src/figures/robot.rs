@@ -5,16 +5,17 @@ use nalgebra::Vector3;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
-use prfit_core::evaluation::{Model, Workspace, evaluate_detail};
+use prfit_core::evaluation::{Workspace, evaluate_detail};
 use prfit_core::kinematics::{LegFrames, leg_fk};
 use prfit_core::math::Pose;
 use prfit_core::robot::Robot;
-use prfit_core::task::{Shape, Task};
+use prfit_core::task::Shape;
 
 use super::render::message_figure;
 use super::style::format_tick;
 use super::{Drawn, FigureError};
 use crate::data::{SelectedDesign, SynthResult};
+use crate::run::SynthTask;
 
 /// Canvas size (px).
 const SIZE: (u32, u32) = (1500, 600);
@@ -41,12 +42,12 @@ pub(super) struct RobotSketch {
 }
 
 impl RobotSketch {
-    /// Re-evaluates `params` of `structure` on the built-in HRC task (docs/model.md §4.4) and places
+    /// Re-evaluates `params` of `structure` on `task` (the run's task) and places
     /// the robot at the first sample of its chosen mode (the trajectory start): leg frames by
     /// forward kinematics of the sample's joint angles, the platform from the sample's
     /// end-effector pose; both mapped to the world by `T_W_0`.
-    pub(super) fn new(structure: &str, params: &[f64]) -> Result<Self, String> {
-        let model = Model::compile(structure, Task::hrc(), "hrc").map_err(|e| e.to_string())?;
+    pub(super) fn new(structure: &str, params: &[f64], task: &SynthTask) -> Result<Self, String> {
+        let model = task.compile(structure).map_err(|e| e.to_string())?;
         let desc = model.layout().to_robot(params).map_err(|e| format!("invalid parameters: {e}"))?;
         let robot = Robot::new(&desc);
         let mut ws = Workspace::new(&model);
@@ -111,15 +112,15 @@ const VIEWS: [View; 3] = [
 
 /// The sketch figure of `design`; `None` if the design does not exist. A design whose sketch
 /// cannot be computed gets a figure with the reason.
-pub(super) fn draw(result: &SynthResult, design: &SelectedDesign) -> Result<Option<Drawn>, FigureError> {
+pub(super) fn draw(
+    result: &SynthResult,
+    design: &SelectedDesign,
+    task: &SynthTask,
+) -> Result<Option<Drawn>, FigureError> {
     let Some(run) = result.structures.get(design.member.0) else { return Ok(None) };
     let Some(particle) = run.particles.get(design.member.1) else { return Ok(None) };
     let stem = format!("robot_{}", super::file_label(&design.label));
-    let sketch = if result.settings.task == "hrc" {
-        RobotSketch::new(&run.name, &particle.params)
-    } else {
-        Err(format!("the sketch needs the built-in task, not `{}`", result.settings.task))
-    };
+    let sketch = RobotSketch::new(&run.name, &particle.params, task);
     let mode = sketch.as_ref().ok().and_then(|s| s.assembly_mode);
     let title = match mode {
         Some(m) => format!("Robot sketch: {} — {} (assembly mode {m})", design.title, run.name),
@@ -276,7 +277,7 @@ pub(super) mod tests {
 
     #[test]
     fn sketch_matches_forward_kinematics_and_the_start_pose() {
-        let s = RobotSketch::new("6-RUS:G6P4", rus_g6p4()).expect("valid particle");
+        let s = RobotSketch::new("6-RUS:G6P4", rus_g6p4(), &SynthTask::hrc()).expect("valid particle");
         assert!(s.assembly_mode.is_some());
         // Closure: every leg's frame 6 is its platform coupling point.
         for i in 0..6 {
@@ -293,7 +294,7 @@ pub(super) mod tests {
 
     #[test]
     fn views_have_one_scale_and_contain_the_robot() {
-        let s = RobotSketch::new("6-RUS:G6P4", rus_g6p4()).unwrap();
+        let s = RobotSketch::new("6-RUS:G6P4", rus_g6p4(), &SynthTask::hrc()).unwrap();
         let dims = (400.0, 450.0);
         let ranges = view_ranges(&s, dims);
         let scales: Vec<f64> =
@@ -309,7 +310,7 @@ pub(super) mod tests {
 
     #[test]
     fn fake_parameters_give_a_message_not_an_error() {
-        assert!(RobotSketch::new("6-RUS:G6P4", &[0.1, 0.5]).is_err());
-        assert!(RobotSketch::new("no-such-structure", rus_g6p4()).is_err());
+        assert!(RobotSketch::new("6-RUS:G6P4", &[0.1, 0.5], &SynthTask::hrc()).is_err());
+        assert!(RobotSketch::new("no-such-structure", rus_g6p4(), &SynthTask::hrc()).is_err());
     }
 }
