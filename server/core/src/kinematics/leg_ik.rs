@@ -627,7 +627,10 @@ mod tests {
     #[test]
     fn stack_lu_matches_nalgebra_bit_for_bit() {
         // Random, permuted, ill-conditioned, rank-deficient and non-finite matrices: the same
-        // pivots and solutions as nalgebra's LU, bit for bit.
+        // pivots and solutions as nalgebra's LU, bit for bit — except that any NaN equals any
+        // NaN (IEEE 754 leaves the sign and payload of a NaN result to the hardware and the
+        // compiler's choice of instructions).
+        let bits = |v: f64| if v.is_nan() { f64::NAN.to_bits() } else { v.to_bits() };
         let mut rng = SplitMix64::new(42);
         for n in 0..3000 {
             let mut a = Matrix6::from_fn(|_, _| rng.uniform(-2.0, 2.0));
@@ -643,11 +646,11 @@ mod tests {
             let (lu, reference) = (Lu6::new(&a), a.lu());
             let u = reference.u();
             for i in 0..6 {
-                assert_eq!(lu.m[i][i].to_bits(), u[(i, i)].to_bits(), "pivot {i} of {a}");
+                assert_eq!(bits(lu.m[i][i]), bits(u[(i, i)]), "pivot {i} of {a}");
             }
             match (lu.solve(&b), reference.solve(&b)) {
                 (Some(x), Some(y)) => {
-                    assert_eq!(x.map(f64::to_bits), y.map(f64::to_bits), "{a}");
+                    assert_eq!(x.map(bits), y.map(bits), "{a}");
                 }
                 (None, None) => {}
                 (x, y) => panic!("{x:?} vs {y:?} for {a}"),
