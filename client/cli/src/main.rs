@@ -48,7 +48,9 @@ Exit status:
   0    done (also when --time-limit ended the run)
   1    a system or output failure (server, IPC, results or checkpoint files)
   2    usage or input error (bad flag, unknown structure or objective, unreadable or invalid
-       task file, a finished run in DIR without --force, a checkpoint of other settings)
+       task file, a finished run in DIR without --force, a checkpoint of other settings, an
+       invalid --shard K/N; for `merge`: shards of different runs, overlapping, missing or
+       unfinished shards)
   130  interrupted by Ctrl-C (SIGINT): the artifacts of the iterations done are written and the
        checkpoint is kept (rerun the same command to resume); a second Ctrl-C aborts at once";
 
@@ -75,7 +77,7 @@ enum Command {
     Layout(layout::LayoutArgs),
     /// Combined structural and dimensional synthesis on a task (the built-in HRC task by default):
     /// one MOPSO per structure, Pareto sets, diagrams and a report (docs/interfaces.md §5).
-    #[command(after_help = SYNTH_EXIT_STATUS_HELP)]
+    #[command(after_help = SYNTH_EXIT_STATUS_HELP, args_conflicts_with_subcommands = true)]
     Synth(synth::SynthArgs),
     /// Evaluation latency and throughput against a running server or in-process (round-trip
     /// percentiles, particles/s, server compute share; docs/interfaces.md §4).

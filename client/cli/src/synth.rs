@@ -19,6 +19,7 @@ use prfit_synth::checkpoint::{Checkpoint, CheckpointError};
 use prfit_synth::data::{StructureRun, SynthResult, SynthSettings, select_designs};
 use prfit_synth::mopso::{Dominance, Init};
 use prfit_synth::run::{self, Observer, Outcome, SynthTask};
+use prfit_synth::shard::{self, SHARD_FILE, ShardSpec};
 use prfit_synth::{artifacts, figures};
 
 use crate::error::CliError;
@@ -27,6 +28,8 @@ use crate::model::{BUILTIN_TASK, check_memory, load_task};
 /// Arguments of `prfit synth`.
 #[derive(Debug, clap::Args)]
 pub struct SynthArgs {
+    #[command(subcommand)]
+    command: Option<SynthCommand>,
     /// Results folder (summary.json, pareto.csv, structures/, particles.parquet, figures/,
     /// report.html); an interrupted run in it is resumed, a finished one is refused without
     /// --force.
@@ -61,6 +64,10 @@ pub struct SynthArgs {
     /// The paper's scale: every admitted catalog variant, 100 particles × 50 iterations.
     #[arg(long)]
     full: bool,
+    /// Run the K-th (1-based) of N disjoint parts of the structure list (round robin in list
+    /// order) as a run of its own in DIR, for `prfit synth merge` (docs/interfaces.md §5).
+    #[arg(long, value_name = "K/N", value_parser = str::parse::<ShardSpec>)]
+    shard: Option<ShardSpec>,
     /// Start afresh in DIR: overwrite a finished run and discard a checkpoint (of an interrupted
     /// run, also of other settings) [default: a finished run is refused, a checkpoint of the same
     /// settings resumed].
@@ -97,6 +104,29 @@ pub struct SynthArgs {
     quiet: bool,
 }
 
+/// The subcommands of `prfit synth`.
+#[derive(Debug, clap::Subcommand)]
+enum SynthCommand {
+    /// Merge the results folders of the shards of one run (`--shard K/N`, every K of one N) into
+    /// the artifacts of the whole run: the same files as the unsharded run (docs/interfaces.md
+    /// §5).
+    Merge(MergeArgs),
+}
+
+/// Arguments of `prfit synth merge`.
+#[derive(Debug, clap::Args)]
+struct MergeArgs {
+    /// Results folder of the merged run; a finished run in it is refused without --force.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Overwrite a finished run in DIR (and discard a checkpoint left in it).
+    #[arg(long)]
+    force: bool,
+    /// The results folders of the finished shards, in any order.
+    #[arg(value_name = "SHARD_DIR", required = true)]
+    shards: Vec<PathBuf>,
+}
+
 fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
@@ -107,6 +137,9 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
 /// Runs `prfit synth`. Every input error (task, structures, objectives, the results folder) is
 /// reported before an evaluator is attached or started.
 pub fn run(args: &SynthArgs) -> Result<(), CliError> {
+    if let Some(SynthCommand::Merge(merge_args)) = &args.command {
+        return merge(merge_args);
+    }
     let started = Instant::now();
     let (task, source) = load_task(&args.task)?;
     let task = SynthTask::new(task, source, args.task.clone());
@@ -129,10 +162,13 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     // that went away (`prfit synth 2>&1 | head`) does not end the run.
     if !args.quiet {
         let evals = settings.particles * (settings.iterations as usize + 1);
+        let shard = settings.shard.as_ref().map_or_else(String::new, |s| {
+            format!(" (shard {}/{} of {})", s.index, s.count, s.structures.len())
+        });
         let _ = writeln!(
             io::stderr(),
-            "prfit synth: {} structures × {} particles × {} iterations ({} evaluations each), seed {}, \
-             task {}, objectives {}, {}{}",
+            "prfit synth: {} structures{shard} × {} particles × {} iterations ({} evaluations each), \
+             seed {}, task {}, objectives {}, {}{}",
             settings.structures.len(),
             settings.particles,
             settings.iterations,
@@ -150,18 +186,23 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
     observer.finish();
     drop(evaluator);
 
-    let designs = select_designs(&result);
-    remove_previous_artifacts(&args.out)?;
-    let figures = figures::write_figures(&result, &designs, &args.out.join("figures"))
-        .map_err(|e| CliError::System(format!("figures: {e}")))?;
-    artifacts::write_artifacts(&result, &designs, &figures, &args.out)
-        .map_err(|e| CliError::System(format!("results: {e}")))?;
+    write_results(&result, &args.out)?;
     if outcome != Outcome::Interrupted {
         checkpoint.remove().map_err(|e| CliError::System(e.to_string()))?;
     }
+    let ended = match outcome {
+        Outcome::Completed => "completed",
+        Outcome::TimeLimit => "ended by --time-limit",
+        Outcome::Interrupted => "interrupted",
+    };
+    let headline = format!(
+        "prfit synth {ended} in {:.1} s (run total {:.1} s), task {}",
+        started.elapsed().as_secs_f64(),
+        result.wall_s,
+        result.settings.task
+    );
     let mut out = io::stdout().lock();
-    let written = write_summary(&mut out, &result, outcome, args, started.elapsed().as_secs_f64())
-        .and_then(|()| out.flush());
+    let written = write_summary(&mut out, &result, &headline, &args.out).and_then(|()| out.flush());
     if outcome == Outcome::Interrupted {
         let last = result.structures.iter().map(|r| r.iterations).min().unwrap_or(0);
         return Err(CliError::Interrupted(format!(
@@ -172,6 +213,76 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         )));
     }
     Ok(written?)
+}
+
+/// Writes the artifacts of `result` into `dir` in place of a previous run's: figures, the
+/// results files and, for a shard, its [`SHARD_FILE`] (docs/interfaces.md §5). A run and
+/// `prfit synth merge` write their folders through this one path.
+fn write_results(result: &SynthResult, dir: &Path) -> Result<(), CliError> {
+    let designs = select_designs(result);
+    remove_previous_artifacts(dir)?;
+    let figures = figures::write_figures(result, &designs, &dir.join("figures"))
+        .map_err(|e| CliError::System(format!("figures: {e}")))?;
+    artifacts::write_artifacts(result, &designs, &figures, dir)
+        .map_err(|e| CliError::System(format!("results: {e}")))?;
+    if result.settings.shard.is_some() {
+        shard::write_shard_file(result, dir).map_err(|e| CliError::System(format!("results: {e}")))?;
+    }
+    Ok(())
+}
+
+/// Runs `prfit synth merge`: loads every shard (each finished, of one run, every K once), checks
+/// `--out` as a run does (a finished run or a checkpoint is refused without `--force`; a shard's
+/// folder always), reassembles the whole run and writes its artifacts; the results table goes to
+/// stdout. Every refusal is an input error before anything is written.
+fn merge(args: &MergeArgs) -> Result<(), CliError> {
+    let started = Instant::now();
+    let out = args.out.canonicalize().ok();
+    let mut shards = Vec::with_capacity(args.shards.len());
+    for dir in &args.shards {
+        if out.is_some() && dir.canonicalize().ok() == out {
+            return Err(CliError::Input(format!(
+                "--out {} is the shard folder {}: merge into another folder",
+                args.out.display(),
+                dir.display()
+            )));
+        }
+        let result = shard::load_shard(dir).map_err(|e| CliError::Input(e.to_string()))?;
+        shards.push((dir.clone(), result));
+    }
+    let count = shards.len();
+    let result = shard::merge(shards).map_err(|e| CliError::Input(e.to_string()))?;
+
+    let checkpoint = Checkpoint::new(&args.out);
+    let dir = args.out.display();
+    if !args.force {
+        if args.out.join(SUMMARY).is_file() {
+            return Err(CliError::Input(format!(
+                "{dir} holds a finished run (its {SUMMARY}); add --force to overwrite it, or choose \
+                 another --out"
+            )));
+        }
+        if checkpoint.exists() {
+            return Err(CliError::Input(format!(
+                "{} holds the checkpoint of an interrupted run; add --force to discard it, or choose \
+                 another --out",
+                checkpoint.dir().display()
+            )));
+        }
+    }
+    std::fs::create_dir_all(&args.out).map_err(|e| CliError::Input(format!("cannot create {dir}: {e}")))?;
+    checkpoint.remove().map_err(|e| CliError::System(e.to_string()))?;
+    write_results(&result, &args.out)?;
+
+    let headline = format!(
+        "prfit synth merge: {count} shards merged in {:.1} s (shards' total {:.1} s{}), task {}",
+        started.elapsed().as_secs_f64(),
+        result.wall_s,
+        if result.time_limited { ", ended by --time-limit" } else { "" },
+        result.settings.task
+    );
+    let mut stdout = io::stdout().lock();
+    Ok(write_summary(&mut stdout, &result, &headline, &args.out).and_then(|()| stdout.flush())?)
 }
 
 /// The exit status and message of a failed run: evaluator, checkpoint and record failures are
@@ -230,8 +341,8 @@ fn prepare_folder(
 const SUMMARY: &str = "summary.json";
 
 /// The artifact files of docs/interfaces.md §5 that a run writes into `DIR`.
-const ARTIFACT_FILES: [&str; 5] =
-    [SUMMARY, "pareto.csv", "pareto.parquet", "particles.parquet", "report.html"];
+const ARTIFACT_FILES: [&str; 6] =
+    [SUMMARY, "pareto.csv", "pareto.parquet", "particles.parquet", "report.html", SHARD_FILE];
 /// The artifact folders of docs/interfaces.md §5 that a run writes into `DIR`.
 const ARTIFACT_FOLDERS: [&str; 3] = ["structures", "figures", "designs"];
 
@@ -292,8 +403,14 @@ fn interrupt_flag(out: &Path, server_pid: Arc<AtomicU32>) -> Result<Arc<AtomicBo
 
 /// The run settings from the flags, for `task`.
 fn settings(args: &SynthArgs, task: &SynthTask) -> Result<SynthSettings, CliError> {
-    let structures =
-        run::resolve_structures(args.structures.as_deref(), args.full, task).map_err(run_error)?;
+    let whole = run::resolve_structures(args.structures.as_deref(), args.full, task).map_err(run_error)?;
+    let (structures, shard) = match args.shard {
+        Some(spec) => {
+            let (part, shard) = spec.shard(&whole).map_err(CliError::Input)?;
+            (part, Some(shard))
+        }
+        None => (whole, None),
+    };
     let objectives = match &args.objectives {
         Some(list) => list.split(',').map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect(),
         None => task.objectives(),
@@ -317,6 +434,7 @@ fn settings(args: &SynthArgs, task: &SynthTask) -> Result<SynthSettings, CliErro
         evaluator: if args.in_process { "in-process" } else { "server" }.to_owned(),
         init: args.init,
         dominance: args.dominance,
+        shard,
     })
 }
 
@@ -512,24 +630,10 @@ impl Observer for Progress {
     }
 }
 
-/// The closing summary on stdout: a table per structure and where the results are.
-fn write_summary(
-    out: &mut impl Write,
-    result: &SynthResult,
-    outcome: Outcome,
-    args: &SynthArgs,
-    wall: f64,
-) -> io::Result<()> {
-    let ended = match outcome {
-        Outcome::Completed => "completed",
-        Outcome::TimeLimit => "ended by --time-limit",
-        Outcome::Interrupted => "interrupted",
-    };
-    writeln!(
-        out,
-        "prfit synth {ended} in {wall:.1} s (run total {:.1} s), task {}",
-        result.wall_s, result.settings.task
-    )?;
+/// The closing summary on stdout: the headline, a table per structure and where the results
+/// (in `dir`) are.
+fn write_summary(out: &mut impl Write, result: &SynthResult, headline: &str, dir: &Path) -> io::Result<()> {
+    writeln!(out, "{headline}")?;
     let Some(first) = result.structures.first() else { return Ok(()) };
     let objectives: Vec<&str> = first.selected.iter().map(|&k| first.objectives[k].name.as_str()).collect();
     write!(out, "{:<16}{:>8}{:>7}{:>7}", "structure", "evals", "valid", "pareto")?;
@@ -577,7 +681,7 @@ fn write_summary(
     writeln!(
         out,
         "results: {}/report.html (summary.json, pareto.csv, structures/, particles.parquet, figures/)",
-        args.out.display()
+        dir.display()
     )
 }
 

@@ -68,6 +68,10 @@ pub struct StructureState {
     pub particle_count: usize,
     /// Evaluation wall time so far (s).
     pub wall_s: f64,
+    /// Evaluation CPU time so far (s, [`crate::data::StructureRun::eval_cpu_s`]; absent in
+    /// older checkpoints: 0).
+    #[serde(default)]
+    pub eval_cpu_s: f64,
 }
 
 /// A structure as a checkpoint left it.

@@ -125,6 +125,11 @@ pub struct StructureRun {
     pub iterations: u32,
     /// Wall time spent evaluating and updating this structure's swarm (s).
     pub wall_s: f64,
+    /// CPU time of its evaluations (s): the sum of the `eval_us` of its particles
+    /// (docs/interfaces.md §3), wherever they were evaluated; the cost of the structure when
+    /// shards are balanced (docs/interfaces.md §5). Absent in older checkpoints: 0.
+    #[serde(default)]
+    pub eval_cpu_s: f64,
 }
 
 impl StructureRun {
@@ -233,6 +238,24 @@ pub struct SynthSettings {
     /// How the swarms compare particles (`--dominance`; absent in older files: `penalty`).
     #[serde(default)]
     pub dominance: Dominance,
+    /// The part of a larger run this run is (`--shard K/N`, docs/interfaces.md §5); `None` (and
+    /// absent in the files) for a whole run. [`SynthSettings::structures`] is then the shard's
+    /// part of [`Shard::structures`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
+}
+
+/// A shard of a run (`--shard K/N`, docs/interfaces.md §5): the structures at the positions
+/// `K-1`, `K-1+N`, `K-1+2N`, … of the whole run's structure list (round robin in list order).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// `K`, 1-based.
+    pub index: usize,
+    /// `N`, the number of shards.
+    pub count: usize,
+    /// The whole run's structure list (short names, run order), which `prfit synth merge`
+    /// checks the shards against.
+    pub structures: Vec<String>,
 }
 
 /// A whole run.
@@ -561,6 +584,7 @@ pub(crate) mod tests {
             pareto: Vec::new(),
             iterations: 1,
             wall_s: 0.5,
+            eval_cpu_s: 0.9,
         };
         let mut result = SynthResult {
             settings: SynthSettings {
@@ -575,6 +599,7 @@ pub(crate) mod tests {
                 evaluator: "in-process".into(),
                 init: Init::Uniform,
                 dominance: Dominance::Penalty,
+                shard: None,
             },
             structures: vec![
                 run(

@@ -6,6 +6,8 @@
 //! over shared memory, or in-process), and collects a [`data::SynthResult`]; [`checkpoint`] persists it between
 //! iterations; then [`figures`] draws the diagrams and [`artifacts`] writes the results folder
 //! and the report, both from the same [`data::select_designs`] and [`convergence`] data.
+//! [`shard`] splits a run into parts by structure and merges their results into the whole
+//! run's [`data::SynthResult`], which the same writers turn into the same files.
 
 pub mod artifacts;
 pub mod checkpoint;
@@ -15,4 +17,5 @@ pub mod figures;
 mod markup;
 pub mod mopso;
 pub mod run;
+pub mod shard;
 mod units;

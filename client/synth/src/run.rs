@@ -318,6 +318,7 @@ pub fn run(
             if let Some(r) = resumed {
                 m.run.iterations = r.state.swarm.iteration().saturating_sub(1);
                 m.run.wall_s = r.state.wall_s;
+                m.run.eval_cpu_s = r.state.eval_cpu_s;
                 m.swarm = r.state.swarm;
                 checkpoint.rewrite_log(k, &r.particles)?;
                 m.run.particles = r.particles;
@@ -350,13 +351,16 @@ pub fn run(
                     m.records.chunks_exact(m.model.record().width()).map(|r| r[RecordLayout::EVAL_US]),
                 );
             }
-            let share = batch.share(m.cost.iter().sum());
-            m.run.wall_s += share + t0.elapsed().as_secs_f64();
+            let eval_us: f64 =
+                m.records.chunks_exact(m.model.record().width()).map(|r| r[RecordLayout::EVAL_US]).sum();
+            m.run.wall_s += batch.share(eval_us) + t0.elapsed().as_secs_f64();
+            m.run.eval_cpu_s += eval_us * 1e-6;
             m.run.iterations = round;
             let state = StructureState {
                 swarm: m.swarm.clone(),
                 particle_count: m.run.particles.len() + new.len(),
                 wall_s: m.run.wall_s,
+                eval_cpu_s: m.run.eval_cpu_s,
             };
             checkpoint.save_structure(k, &new, &state)?;
             let from = m.run.particles.len();
@@ -523,6 +527,7 @@ fn structure_run(model: &Model, name: &str, objectives: &[String]) -> Result<Str
         pareto: Vec::new(),
         iterations: 0,
         wall_s: 0.0,
+        eval_cpu_s: 0.0,
     })
 }
 
@@ -600,8 +605,9 @@ fn collect(settings: &SynthSettings, members: &[Member], wall_s: f64, time_limit
 
 /// The first setting in which a checkpoint's run differs from `now` (the time limit and the
 /// evaluator may change between parts; the task is compared by its identity, so a task file may
-/// move but not change).
-fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<String> {
+/// move but not change); also what `prfit synth merge` compares between shards
+/// ([`crate::shard::merge`]).
+pub(crate) fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<String> {
     let differs = |what: &str, a: String, b: String| (a != b).then(|| format!("{what}: {a} vs {b}"));
     differs("structures", saved.structures.join(","), now.structures.join(","))
         .or_else(|| differs("particles", saved.particles.to_string(), now.particles.to_string()))
@@ -615,6 +621,12 @@ fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<Str
         })
         .or_else(|| differs("init", saved.init.to_string(), now.init.to_string()))
         .or_else(|| differs("dominance", saved.dominance.to_string(), now.dominance.to_string()))
+        .or_else(|| differs("shard", shard_label(saved), shard_label(now)))
+}
+
+/// `K/N` of a shard's settings, `none` for a whole run.
+fn shard_label(settings: &SynthSettings) -> String {
+    settings.shard.as_ref().map_or_else(|| "none".to_owned(), |s| format!("{}/{}", s.index, s.count))
 }
 
 #[cfg(test)]
@@ -660,6 +672,7 @@ mod tests {
             evaluator: "in-process".to_owned(),
             init: Init::Uniform,
             dominance: Dominance::Penalty,
+            shard: None,
         }
     }
 
@@ -693,6 +706,7 @@ mod tests {
         for r in &one_batch.structures {
             assert_eq!(r.particles.len(), settings.particles * (settings.iterations as usize + 1));
             assert!(r.wall_s > 0.0, "{}: wall time charged", r.name);
+            assert!(r.eval_cpu_s > 0.0, "{}: evaluation CPU time summed", r.name);
         }
     }
 

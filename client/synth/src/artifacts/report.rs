@@ -118,7 +118,20 @@ fn settings_section(h: &mut String, r: &SynthResult) {
     let rows: [(&str, String); 11] = [
         ("Task", s.task.clone()),
         ("Evaluator", s.evaluator.clone()),
-        ("Structures", format!("{} ({})", s.structures.len(), s.structures.join(", "))),
+        (
+            "Structures",
+            match &s.shard {
+                Some(shard) => format!(
+                    "{} of {} (shard {}/{}: {})",
+                    s.structures.len(),
+                    shard.structures.len(),
+                    shard.index,
+                    shard.count,
+                    s.structures.join(", ")
+                ),
+                None => format!("{} ({})", s.structures.len(), s.structures.join(", ")),
+            },
+        ),
         ("Particles per swarm", s.particles.to_string()),
         ("Iterations", s.iterations.to_string()),
         ("Time limit", s.time_limit_s.map_or("none".to_owned(), |t| format!("{} s", num(Some(t))))),

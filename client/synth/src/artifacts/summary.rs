@@ -114,6 +114,7 @@ struct StructureSummary<'a> {
     pareto_size: usize,
     iterations: u32,
     wall_s: Num,
+    eval_cpu_time_s: Num,
     stages: OrderedMap<&'static str, usize>,
     best: OrderedMap<&'a str, BestSummary<'a>>,
     convergence: ConvergenceSummary,
@@ -162,6 +163,7 @@ fn summary<'a>(result: &'a SynthResult, designs: &'a [SelectedDesign]) -> Summar
             pareto_size: run.pareto.len(),
             iterations: run.iterations,
             wall_s: Num(value(run.wall_s)),
+            eval_cpu_time_s: Num(value(run.eval_cpu_s)),
             stages: OrderedMap(run.stage_counts().into_iter().map(|(s, n)| (s.name(), n)).collect()),
             best: OrderedMap(
                 run.objectives
