@@ -416,7 +416,8 @@ mod tests {
             shards.reverse();
             let merged = merge(shards).expect("merge");
             let expected = SynthResult { wall_s: (1..=n).sum::<usize>() as f64, ..whole.clone() };
-            assert_eq!(merged, expected, "{n} shards");
+            // `Debug` prints every `f64` exactly, and NaN equal to NaN.
+            assert_eq!(format!("{merged:?}"), format!("{expected:?}"), "{n} shards");
         }
         // Different evaluators are both named; a time-limited shard limits the whole.
         let mut shards = shards_of(&whole, 2);
@@ -477,7 +478,8 @@ mod tests {
         std::fs::write(dir.path().join(SUMMARY), "{}").unwrap();
         assert!(matches!(load_shard(dir.path()), Err(MergeError::NotAShard { .. })));
         write_shard_file(&shard, dir.path()).expect("write");
-        assert_eq!(load_shard(dir.path()).expect("load"), shard, "{}", path.display());
+        let loaded = load_shard(dir.path()).expect("load");
+        assert_eq!(format!("{loaded:?}"), format!("{shard:?}"), "{}", path.display());
         std::fs::create_dir_all(Checkpoint::new(dir.path()).dir()).unwrap();
         std::fs::write(Checkpoint::new(dir.path()).dir().join("run.json"), "{}").unwrap();
         assert!(matches!(load_shard(dir.path()), Err(MergeError::Unfinished { .. })));
