@@ -126,8 +126,9 @@ pub struct StructureRun {
     /// Wall time spent evaluating and updating this structure's swarm (s).
     pub wall_s: f64,
     /// CPU time of its evaluations (s): the sum of the `eval_us` of its particles
-    /// (docs/interfaces.md §3), wherever they were evaluated; the cost of the structure when
-    /// shards are balanced (docs/interfaces.md §5). Absent in older checkpoints: 0.
+    /// (docs/interfaces.md §3), each timed on the worker thread that evaluated it, wherever that
+    /// was — the CPU time unless the machine is oversubscribed; the structure's cost when shards
+    /// are balanced (docs/interfaces.md §5). Absent in older checkpoints: 0.
     #[serde(default)]
     pub eval_cpu_s: f64,
 }
