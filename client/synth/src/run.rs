@@ -157,6 +157,16 @@ impl SynthTask {
         SynthTask { task, source, label }
     }
 
+    /// The task of a canonical `source` (as [`SynthTask::source`] gives it: `hrc`, or the text
+    /// of a task file, docs/model.md §4.5) under `label`; the parse error otherwise.
+    pub fn from_source(source: String, label: String) -> Result<Self, String> {
+        if source == "hrc" {
+            return Ok(SynthTask { label, ..SynthTask::hrc() });
+        }
+        let task = prfit_core::input::parse_task_file(&source).map_err(|e| e.to_string())?;
+        Ok(SynthTask::new(task, source, label))
+    }
+
     /// Its canonical source.
     pub fn source(&self) -> &str {
         &self.source
@@ -318,6 +328,7 @@ pub fn run(
             if let Some(r) = resumed {
                 m.run.iterations = r.state.swarm.iteration().saturating_sub(1);
                 m.run.wall_s = r.state.wall_s;
+                m.run.eval_cpu_s = r.state.eval_cpu_s;
                 m.swarm = r.state.swarm;
                 checkpoint.rewrite_log(k, &r.particles)?;
                 m.run.particles = r.particles;
@@ -350,13 +361,16 @@ pub fn run(
                     m.records.chunks_exact(m.model.record().width()).map(|r| r[RecordLayout::EVAL_US]),
                 );
             }
-            let share = batch.share(m.cost.iter().sum());
-            m.run.wall_s += share + t0.elapsed().as_secs_f64();
+            let eval_us: f64 =
+                m.records.chunks_exact(m.model.record().width()).map(|r| r[RecordLayout::EVAL_US]).sum();
+            m.run.wall_s += batch.share(eval_us) + t0.elapsed().as_secs_f64();
+            m.run.eval_cpu_s += eval_us * 1e-6;
             m.run.iterations = round;
             let state = StructureState {
                 swarm: m.swarm.clone(),
                 particle_count: m.run.particles.len() + new.len(),
                 wall_s: m.run.wall_s,
+                eval_cpu_s: m.run.eval_cpu_s,
             };
             checkpoint.save_structure(k, &new, &state)?;
             let from = m.run.particles.len();
@@ -527,6 +541,7 @@ pub(crate) fn structure_run(
         pareto: Vec::new(),
         iterations: 0,
         wall_s: 0.0,
+        eval_cpu_s: 0.0,
     })
 }
 
@@ -610,8 +625,9 @@ fn collect(settings: &SynthSettings, members: &[Member], wall_s: f64, time_limit
 
 /// The first setting in which a checkpoint's run differs from `now` (the time limit and the
 /// evaluator may change between parts; the task is compared by its identity, so a task file may
-/// move but not change).
-fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<String> {
+/// move but not change); also what `prfit synth merge` compares between shards
+/// ([`crate::shard::merge`]).
+pub(crate) fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<String> {
     let differs = |what: &str, a: String, b: String| (a != b).then(|| format!("{what}: {a} vs {b}"));
     differs("structures", saved.structures.join(","), now.structures.join(","))
         .or_else(|| differs("particles", saved.particles.to_string(), now.particles.to_string()))
@@ -625,6 +641,12 @@ fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<Str
         })
         .or_else(|| differs("init", saved.init.to_string(), now.init.to_string()))
         .or_else(|| differs("dominance", saved.dominance.to_string(), now.dominance.to_string()))
+        .or_else(|| differs("shard", shard_label(saved), shard_label(now)))
+}
+
+/// `K/N` of a shard's settings, `none` for a whole run.
+fn shard_label(settings: &SynthSettings) -> String {
+    settings.shard.as_ref().map_or_else(|| "none".to_owned(), |s| format!("{}/{}", s.index, s.count))
 }
 
 #[cfg(test)]
@@ -670,6 +692,7 @@ mod tests {
             evaluator: "in-process".to_owned(),
             init: Init::Uniform,
             dominance: Dominance::Penalty,
+            shard: None,
         }
     }
 
@@ -703,6 +726,7 @@ mod tests {
         for r in &one_batch.structures {
             assert_eq!(r.particles.len(), settings.particles * (settings.iterations as usize + 1));
             assert!(r.wall_s > 0.0, "{}: wall time charged", r.name);
+            assert!(r.eval_cpu_s > 0.0, "{}: evaluation CPU time summed", r.name);
         }
     }
 

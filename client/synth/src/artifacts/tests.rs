@@ -544,6 +544,7 @@ fn real_result() -> SynthResult {
             evaluator: "in-process".into(),
             init: crate::mopso::Init::Uniform,
             dominance: crate::mopso::Dominance::Penalty,
+            shard: None,
         },
         structures,
         combined_pareto: Vec::new(),
