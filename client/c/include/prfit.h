@@ -9,6 +9,10 @@
  *     uint64_t id; uint32_t dim, width, n_obj, n_con;
  *     int s = prfit_load_model(c, "6-RUS:G6P4", "hrc", &id, &dim, &width, &n_obj, &n_con);
  *     // x: n * dim doubles (row-major), out: n * width doubles, both owned by the caller
+ *     // the search box: lower/upper bounds of the dim normalized parameters, and their names
+ *     double lb[64], ub[64]; const char *name;
+ *     s = prfit_model_bounds(c, id, lb, ub, 64);
+ *     s = prfit_model_name(c, id, PRFIT_NAME_PARAMETER, 0, &name);   // owned by c
  *     s = prfit_evaluate(c, id, x, n, dim, out, (size_t)n * width);
  *     prfit_client_free(c);
  *
@@ -39,7 +43,8 @@
  *     The message of the last failure on the calling thread: prfit_last_error (errno-like,
  *     successful calls leave it unchanged).
  *   - All buffers are owned by the caller; the only library allocation is the prfit_client handle.
- *     Returned strings are static.
+ *     Strings of prfit_status_name/prfit_stage_name are static; those of prfit_model_name belong
+ *     to the handle and stay valid until prfit_client_free.
  *   - NULL and misaligned pointers, zero sizes and overlapping buffers are reported as
  *     PRFIT_STATUS_INVALID_ARGUMENT; internal errors never unwind into C (PRFIT_STATUS_PANIC).
  *   - A handle is used by one thread at a time (it may move between threads); use one handle per
@@ -224,6 +229,51 @@ typedef int32_t prfit_status;
 #endif // __cplusplus
 
 /**
+ * Which text of a model layout `prfit_model_name` returns (its `int kind` argument): the names
+ * and units of `prfit layout --json` (docs/interfaces.md §3).
+ */
+enum prfit_name
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : int32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+    /**
+     * Name of parameter `index` (`0 .. dim`), e.g. `"scale"`; wire and CSV order.
+     */
+    PRFIT_NAME_PARAMETER = 0,
+    /**
+     * SI unit of the physical value parameter `index` sets (`"m"`, `"rad"`; `""` = none). The
+     * parameter itself is the normalized value of docs/model.md §1.7, inside the bounds of
+     * `prfit_model_bounds`.
+     */
+    PRFIT_NAME_PARAMETER_UNIT = 1,
+    /**
+     * Name of objective `index` (`0 .. n_objectives`), e.g. `"f1"`; record order of `obj_norm`
+     * and `obj_phys`.
+     */
+    PRFIT_NAME_OBJECTIVE = 2,
+    /**
+     * SI unit of the physical value `obj_phys` of objective `index` (`""` = none).
+     */
+    PRFIT_NAME_OBJECTIVE_UNIT = 3,
+    /**
+     * Name of constraint `index` (`0 .. n_constraints`); record order of `g`.
+     */
+    PRFIT_NAME_CONSTRAINT = 4,
+    /**
+     * Unit of the raw value `g` of constraint `index` (`""` = none).
+     */
+    PRFIT_NAME_CONSTRAINT_UNIT = 5,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum prfit_name prfit_name;
+#else
+typedef int32_t prfit_name;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/**
  * Opaque connection to one `prfit-server` (`prfit_client` in C). Not thread-safe: use one
  * handle per thread, or serialize calls; a handle may move between threads.
  */
@@ -299,6 +349,63 @@ int prfit_evaluate(struct prfit_client *client,
                    uint32_t d,
                    double *out,
                    size_t out_len);
+
+/**
+ * Reports the shape of a model loaded through this handle: for each non-NULL pointer the
+ * parameter count `dim`, the record width (`double`s per particle) and the numbers of objectives
+ * and constraints, as `prfit_load_model` did. `PRFIT_STATUS_UNKNOWN_MODEL` if this handle did not
+ * load `model_id`; on failure nothing is written.
+ *
+ * # Safety
+ * `client` is a live handle (or NULL); every non-NULL output pointer is valid for one write of
+ * its type.
+ */
+int prfit_model_shape(struct prfit_client *client,
+                      uint64_t model_id,
+                      uint32_t *dim,
+                      uint32_t *record_width,
+                      uint32_t *n_objectives,
+                      uint32_t *n_constraints);
+
+/**
+ * Copies the bounds of the normalized parameters of a model loaded through this handle
+ * (docs/model.md §1.7, `prfit layout`): `lower[j] <= x[j] <= upper[j]` for `j < dim`, parameter
+ * order of `prfit_evaluate`. Particles outside the bounds by more than `1e-9·(upper − lower)` are
+ * evaluated as stage `invalid_input`. `len` is the room of each buffer in doubles, at least
+ * `dim`; exactly `dim` entries are written. Either buffer may be NULL (not written), not both.
+ * `PRFIT_STATUS_BUFFER_TOO_SMALL` if `len < dim`, `PRFIT_STATUS_UNKNOWN_MODEL` if this handle did
+ * not load `model_id`; on failure nothing is written.
+ *
+ * # Safety
+ * `client` is a live handle (or NULL); `lower` and `upper` are NULL or valid for writing `len`
+ * doubles, and do not overlap.
+ */
+int prfit_model_bounds(struct prfit_client *client,
+                       uint64_t model_id,
+                       double *lower,
+                       double *upper,
+                       size_t len);
+
+/**
+ * Stores in `*name` a text of the layout of a model loaded through this handle: `kind` is a
+ * `prfit_name` (`PRFIT_NAME_PARAMETER`, `PRFIT_NAME_PARAMETER_UNIT`, `PRFIT_NAME_OBJECTIVE`,
+ * `PRFIT_NAME_OBJECTIVE_UNIT`, `PRFIT_NAME_CONSTRAINT`, `PRFIT_NAME_CONSTRAINT_UNIT`) and `index`
+ * counts up to `dim`, `n_objectives` or `n_constraints` (`prfit_model_shape`), in record order.
+ *
+ * The string is NUL-terminated UTF-8 owned by the handle: it stays valid and unchanged until
+ * `prfit_client_free` (loading the same model again keeps it); do not free or modify it, copy
+ * it to keep it longer. `PRFIT_STATUS_INVALID_ARGUMENT` for an unknown `kind` or an `index` out of
+ * range, `PRFIT_STATUS_UNKNOWN_MODEL` if this handle did not load `model_id`; on failure `*name`
+ * is not written.
+ *
+ * # Safety
+ * `client` is a live handle (or NULL); `name` is valid for one write of a pointer.
+ */
+int prfit_model_name(struct prfit_client *client,
+                     uint64_t model_id,
+                     int kind,
+                     uint32_t index,
+                     const char **name);
 
 /**
  * Copies the message of the last failed call on this thread into `buf` and returns its full

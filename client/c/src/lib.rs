@@ -10,7 +10,9 @@
 //! # Contract of every entry point
 //!
 //! * No Rust allocation is visible to C except the handle of `prfit_client_new` (released by
-//!   `prfit_client_free`); strings returned by `prfit_status_name`/`prfit_stage_name` are static.
+//!   `prfit_client_free`) and the layout strings of `prfit_model_name`, which the handle owns and
+//!   keeps unchanged until it is freed; strings returned by `prfit_status_name`/`prfit_stage_name`
+//!   are static.
 //! * Every pointer argument is checked for NULL and alignment; slices passed to `prfit_evaluate`
 //!   must not overlap. Violations return `PRFIT_STATUS_INVALID_ARGUMENT` instead of reading or
 //!   writing. What cannot be checked (dangling pointers, buffers shorter than their stated
@@ -34,7 +36,8 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use prfit_client::prfit_schema::{self, BatchStatus, RecordLayout};
-use prfit_client::{Client, ClientError};
+use prfit_client::{Client, ClientError, ModelHandle};
+use serde_json::Value;
 
 // ---------------------------------------------------------------------------------------------
 // Constants exported to C
@@ -61,6 +64,45 @@ pub const PRFIT_RECORD_OBJ_NORM: u32 = 4;
 pub const PRFIT_STAGE_VALID: u32 = 0;
 /// Stage code `invalid_input` (non-finite parameters; `fval` = 1e14), docs/model.md §5.2.
 pub const PRFIT_STAGE_INVALID_INPUT: u32 = 45;
+
+/// Which text of a model layout `prfit_model_name` returns (its `int kind` argument): the names
+/// and units of `prfit layout --json` (docs/interfaces.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(i32)]
+pub enum PrfitName {
+    /// Name of parameter `index` (`0 .. dim`), e.g. `"scale"`; wire and CSV order.
+    Parameter = 0,
+    /// SI unit of the physical value parameter `index` sets (`"m"`, `"rad"`; `""` = none). The
+    /// parameter itself is the normalized value of docs/model.md §1.7, inside the bounds of
+    /// `prfit_model_bounds`.
+    ParameterUnit = 1,
+    /// Name of objective `index` (`0 .. n_objectives`), e.g. `"f1"`; record order of `obj_norm`
+    /// and `obj_phys`.
+    Objective = 2,
+    /// SI unit of the physical value `obj_phys` of objective `index` (`""` = none).
+    ObjectiveUnit = 3,
+    /// Name of constraint `index` (`0 .. n_constraints`); record order of `g`.
+    Constraint = 4,
+    /// Unit of the raw value `g` of constraint `index` (`""` = none).
+    ConstraintUnit = 5,
+}
+
+impl PrfitName {
+    /// Every kind, in code order.
+    const ALL: [PrfitName; 6] = [
+        Self::Parameter,
+        Self::ParameterUnit,
+        Self::Objective,
+        Self::ObjectiveUnit,
+        Self::Constraint,
+        Self::ConstraintUnit,
+    ];
+
+    /// Kind of a C `int`, `None` for codes this library does not define.
+    fn from_code(code: c_int) -> Option<Self> {
+        Self::ALL.iter().copied().find(|k| *k as c_int == code)
+    }
+}
 
 // ---------------------------------------------------------------------------------------------
 // Status codes
@@ -308,10 +350,114 @@ fn guard(f: impl FnOnce() -> Result<(), Failure>) -> c_int {
 /// handle per thread, or serialize calls; a handle may move between threads.
 pub struct PrfitClient {
     client: Client,
-    /// Record width of every model loaded through this handle (buffer-size checks).
-    widths: BTreeMap<u64, usize>,
+    /// Shape and layout of every model loaded through this handle (buffer-size checks and the
+    /// `prfit_model_*` queries). An entry is never replaced or removed while the handle lives, so
+    /// the strings handed out by `prfit_model_name` stay valid.
+    models: BTreeMap<u64, LoadedModel>,
     /// Set when a call panicked: the client state is unknown, further calls are refused.
     poisoned: bool,
+}
+
+/// What a handle knows about a model it loaded: the reply of `load_model` (schema/README.md §5)
+/// with the layout (`prfit layout --json`, docs/interfaces.md §3) in C form.
+#[derive(Debug, Clone, PartialEq)]
+struct LoadedModel {
+    /// Parameters per particle.
+    dim: u32,
+    /// `f64` per record.
+    width: u32,
+    /// Objectives per record.
+    n_objectives: u32,
+    /// Constraints per record.
+    n_constraints: u32,
+    /// Lower bounds of the normalized parameters (docs/model.md §1.7), `dim` entries.
+    lower: Box<[f64]>,
+    /// Upper bounds of the normalized parameters, `dim` entries.
+    upper: Box<[f64]>,
+    /// The texts of every [`PrfitName`] kind, indexed by its code.
+    names: [Box<[CString]>; PrfitName::ALL.len()],
+}
+
+impl LoadedModel {
+    /// Checks the reply of `load_model` and converts its layout; a layout that does not match
+    /// the record shape or lacks a field is a protocol error of the server.
+    fn new(model: &ModelHandle) -> Result<Self, Failure> {
+        let bad = |why: String| {
+            Failure::new(
+                PrfitStatus::ProtocolError,
+                format!("layout of model {:016x}: {why}", model.model_id),
+            )
+        };
+        let dim = u32::try_from(model.dim).map_err(|_| bad("dimension exceeds u32".into()))?;
+        let list = |key: &str, want: usize| -> Result<&[Value], Failure> {
+            let items = model
+                .layout
+                .get(key)
+                .and_then(Value::as_array)
+                .ok_or_else(|| bad(format!("no {key} array")))?;
+            if items.len() != want {
+                return Err(bad(format!("{} {key}, expected {want}", items.len())));
+            }
+            Ok(items)
+        };
+        let texts = |items: &[Value], key: &str| -> Result<Box<[CString]>, Failure> {
+            items
+                .iter()
+                .map(|item| {
+                    let text = item
+                        .get(key)
+                        .and_then(Value::as_str)
+                        .ok_or_else(|| bad(format!("entry without string {key}")))?;
+                    CString::new(text).map_err(|_| bad(format!("{key} {text:?} contains NUL")))
+                })
+                .collect()
+        };
+        let numbers = |items: &[Value], key: &str| -> Result<Box<[f64]>, Failure> {
+            items
+                .iter()
+                .map(|item| {
+                    item.get(key)
+                        .and_then(Value::as_f64)
+                        .ok_or_else(|| bad(format!("parameter without number {key}")))
+                })
+                .collect()
+        };
+        let parameters = list("parameters", model.dim)?;
+        let objectives = list("objectives", model.record.n_objectives as usize)?;
+        let constraints = list("constraints", model.record.n_constraints as usize)?;
+        let (lower, upper) = (numbers(parameters, "lower")?, numbers(parameters, "upper")?);
+        if let Some(j) = (0..lower.len()).find(|&j| !(lower[j] <= upper[j])) {
+            return Err(bad(format!("parameter {j} has bounds [{}, {}]", lower[j], upper[j])));
+        }
+        Ok(Self {
+            dim,
+            width: model.record.width,
+            n_objectives: model.record.n_objectives,
+            n_constraints: model.record.n_constraints,
+            lower,
+            upper,
+            names: [
+                texts(parameters, "name")?,
+                texts(parameters, "unit")?,
+                texts(objectives, "name")?,
+                texts(objectives, "unit")?,
+                texts(constraints, "name")?,
+                texts(constraints, "unit")?,
+            ],
+        })
+    }
+}
+
+impl PrfitClient {
+    /// The model `model_id` as loaded through this handle, else `PRFIT_STATUS_UNKNOWN_MODEL`.
+    fn model(&self, model_id: u64) -> Result<&LoadedModel, Failure> {
+        self.models.get(&model_id).ok_or_else(|| {
+            Failure::new(
+                PrfitStatus::UnknownModel,
+                format!("model {model_id:016x} was not loaded through this handle (prfit_load_model)"),
+            )
+        })
+    }
 }
 
 /// Runs `f` on the handle behind `client` under [`guard`] semantics, poisoning it on panic.
@@ -435,7 +581,7 @@ pub unsafe extern "C" fn prfit_client_new(service: *const c_char, deadline_s: f6
             builder = builder.service(s);
         }
         let client = builder.connect()?;
-        handle = Box::into_raw(Box::new(PrfitClient { client, widths: BTreeMap::new(), poisoned: false }));
+        handle = Box::into_raw(Box::new(PrfitClient { client, models: BTreeMap::new(), poisoned: false }));
         Ok(())
     });
     handle
@@ -495,17 +641,18 @@ pub unsafe extern "C" fn prfit_load_model(
         check_ptr(n_constraints, "n_constraints", false)?;
 
         let model = c.client.load_model(structure, task, Default::default())?;
-        let d = u32::try_from(model.dim)
-            .map_err(|_| Failure::new(PrfitStatus::ProtocolError, "model dimension exceeds u32"))?;
-        c.widths.insert(model.model_id, model.record.width as usize);
+        let loaded = LoadedModel::new(&model)?;
+        // An id names one model (docs/model.md §9.3): a reload keeps the first entry, whose
+        // strings callers may still hold.
+        let loaded = c.models.entry(model.model_id).or_insert(loaded);
         // SAFETY: each pointer is NULL (skipped) or aligned (checked above) and writable by
         // the caller's contract; `model_id` is non-NULL (checked above).
         unsafe {
             put(model_id, model.model_id);
-            put(dim, d);
-            put(record_width, model.record.width);
-            put(n_objectives, model.record.n_objectives);
-            put(n_constraints, model.record.n_constraints);
+            put(dim, loaded.dim);
+            put(record_width, loaded.width);
+            put(n_objectives, loaded.n_objectives);
+            put(n_constraints, loaded.n_constraints);
         }
         Ok(())
     };
@@ -542,8 +689,8 @@ pub unsafe extern "C" fn prfit_evaluate(
         check_ptr(out, "out", true)?;
         let n = n as usize;
         let x_len = elements(n, d as usize, "n * d")?;
-        let out_used = match c.widths.get(&model_id) {
-            Some(&width) => {
+        let out_used = match c.models.get(&model_id).map(|m| m.width as usize) {
+            Some(width) => {
                 let need = elements(n, width, "n * record_width")?;
                 if out_len < need {
                     return Err(Failure::new(
@@ -567,6 +714,132 @@ pub unsafe extern "C" fn prfit_evaluate(
         // doubles by the caller's contract, and disjoint from `xs` (checked).
         let outs = unsafe { std::slice::from_raw_parts_mut(out, out_used) };
         c.client.evaluate_into(model_id, xs, n, outs)?;
+        Ok(())
+    };
+    // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).
+    unsafe { with_client(client, run) }
+}
+
+/// Reports the shape of a model loaded through this handle: for each non-NULL pointer the
+/// parameter count `dim`, the record width (`double`s per particle) and the numbers of objectives
+/// and constraints, as `prfit_load_model` did. `PRFIT_STATUS_UNKNOWN_MODEL` if this handle did not
+/// load `model_id`; on failure nothing is written.
+///
+/// # Safety
+/// `client` is a live handle (or NULL); every non-NULL output pointer is valid for one write of
+/// its type.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_model_shape(
+    client: *mut PrfitClient,
+    model_id: u64,
+    dim: *mut u32,
+    record_width: *mut u32,
+    n_objectives: *mut u32,
+    n_constraints: *mut u32,
+) -> c_int {
+    let run = |c: &mut PrfitClient| {
+        check_ptr(dim, "dim", false)?;
+        check_ptr(record_width, "record_width", false)?;
+        check_ptr(n_objectives, "n_objectives", false)?;
+        check_ptr(n_constraints, "n_constraints", false)?;
+        let m = c.model(model_id)?;
+        // SAFETY: each pointer is NULL (skipped) or aligned (checked above) and writable by the
+        // caller's contract.
+        unsafe {
+            put(dim, m.dim);
+            put(record_width, m.width);
+            put(n_objectives, m.n_objectives);
+            put(n_constraints, m.n_constraints);
+        }
+        Ok(())
+    };
+    // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).
+    unsafe { with_client(client, run) }
+}
+
+/// Copies the bounds of the normalized parameters of a model loaded through this handle
+/// (docs/model.md §1.7, `prfit layout`): `lower[j] <= x[j] <= upper[j]` for `j < dim`, parameter
+/// order of `prfit_evaluate`. Particles outside the bounds by more than `1e-9·(upper − lower)` are
+/// evaluated as stage `invalid_input`. `len` is the room of each buffer in doubles, at least
+/// `dim`; exactly `dim` entries are written. Either buffer may be NULL (not written), not both.
+/// `PRFIT_STATUS_BUFFER_TOO_SMALL` if `len < dim`, `PRFIT_STATUS_UNKNOWN_MODEL` if this handle did
+/// not load `model_id`; on failure nothing is written.
+///
+/// # Safety
+/// `client` is a live handle (or NULL); `lower` and `upper` are NULL or valid for writing `len`
+/// doubles, and do not overlap.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_model_bounds(
+    client: *mut PrfitClient,
+    model_id: u64,
+    lower: *mut f64,
+    upper: *mut f64,
+    len: usize,
+) -> c_int {
+    let run = |c: &mut PrfitClient| {
+        check_ptr(lower, "lower", false)?;
+        check_ptr(upper, "upper", false)?;
+        if lower.is_null() && upper.is_null() {
+            return Err(Failure::invalid("lower and upper are NULL"));
+        }
+        let m = c.model(model_id)?;
+        let dim = m.lower.len();
+        if len < dim {
+            return Err(Failure::new(
+                PrfitStatus::BufferTooSmall,
+                format!("bounds buffers have {len} doubles, the model has dimension {dim}"),
+            ));
+        }
+        if !lower.is_null() && !upper.is_null() && overlaps(lower, dim, upper, dim) {
+            return Err(Failure::invalid("lower and upper overlap"));
+        }
+        for (dst, src) in [(lower, &m.lower), (upper, &m.upper)] {
+            if !dst.is_null() {
+                // SAFETY: `dst` is non-NULL, aligned (checked) and writable for `len >= dim`
+                // doubles by the caller's contract; the source is owned by the handle, so the
+                // ranges cannot overlap, and the two destinations are disjoint (checked).
+                unsafe { ptr::copy_nonoverlapping(src.as_ptr(), dst, dim) };
+            }
+        }
+        Ok(())
+    };
+    // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).
+    unsafe { with_client(client, run) }
+}
+
+/// Stores in `*name` a text of the layout of a model loaded through this handle: `kind` is a
+/// `prfit_name` (`PRFIT_NAME_PARAMETER`, `PRFIT_NAME_PARAMETER_UNIT`, `PRFIT_NAME_OBJECTIVE`,
+/// `PRFIT_NAME_OBJECTIVE_UNIT`, `PRFIT_NAME_CONSTRAINT`, `PRFIT_NAME_CONSTRAINT_UNIT`) and `index`
+/// counts up to `dim`, `n_objectives` or `n_constraints` (`prfit_model_shape`), in record order.
+///
+/// The string is NUL-terminated UTF-8 owned by the handle: it stays valid and unchanged until
+/// `prfit_client_free` (loading the same model again keeps it); do not free or modify it, copy
+/// it to keep it longer. `PRFIT_STATUS_INVALID_ARGUMENT` for an unknown `kind` or an `index` out of
+/// range, `PRFIT_STATUS_UNKNOWN_MODEL` if this handle did not load `model_id`; on failure `*name`
+/// is not written.
+///
+/// # Safety
+/// `client` is a live handle (or NULL); `name` is valid for one write of a pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_model_name(
+    client: *mut PrfitClient,
+    model_id: u64,
+    kind: c_int,
+    index: u32,
+    name: *mut *const c_char,
+) -> c_int {
+    let run = |c: &mut PrfitClient| {
+        check_ptr(name, "name", true)?;
+        let kind = PrfitName::from_code(kind)
+            .ok_or_else(|| Failure::invalid(format!("unknown name kind {kind}")))?;
+        let texts = &c.model(model_id)?.names[kind as usize];
+        let text = texts.get(index as usize).ok_or_else(|| {
+            Failure::invalid(format!("{kind:?} index {index} out of range (the model has {})", texts.len()))
+        })?;
+        // SAFETY: `name` is non-NULL, aligned (checked above) and writable by the caller's
+        // contract; the string lives in the handle's model table, whose entries are never
+        // replaced or removed before the handle is freed.
+        unsafe { name.write(text.as_ptr()) };
         Ok(())
     };
     // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).

@@ -13,69 +13,18 @@
 use std::ffi::{CStr, CString, c_char};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::ptr;
 use std::sync::OnceLock;
 
+mod common;
+use common::{Server, artifact, c_compiler, compile, deps_dir, manifest_dir, service, text};
+
 use prfit::{
-    PrfitStatus, prfit_client_free, prfit_client_new, prfit_evaluate, prfit_last_error, prfit_last_status,
-    prfit_load_model,
+    PrfitName, PrfitStatus, prfit_client_free, prfit_client_new, prfit_evaluate, prfit_last_error,
+    prfit_last_status, prfit_load_model, prfit_model_bounds, prfit_model_name, prfit_model_shape,
 };
 use prfit_client::prfit_schema::RecordLayout;
-
-/// `target/<profile>/deps`, the directory of this test executable. The C libraries built for this
-/// test live here: cargo copies `cdylib`/`staticlib` outputs up to `target/<profile>` only when
-/// they are built directly, so the copies there may be stale.
-fn deps_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("current_exe");
-    exe.parent().expect("test executable lives in target/<profile>/deps").to_owned()
-}
-
-/// `target/<profile>`, where cargo places binaries such as `prfit-server`.
-fn profile_dir() -> PathBuf {
-    deps_dir().parent().expect("target/<profile>/deps has a parent").to_owned()
-}
-
-fn manifest_dir() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// An existing build artifact in `dir`, or a clear failure telling how to build it.
-fn artifact(dir: &Path, name: &str, build_hint: &str) -> PathBuf {
-    let path = dir.join(name);
-    assert!(
-        path.is_file(),
-        "{} is missing: build it first with `{build_hint}` (same profile as this test)",
-        path.display()
-    );
-    path
-}
-
-fn server_binary() -> PathBuf {
-    let name = format!("prfit-server{}", std::env::consts::EXE_SUFFIX);
-    artifact(&profile_dir(), &name, "cargo build -p prfit-server")
-}
-
-/// Unique service prefix of one test.
-fn service(test: &str) -> String {
-    format!("prfit-c-test-{}-{test}", std::process::id())
-}
-
-/// Runs a compiler command and fails with its output if it does not succeed.
-fn compile(mut cmd: Command, what: &str) {
-    let out = cmd.output().unwrap_or_else(|e| panic!("cannot run the C compiler for {what}: {e}"));
-    assert!(
-        out.status.success(),
-        "compiling {what} failed ({:?}):\n{}{}",
-        cmd,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn c_compiler() -> String {
-    std::env::var("CC").unwrap_or_else(|_| "cc".to_owned())
-}
 
 /// How the example is linked against the library.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,45 +64,6 @@ fn example(link: Link) -> &'static Path {
     })
 }
 
-/// A spawned `prfit-server` on its own service prefix; killed and reaped on drop.
-struct Server {
-    child: Child,
-    service: String,
-    log: PathBuf,
-}
-
-impl Server {
-    fn start(test: &str) -> Self {
-        let service = service(test);
-        let log = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{service}.log"));
-        let file = std::fs::File::create(&log).expect("server log file");
-        let child = Command::new(server_binary())
-            .args(["--service", &service, "--threads", "1", "--null-model"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(file)
-            .spawn()
-            .expect("spawn prfit-server");
-        Self { child, service, log }
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        if std::thread::panicking() {
-            eprintln!("prfit-server log ({}):\n{}", self.service, self.log());
-        } else {
-            let _ = std::fs::remove_file(&self.log);
-        }
-    }
-}
-
 /// Runs the example with `args`, optional stdin text and extra environment.
 fn run_example(exe: &Path, args: &[&str], stdin: Option<&str>, env: &[(&str, &str)]) -> Output {
     let mut cmd = Command::new(exe);
@@ -172,10 +82,6 @@ fn run_example(exe: &Path, args: &[&str], stdin: Option<&str>, env: &[(&str, &st
     }
     drop(pipe);
     child.wait_with_output().unwrap()
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
 }
 
 /// One printed result line of the example.
@@ -309,6 +215,195 @@ fn example_reports_failures_with_status_names() {
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("connect failed: no_server (-102)"), "{}", text(&out.stderr));
     assert!(out.stdout.is_empty());
+}
+
+/// `key=value` of a search output line, by key.
+fn value<'a>(line: &'a str, key: &str) -> &'a str {
+    line.split_whitespace()
+        .find_map(|t| t.strip_prefix(key)?.strip_prefix('='))
+        .unwrap_or_else(|| panic!("no {key}= in {line:?}"))
+}
+
+#[test]
+fn example_searches_inside_the_bounds_it_read() {
+    let server = Server::start("search");
+    let exe = example(Link::Shared);
+    let s = server.service.as_str();
+    let out = run_example(exe, &["-s", s, "-d", "30", "-r", "150", "-S", "7", "null:3"], None, &[]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    // The layout of null:3 (docs/model.md §9.3): x0..x2 in [-1, 1], two objectives, one constraint.
+    let layout = [
+        "parameter 0 name=x0 lower=-1 upper=1 unit=",
+        "parameter 1 name=x1 lower=-1 upper=1 unit=",
+        "parameter 2 name=x2 lower=-1 upper=1 unit=",
+        "objective 0 name=sum_sq unit=",
+        "objective 1 name=sum_abs unit=",
+        "constraint 0 name=max_minus_one unit=",
+    ];
+    assert_eq!(&lines[..layout.len()], &layout, "{stdout}");
+    assert_eq!(lines.len(), layout.len() + 2, "{stdout}");
+    assert_eq!(lines[layout.len() + 1], "searched 150 particles in 3 batches");
+
+    let best = lines[layout.len()];
+    assert!(best.starts_with("best "), "{best}");
+    let x: Vec<f64> = value(best, "x").split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(x.len(), 3);
+    assert!(x.iter().all(|v| (-1.0..=1.0).contains(v)), "outside the bounds: {best}");
+    let fval: f64 = value(best, "fval").parse().unwrap();
+    let want = prfit_server::NullModel::record(&x)[RecordLayout::FVAL];
+    assert_eq!(fval.to_bits(), want.to_bits(), "fval of the printed x: {best}");
+    assert_eq!(value(best, "stage"), "0:valid");
+    // 150 uniform draws in the cube: the best of them lies well inside the unit ball.
+    assert!(fval < 0.5, "{best}");
+
+    // Seeded: the same seed repeats the output, another seed gives another search.
+    let again = run_example(exe, &["-s", s, "-d", "30", "-r", "150", "-S", "7", "null:3"], None, &[]);
+    assert_eq!(text(&again.stdout), stdout);
+    let other = run_example(exe, &["-s", s, "-d", "30", "-r", "150", "-S", "8", "null:3"], None, &[]);
+    assert!(other.status.success());
+    assert_ne!(text(&other.stdout).lines().nth(layout.len()), Some(best));
+
+    // Usage errors.
+    let out = run_example(exe, &["-s", s, "-r", "0", "null:3"], None, &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("invalid -r \"0\""), "{}", text(&out.stderr));
+    let out = run_example(exe, &["-s", s, "-r", "5", "null:3", "0.1,0.2,0.3"], None, &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("-r takes no particles"), "{}", text(&out.stderr));
+}
+
+/// The layout text of `kind` at `index`, or the failing status.
+///
+/// # Safety
+/// `c` is a live handle used by this thread only.
+unsafe fn model_name(
+    c: *mut prfit::PrfitClient,
+    id: u64,
+    kind: PrfitName,
+    index: u32,
+) -> Result<&'static str, i32> {
+    let mut p: *const c_char = ptr::null();
+    // SAFETY: `p` is a live local; `c` by the caller's contract.
+    let s = unsafe { prfit_model_name(c, id, kind as i32, index, &mut p) };
+    if s != 0 {
+        assert!(p.is_null(), "nothing written on failure");
+        return Err(s);
+    }
+    // SAFETY: on success `p` points to a NUL-terminated string the handle owns; the tests free
+    // their handle only after the last use of the returned text.
+    Ok(unsafe { CStr::from_ptr(p) }.to_str().unwrap())
+}
+
+#[test]
+fn ffi_layout_queries() {
+    let server = Server::start("layout");
+    let service = CString::new(server.service.clone()).unwrap();
+    let code = |s: PrfitStatus| s.code();
+    // SAFETY: every pointer below is NULL or points to a live local of sufficient size, and the
+    // handle is used by this thread only and freed once, after the last use of its strings.
+    unsafe {
+        let c = prfit_client_new(service.as_ptr(), 30.0);
+        assert!(!c.is_null(), "connect: {}", last_error());
+        let mut id = 0u64;
+        let s = prfit_load_model(
+            c,
+            c"null:3".as_ptr(),
+            ptr::null(),
+            &mut id,
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+        );
+        assert_eq!(s, 0, "{}", last_error());
+
+        let (mut dim, mut width, mut n_obj, mut n_con) = (0u32, 0u32, 0u32, 0u32);
+        let s = prfit_model_shape(c, id, &mut dim, &mut width, &mut n_obj, &mut n_con);
+        assert_eq!((s, dim, width, n_obj, n_con), (0, 3, 9, 2, 1));
+        let s = prfit_model_shape(c, id, ptr::null_mut(), ptr::null_mut(), &mut n_obj, ptr::null_mut());
+        assert_eq!((s, n_obj), (0, 2), "optional outputs may be NULL");
+
+        // Bounds: exactly dim entries written, either buffer optional.
+        let (mut lower, mut upper) = ([7.0; 5], [7.0; 5]);
+        let s = prfit_model_bounds(c, id, lower.as_mut_ptr(), upper.as_mut_ptr(), lower.len());
+        assert_eq!(s, 0, "{}", last_error());
+        assert_eq!((lower, upper), ([-1.0, -1.0, -1.0, 7.0, 7.0], [1.0, 1.0, 1.0, 7.0, 7.0]));
+        let mut only_upper = [0.0; 3];
+        assert_eq!(prfit_model_bounds(c, id, ptr::null_mut(), only_upper.as_mut_ptr(), 3), 0);
+        assert_eq!(only_upper, [1.0; 3]);
+        let mut short = [7.0; 2];
+        let s = prfit_model_bounds(c, id, short.as_mut_ptr(), ptr::null_mut(), short.len());
+        assert_eq!(s, code(PrfitStatus::BufferTooSmall));
+        assert!(last_error().contains("dimension 3"), "{}", last_error());
+        assert_eq!(short, [7.0; 2], "nothing written on failure");
+        let s = prfit_model_bounds(c, id, ptr::null_mut(), ptr::null_mut(), 3);
+        assert_eq!(
+            (s, last_error().as_str()),
+            (code(PrfitStatus::InvalidArgument), "lower and upper are NULL")
+        );
+        let mut both = [0.0; 4];
+        let s = prfit_model_bounds(c, id, both.as_mut_ptr(), both.as_mut_ptr().add(1), 3);
+        assert_eq!(
+            (s, last_error().as_str()),
+            (code(PrfitStatus::InvalidArgument), "lower and upper overlap")
+        );
+
+        // Names and units in record order.
+        let names = |kind, n| (0..n).map(|i| model_name(c, id, kind, i).unwrap()).collect::<Vec<_>>();
+        assert_eq!(names(PrfitName::Parameter, 3), ["x0", "x1", "x2"]);
+        assert_eq!(names(PrfitName::ParameterUnit, 3), ["", "", ""]);
+        assert_eq!(names(PrfitName::Objective, 2), ["sum_sq", "sum_abs"]);
+        assert_eq!(names(PrfitName::ObjectiveUnit, 2), ["", ""]);
+        assert_eq!(names(PrfitName::Constraint, 1), ["max_minus_one"]);
+        assert_eq!(names(PrfitName::ConstraintUnit, 1), [""]);
+        assert_eq!(model_name(c, id, PrfitName::Parameter, 3), Err(code(PrfitStatus::InvalidArgument)));
+        assert!(last_error().contains("index 3 out of range"), "{}", last_error());
+        assert_eq!(model_name(c, id, PrfitName::Constraint, 1), Err(code(PrfitStatus::InvalidArgument)));
+        let mut p: *const c_char = ptr::null();
+        assert_eq!(prfit_model_name(c, id, 6, 0, &mut p), code(PrfitStatus::InvalidArgument));
+        assert_eq!(last_error(), "unknown name kind 6");
+        assert_eq!(prfit_model_name(c, id, -1, 0, &mut p), code(PrfitStatus::InvalidArgument));
+        assert!(p.is_null());
+        assert_eq!(prfit_model_name(c, id, 0, 0, ptr::null_mut()), code(PrfitStatus::InvalidArgument));
+
+        // Strings stay valid and unchanged when the model is loaded again.
+        let first = model_name(c, id, PrfitName::Objective, 1).unwrap();
+        let s = prfit_load_model(
+            c,
+            c"null:3".as_ptr(),
+            c"hrc".as_ptr(),
+            &mut id,
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+        );
+        assert_eq!(s, 0);
+        let again = model_name(c, id, PrfitName::Objective, 1).unwrap();
+        assert_eq!(first.as_ptr(), again.as_ptr(), "same storage");
+        assert_eq!(first, "sum_abs");
+
+        // A model this handle did not load, and a NULL handle.
+        let other = id ^ 1;
+        assert_eq!(model_name(c, other, PrfitName::Parameter, 0), Err(code(PrfitStatus::UnknownModel)));
+        assert!(last_error().contains("not loaded through this handle"), "{}", last_error());
+        let s = prfit_model_shape(c, other, &mut dim, ptr::null_mut(), ptr::null_mut(), ptr::null_mut());
+        assert_eq!(s, code(PrfitStatus::UnknownModel));
+        let s = prfit_model_bounds(c, other, lower.as_mut_ptr(), ptr::null_mut(), 5);
+        assert_eq!(s, code(PrfitStatus::UnknownModel));
+        let s = prfit_model_shape(
+            ptr::null_mut(),
+            id,
+            &mut dim,
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+        );
+        assert_eq!((s, last_error().as_str()), (code(PrfitStatus::InvalidArgument), "client is NULL"));
+        prfit_client_free(c);
+    }
 }
 
 fn last_error() -> String {
