@@ -201,8 +201,8 @@ batch_statuses! {
     BadCommand = -9, "bad_command", "Control: invalid JSON, unknown `cmd`, missing or ill-typed fields.";
     ModelError = -10, "model_error", "Control: `load_model` failed (unknown structure or model, invalid \
         task or options, a task whose evaluation would exceed the server's memory budget).";
-    Cancelled = -11, "cancelled", "Evaluation stopped between chunks because the deadline passed during \
-        compute or the client disconnected; the payload holds the records of the first `n_particles` \
+    Cancelled = -11, "cancelled", "Evaluation stopped because the deadline passed during compute \
+        (checked before every particle); the payload holds the records of the first `n_particles` \
         particles (request order), the rest were not evaluated.";
     ClientLimit = -12, "client_limit", "The request exceeds a per-client limit: the particles this client \
         has queued or in flight (`server_info.max_client_particles`) or the client ports of its process \

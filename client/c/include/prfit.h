@@ -175,8 +175,8 @@ enum prfit_status
      */
     PRFIT_STATUS_MODEL_ERROR = -10,
     /**
-     * Server: evaluation stopped between chunks (deadline passed during compute, or the client
-     * disconnected); the records of the particles finished first were returned.
+     * Server: evaluation stopped because the deadline passed during compute (checked before every
+     * particle); the records of the particles finished first were returned.
      */
     PRFIT_STATUS_CANCELLED = -11,
     /**

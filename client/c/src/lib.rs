@@ -136,8 +136,8 @@ pub enum PrfitStatus {
     BadCommand = -9,
     /// Server: `prfit_load_model` failed (unknown structure, invalid task or options).
     ModelError = -10,
-    /// Server: evaluation stopped between chunks (deadline passed during compute, or the client
-    /// disconnected); the records of the particles finished first were returned.
+    /// Server: evaluation stopped because the deadline passed during compute (checked before every
+    /// particle); the records of the particles finished first were returned.
     Cancelled = -11,
     /// Server: a per-client limit (queued particles, client ports per process) was exceeded.
     ClientLimit = -12,

@@ -42,8 +42,8 @@ pub enum ClientError {
     /// The server rejected the batch.
     #[error("batch rejected by the server: {0}")]
     Batch(BatchStatus),
-    /// The server stopped the batch between chunks (status `cancelled`, schema/README.md §3: its
-    /// deadline passed during compute). Only the first `finished` particles were evaluated:
+    /// The server stopped the batch (status `cancelled`, schema/README.md §3: its deadline passed
+    /// during compute; the server checks it before every particle). Only the first `finished` particles were evaluated:
     /// [`Client::evaluate_into`] has written their records to the front of its buffer
     /// (`finished × record_width` values); [`Client::evaluate`] drops them.
     #[error("batch cancelled by the server after {finished} of {requested} particles")]

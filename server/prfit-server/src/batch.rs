@@ -3,6 +3,7 @@
 //! in-process.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use prfit_schema::{FVAL_INVALID_INPUT, RecordLayout, STAGE_NUMERIC_ERROR, fill_invalid_input_record};
@@ -34,26 +35,66 @@ pub fn run_particle(model: &dyn ServedModel, row: &[f64], out: &mut [f64]) {
 /// a worker that finishes early steals the next particle instead of waiting for a sibling's
 /// share of the chunk.
 pub fn run_batch(pool: &rayon::ThreadPool, model: &dyn ServedModel, input: &[f64], out: &mut [f64]) {
-    if let Some((d, w)) = shape(model) {
-        pool.install(|| {
-            input
-                .par_chunks_exact(d)
-                .zip(out.par_chunks_exact_mut(w))
-                .with_max_len(1)
-                .for_each(|(row, rec)| run_particle(model, row, rec));
-        });
-    }
+    run_batch_until(pool, model, input, out, None);
+}
+
+/// [`run_batch`] that starts no particle once `deadline` has passed (checked before every
+/// particle, schema/README.md §6). Returns `None` if every particle was evaluated, else
+/// `Some(i)`: particles `0 .. i` were evaluated, particle `i` was not (records from `i` on are
+/// to be discarded; workers may have finished some of them).
+pub fn run_batch_until(
+    pool: &rayon::ThreadPool,
+    model: &dyn ServedModel,
+    input: &[f64],
+    out: &mut [f64],
+    deadline: Option<Instant>,
+) -> Option<usize> {
+    let (d, w) = shape(model)?;
+    // The lowest index of a skipped particle; every particle below it was evaluated.
+    let first_skipped = AtomicUsize::new(usize::MAX);
+    pool.install(|| {
+        input.par_chunks_exact(d).zip(out.par_chunks_exact_mut(w)).enumerate().with_max_len(1).for_each(
+            |(i, (row, rec))| {
+                if expired(deadline) {
+                    first_skipped.fetch_min(i, Ordering::Relaxed);
+                } else {
+                    run_particle(model, row, rec);
+                }
+            },
+        );
+    });
+    let i = first_skipped.into_inner();
+    (i != usize::MAX).then_some(i)
 }
 
 /// [`run_batch`] on the calling thread, in order: for chunks too small to be worth the hand-off
 /// to the pool (`crate::scheduler::runs_inline`). The records are the same bit for bit (each
 /// depends only on its row), but `eval_us`.
 pub fn run_inline(model: &dyn ServedModel, input: &[f64], out: &mut [f64]) {
-    if let Some((d, w)) = shape(model) {
-        for (row, rec) in input.chunks_exact(d).zip(out.chunks_exact_mut(w)) {
-            run_particle(model, row, rec);
+    run_inline_until(model, input, out, None);
+}
+
+/// [`run_inline`] that stops before the first particle that would start after `deadline`; the
+/// result is that of [`run_batch_until`] (`Some(i)`: particles `0 .. i` evaluated, the rest not).
+pub fn run_inline_until(
+    model: &dyn ServedModel,
+    input: &[f64],
+    out: &mut [f64],
+    deadline: Option<Instant>,
+) -> Option<usize> {
+    let (d, w) = shape(model)?;
+    for (i, (row, rec)) in input.chunks_exact(d).zip(out.chunks_exact_mut(w)).enumerate() {
+        if expired(deadline) {
+            return Some(i);
         }
+        run_particle(model, row, rec);
     }
+    None
+}
+
+/// Whether `deadline` has passed (never without one).
+fn expired(deadline: Option<Instant>) -> bool {
+    deadline.is_some_and(|d| Instant::now() >= d)
 }
 
 /// `(dimension, record width)` of `model`, `None` if either is 0 (nothing to evaluate).
@@ -95,6 +136,25 @@ mod tests {
                     assert_eq!(a[k].to_bits(), b[k].to_bits(), "chunk {chunk}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_passed_deadline_starts_no_particle() {
+        let m = NullModel::new(3, 0).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let input: Vec<f64> = (0..6 * 3).map(|i| i as f64 * 0.1).collect();
+        let past = Some(Instant::now());
+        let mut out = vec![-7.0; 6 * 9];
+        assert_eq!(run_batch_until(&pool, &m, &input, &mut out, past), Some(0));
+        assert_eq!(run_inline_until(&m, &input, &mut out, past), Some(0));
+        assert!(out.iter().all(|&v| v == -7.0), "nothing evaluated");
+        let later = Some(Instant::now() + std::time::Duration::from_secs(3600));
+        assert_eq!(run_batch_until(&pool, &m, &input, &mut out, later), None);
+        let mut inline = vec![0.0; 6 * 9];
+        assert_eq!(run_inline_until(&m, &input, &mut inline, None), None);
+        for (a, b) in out.chunks_exact(9).zip(inline.chunks_exact(9)) {
+            assert_eq!(a[RecordLayout::FVAL].to_bits(), b[RecordLayout::FVAL].to_bits());
         }
     }
 

@@ -9,8 +9,9 @@
 //! Order: the I/O thread moves all pending requests into the queue; a step serves the request at
 //! the front (a control command completely, an eval batch for one chunk), then
 //! [`Scheduler::rotate`] moves every queued request of that client port behind all others, so
-//! client ports take turns (FIFO within one client). Before each chunk a batch whose deadline has
-//! passed is cancelled with its finished prefix, one whose client disconnected is dropped.
+//! client ports take turns (FIFO within one client). A batch whose deadline passes is cancelled
+//! with its finished prefix: the deadline is checked before each chunk and, inside a chunk, before
+//! every particle (`run_batch_until`). One whose client disconnected is dropped between chunks.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -19,7 +20,7 @@ use std::time::{Duration, Instant};
 use prfit_schema::{BatchStatus, EvalRequestHeader};
 use tracing::{debug, warn};
 
-use crate::batch::{eval_us_sum, run_batch, run_inline};
+use crate::batch::{eval_us_sum, run_batch_until, run_inline_until};
 use crate::config::ServerConfig;
 use crate::model::ServedModel;
 use crate::protocol::ValidRequest;
@@ -168,17 +169,25 @@ impl<P: BatchPort> Batch<P> {
             let (params, records) = self.port.params_and_records_mut();
             let (params, records) = (&params[lo * d..hi * d], &mut records[lo * w..hi * w]);
             let model = self.model.as_ref();
-            if inline {
-                run_inline(model, params, records);
+            let stopped = if inline {
+                run_inline_until(model, params, records, self.deadline)
             } else {
-                run_batch(&state.pool, model, params, records);
-            }
+                run_batch_until(&state.pool, model, params, records, self.deadline)
+            };
             let ns = t.elapsed().as_nanos() as u64;
+            let finished = stopped.unwrap_or(k);
+            let records = &records[..finished * w];
             let eval_us = eval_us_sum(model, records);
-            state.registry.record_cost(id, ns as f64 / k as f64, eval_us * 1e3 / k as f64);
-            state.stats.record_chunk(id, model.description(), k, eval_us, &model.take_group_times());
+            if finished > 0 {
+                state.registry.record_cost(id, ns as f64 / finished as f64, eval_us * 1e3 / finished as f64);
+            }
+            state.stats.record_chunk(id, model.description(), finished, eval_us, &model.take_group_times());
             self.busy_ns += ns;
-            self.done = hi;
+            self.done = lo + finished;
+            if stopped.is_some() {
+                // The deadline passed during the chunk: answer with the finished prefix.
+                return Progress::Respond(BatchStatus::Cancelled);
+            }
         }
         if self.done < n { Progress::Unfinished } else { Progress::Respond(BatchStatus::Ok) }
     }
@@ -451,6 +460,34 @@ mod tests {
         let cancelled = stats.batch_status.iter().find(|s| s.code == BatchStatus::Cancelled.code());
         assert_eq!(cancelled.map(|s| s.count), Some(3));
         assert_eq!(stats.particles, 4, "the finished prefixes are counted");
+    }
+
+    #[test]
+    fn deadline_inside_a_chunk_cancels_with_the_finished_prefix() {
+        // One chunk of 40 particles of 10 ms on 2 workers (about 200 ms); the deadline passes
+        // after about 100 ms, inside the chunk.
+        for inline in [false, true] {
+            let mut st = state(40);
+            let mut b = batch(40, None, Some(Duration::from_millis(100)));
+            b.model = Arc::new(NullModel::new(2, 10_000).unwrap());
+            if inline {
+                // Known to be cheap: the chunk runs on the serving thread.
+                st.registry.insert(0, Arc::clone(&b.model));
+                st.registry.record_cost(0, 1.0, 1.0);
+            }
+            assert_eq!(runs_inline(st.threads(), st.registry.eval_ns(0), 40), inline);
+            assert_eq!(b.advance(&mut st), Progress::Respond(BatchStatus::Cancelled), "inline {inline}");
+            assert!(b.done > 0 && b.done < 40, "a prefix of the chunk: {} (inline {inline})", b.done);
+            let mut expected = [0.0; NULL_RECORD_WIDTH];
+            for (row, rec) in
+                b.port.params.chunks_exact(2).zip(b.port.records.chunks_exact(NULL_RECORD_WIDTH)).take(b.done)
+            {
+                run_particle(&NullModel::new(2, 0).unwrap(), row, &mut expected);
+                assert_eq!(rec[RecordLayout::FVAL].to_bits(), expected[RecordLayout::FVAL].to_bits());
+            }
+            assert_eq!(b.record_response(&mut st.stats, BatchStatus::Cancelled), b.done * NULL_RECORD_WIDTH);
+            assert_eq!(st.stats.reply(0).particles, b.done as u64, "the finished prefix is counted");
+        }
     }
 
     #[test]
