@@ -6,6 +6,7 @@ use std::hash::{BuildHasher, Hash, Hasher, RandomState};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client as IoxClient;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
@@ -205,6 +206,7 @@ impl ClientBuilder {
             _services: (eval_s, control_s, rq_s, rs_s),
             node,
             last_cleanup: Instant::now(),
+            in_flight: Vec::new(),
         })
     }
 }
@@ -339,6 +341,8 @@ pub struct Client {
     _services: (EvalFactory, ControlFactory, event::PortFactory<Svc>, event::PortFactory<Svc>),
     node: Node<Svc>,
     last_cleanup: Instant,
+    /// Requests of [`Client::submit`] not yet collected (at most [`MAX_IN_FLIGHT`]).
+    in_flight: Vec<InFlight>,
 }
 
 impl core::fmt::Debug for Client {
@@ -703,6 +707,13 @@ impl Client {
         n: usize,
         sink: &mut ResponseSink<'_>,
     ) -> Result<BatchInfo, ClientError> {
+        let header = self.eval_header(model_id, x, n)?;
+        self.send_eval(header, x, sink)
+    }
+
+    /// The request header of `n` particles `x` of model `model_id` with a fresh batch id and the
+    /// server deadline of schema/README.md §6, step 3.
+    fn eval_header(&mut self, model_id: u64, x: &[f64], n: usize) -> Result<EvalRequestHeader, ClientError> {
         if n == 0 || !x.len().is_multiple_of(n) {
             return Err(ClientError::InvalidArgument(format!("{} values for {n} particles", x.len())));
         }
@@ -713,9 +724,7 @@ impl Client {
         };
         let reserve = self.deadline.mul_f64(CANCEL_RESERVE).min(MAX_CANCEL_RESERVE);
         let server_deadline = SystemTime::now() + (self.deadline - reserve);
-        let header =
-            EvalRequestHeader::new(self.batch_ids.next(), model_id, n32, d32, unix_ns(server_deadline));
-        self.send_eval(header, x, sink)
+        Ok(EvalRequestHeader::new(self.batch_ids.next(), model_id, n32, d32, unix_ns(server_deadline)))
     }
 
     /// Sends a raw eval request with an arbitrary header (for protocol tests and foreign
@@ -728,46 +737,168 @@ impl Client {
         payload: &[f64],
         sink: &mut ResponseSink<'_>,
     ) -> Result<BatchInfo, ClientError> {
+        let request = self.send_request(header, payload)?;
+        self.wait_for(
+            "eval",
+            request.deadline_at,
+            || receive_eval(&request, sink),
+            || request.response.is_connected(),
+        )?
+    }
+
+    /// Loans, writes and sends one eval request and wakes the server (schema/README.md §6, step 3).
+    fn send_request(&mut self, header: EvalRequestHeader, payload: &[f64]) -> Result<InFlight, ClientError> {
         let deadline_at = Instant::now() + self.deadline;
         let width = self.models.get(&header.model_id).map(|(_, w)| *w);
         let mut req = ipc!("loaning an eval request", self.eval.loan_slice_uninit(payload.len()))?;
         *req.user_header_mut() = header;
-        let pending = ipc!("sending an eval request", req.write_from_slice(payload).send())?;
-        if pending.number_of_server_connections() == 0 {
+        let response = ipc!("sending an eval request", req.write_from_slice(payload).send())?;
+        if response.number_of_server_connections() == 0 {
             return Err(ClientError::NoServer);
         }
         ipc!("notifying request_ready", self.notifier.notify())?;
-        self.wait_for(
-            "eval",
-            deadline_at,
-            || {
-                let Some(r) = ipc!("receiving an eval response", pending.receive())? else {
-                    return Ok(Received::Nothing);
-                };
-                let h = *r.user_header();
-                if let Some(why) = eval_mismatch(&header, &h, r.payload().len(), width) {
-                    return Ok(Received::Foreign(why));
-                }
-                let finished = h.n_particles as usize;
-                let outcome = match BatchStatus::from_code(h.batch_status) {
-                    Ok(BatchStatus::Ok) => Ok(BatchInfo {
-                        batch_id: h.batch_id,
-                        n_particles: finished,
-                        layout: h.record_layout(),
-                        compute_ns: h.compute_ns,
-                    }),
-                    Ok(BatchStatus::Cancelled) => {
-                        Err(ClientError::Cancelled { finished, requested: header.n_particles as usize })
-                    }
-                    Ok(s) => return Ok(Received::Mine(Err(ClientError::Batch(s)))),
-                    Err(c) => return Ok(Received::Mine(Err(ClientError::UnknownStatus(c)))),
-                };
-                sink(r.payload(), &h)?;
-                Ok(Received::Mine(outcome))
-            },
-            || pending.is_connected(),
-        )?
+        Ok(InFlight { header, width, deadline_at, response })
     }
+
+    /// Sends `n` particles `x` (`n × d` row-major) of model `model_id` and returns at once; the
+    /// records are collected with [`Client::poll`] or [`Client::wait`]. At most
+    /// [`MAX_IN_FLIGHT`] requests of one client are outstanding at a time (the QoS of
+    /// schema/README.md §1), blocking calls included: the server works on them in turn, so
+    /// while it evaluates one batch the client prepares or sends the next. Every request keeps its
+    /// own deadline (the client's, from submission) and its records are matched to it by batch
+    /// id, never mixed. A model the server no longer has is [`ClientError::Batch`]
+    /// `(unknown_model)` here (no reload: load it again and resubmit).
+    pub fn submit(&mut self, model_id: u64, x: &[f64], n: usize) -> Result<Pending, ClientError> {
+        if self.in_flight.len() >= MAX_IN_FLIGHT {
+            return Err(ClientError::InvalidArgument(format!(
+                "{MAX_IN_FLIGHT} requests are in flight: poll or wait for one first"
+            )));
+        }
+        let header = self.eval_header(model_id, x, n)?;
+        let request = self.send_request(header, x)?;
+        self.in_flight.push(request);
+        Ok(Pending { batch_id: header.batch_id })
+    }
+
+    /// Requests submitted and not yet collected.
+    pub fn in_flight(&self) -> usize {
+        self.in_flight.len()
+    }
+
+    /// The result of `pending` if it has arrived (`Ok(None)`: not yet, `pending` stays valid);
+    /// never blocks. An error or a result consumes the request: do not poll it again. Past its
+    /// deadline it is [`ClientError::Timeout`] and dropped.
+    pub fn poll(&mut self, pending: &Pending) -> Result<Option<BatchResult>, ClientError> {
+        let request = self.take_in_flight(pending)?;
+        let mut records = Vec::new();
+        loop {
+            match receive_eval(&request, &mut |payload, _| {
+                records.extend_from_slice(payload);
+                Ok(())
+            })? {
+                Received::Mine(info) => return info.map(|info| Some(BatchResult { info, records })),
+                Received::Foreign(why) => self.discard("eval", &why),
+                Received::Nothing if Instant::now() >= request.deadline_at => {
+                    return Err(ClientError::Timeout(self.deadline));
+                }
+                Received::Nothing => {
+                    self.in_flight.push(request);
+                    return Ok(None);
+                }
+            }
+        }
+    }
+
+    /// Blocks until the result of `pending` arrives (or its deadline passes, [`ClientError::Timeout`]);
+    /// the records of a batch the server cancelled are dropped ([`ClientError::Cancelled`]).
+    pub fn wait(&mut self, pending: Pending) -> Result<BatchResult, ClientError> {
+        let request = self.take_in_flight(&pending)?;
+        let mut records = Vec::new();
+        let info = self.wait_for(
+            "eval",
+            request.deadline_at,
+            || {
+                receive_eval(&request, &mut |payload, _| {
+                    records.clear();
+                    records.extend_from_slice(payload);
+                    Ok(())
+                })
+            },
+            || request.response.is_connected(),
+        )??;
+        Ok(BatchResult { info, records })
+    }
+
+    /// Removes the request of `pending` from the in-flight list.
+    fn take_in_flight(&mut self, pending: &Pending) -> Result<InFlight, ClientError> {
+        let i =
+            self.in_flight.iter().position(|r| r.header.batch_id == pending.batch_id).ok_or_else(|| {
+                ClientError::InvalidArgument(format!(
+                    "batch {} is not in flight on this client",
+                    pending.batch_id
+                ))
+            })?;
+        Ok(self.in_flight.swap_remove(i))
+    }
+}
+
+/// Most eval requests one client has outstanding at a time ([`Client::submit`]): the
+/// `max_active_requests_per_client` of the eval service (schema/README.md §1).
+pub const MAX_IN_FLIGHT: usize = 2;
+
+/// An eval request sent by [`Client::submit`], not yet collected: the ticket for
+/// [`Client::poll`] and [`Client::wait`] on the client that sent it.
+#[derive(Debug, PartialEq, Eq)]
+#[must_use = "a submitted batch occupies one of the client's in-flight slots until it is collected"]
+pub struct Pending {
+    batch_id: u64,
+}
+
+impl Pending {
+    /// The `batch_id` of the request (echoed by its response).
+    pub fn batch_id(&self) -> u64 {
+        self.batch_id
+    }
+}
+
+/// An eval request on the wire: its header, deadline and pending response.
+struct InFlight {
+    header: EvalRequestHeader,
+    /// Record width of the model, if this client loaded it.
+    width: Option<usize>,
+    deadline_at: Instant,
+    response: PendingResponse<Svc, [f64], EvalRequestHeader, [f64], EvalResponseHeader>,
+}
+
+/// One receive attempt on `request` (schema/README.md §6, step 5): a response that does not answer
+/// it is [`Received::Foreign`]; the records of status `ok` and `cancelled` go to `sink`.
+fn receive_eval(
+    request: &InFlight,
+    sink: &mut ResponseSink<'_>,
+) -> Result<Received<Result<BatchInfo, ClientError>>, ClientError> {
+    let Some(r) = ipc!("receiving an eval response", request.response.receive())? else {
+        return Ok(Received::Nothing);
+    };
+    let (header, h) = (&request.header, *r.user_header());
+    if let Some(why) = eval_mismatch(header, &h, r.payload().len(), request.width) {
+        return Ok(Received::Foreign(why));
+    }
+    let finished = h.n_particles as usize;
+    let outcome = match BatchStatus::from_code(h.batch_status) {
+        Ok(BatchStatus::Ok) => Ok(BatchInfo {
+            batch_id: h.batch_id,
+            n_particles: finished,
+            layout: h.record_layout(),
+            compute_ns: h.compute_ns,
+        }),
+        Ok(BatchStatus::Cancelled) => {
+            Err(ClientError::Cancelled { finished, requested: header.n_particles as usize })
+        }
+        Ok(s) => return Ok(Received::Mine(Err(ClientError::Batch(s)))),
+        Err(c) => return Ok(Received::Mine(Err(ClientError::UnknownStatus(c)))),
+    };
+    sink(r.payload(), &h)?;
+    Ok(Received::Mine(outcome))
 }
 
 #[cfg(test)]

@@ -30,6 +30,11 @@
 //! [`Client::discarded_responses`], logged as a `tracing` warning) and the client keeps waiting
 //! for its own response until the deadline.
 //!
+//! **Pipelining.** [`Client::submit`] sends a batch and returns a [`Pending`] ticket at once;
+//! [`Client::poll`] (non-blocking) or [`Client::wait`] collects its records. Up to
+//! [`MAX_IN_FLIGHT`] (2, the QoS) requests are outstanding per client, each matched to its own
+//! response: while the server evaluates one batch, the client prepares and sends the next.
+//!
 //! A batch the server stopped early (status `cancelled`: the deadline passed during compute) is
 //! [`ClientError::Cancelled`]; [`Client::evaluate_into`] has then written the records of the
 //! finished leading particles. To give such a partial answer time to arrive, the deadline sent to
@@ -43,7 +48,9 @@ pub mod evaluator;
 use std::sync::Once;
 use std::time::Duration;
 
-pub use client::{BatchInfo, BatchResult, Client, ClientBuilder, ModelHandle, ResponseSink};
+pub use client::{
+    BatchInfo, BatchResult, Client, ClientBuilder, MAX_IN_FLIGHT, ModelHandle, Pending, ResponseSink,
+};
 pub use error::ClientError;
 #[cfg(feature = "local")]
 pub use evaluator::{BatchEvaluator, Evaluated, EvaluatorError, InProcess, ServerEvaluator};
