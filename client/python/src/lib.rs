@@ -19,8 +19,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Mutex, PoisonError};
 use std::time::Duration;
 
-use numpy::{PyReadonlyArray2, PyReadwriteArray2, PyUntypedArrayMethods};
-use prfit_client::{Client, ClientError};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2, PyReadwriteArray2, PyUntypedArrayMethods};
+use prfit_client::{Client, ClientError, Pending};
 use prfit_schema::BatchStatus;
 use prfit_schema::control::{RecordInfo, record_json};
 use pyo3::exceptions::PyValueError;
@@ -321,6 +321,85 @@ impl NativeClient {
     }
 }
 
+/// A collected batch: the records (flat, `n · record_width`), `batch_id` and `compute_ns`.
+type Collected<'py> = (Bound<'py, PyArray1<f64>>, u64, u64);
+
+/// A batch in flight (Python `prfit._native.NativePending`, wrapped by `prfit.PendingResult`):
+/// the ticket of [`submit`] on the client that sent it (`prfit_client::Client::submit`).
+#[pyclass(module = "prfit._native", frozen)]
+pub struct NativePending {
+    client: Py<NativeClient>,
+    /// `None` once the result or an error was taken.
+    ticket: Mutex<Option<Pending>>,
+    batch_id: u64,
+}
+
+#[pymethods]
+impl NativePending {
+    /// The `batch_id` of the request.
+    #[getter]
+    fn batch_id(&self) -> u64 {
+        self.batch_id
+    }
+
+    /// Waits up to `timeout` s (`None`: until the request's deadline) for the records; `None` if
+    /// they have not arrived yet (call again), else `(records, batch_id, compute_ns)` with the
+    /// records flat (`n · record_width` float64). A result or an error consumes the request. A
+    /// batch the server cancelled raises `DeadlineExceeded` (its records are dropped).
+    #[pyo3(signature = (timeout=None))]
+    fn result<'py>(&self, py: Python<'py>, timeout: Option<f64>) -> PyResult<Option<Collected<'py>>> {
+        let timeout = match timeout {
+            Some(t) => seconds("timeout", t)?,
+            None => Duration::MAX,
+        };
+        let client = self.client.get();
+        let got = py.detach(|| {
+            let mut ticket = self.ticket.lock().unwrap_or_else(PoisonError::into_inner);
+            let Some(pending) = ticket.as_ref() else {
+                return Err(ClientError::InvalidArgument(
+                    "the result of this batch was already taken".into(),
+                ));
+            };
+            let got = client.with(|c| c.poll_for(pending, timeout));
+            if !matches!(got, Ok(None)) {
+                *ticket = None;
+            }
+            got
+        });
+        let Some(result) = got.map_err(to_py_err)? else { return Ok(None) };
+        Ok(Some((result.records.into_pyarray(py), result.info.batch_id, result.info.compute_ns)))
+    }
+
+    /// Whether the result (or an error) was taken.
+    fn taken(&self) -> bool {
+        self.ticket.lock().unwrap_or_else(PoisonError::into_inner).is_none()
+    }
+}
+
+/// Sends the particles `x` (`n × d`, C-contiguous aligned `float64`) of model `model_id` through
+/// `client` and returns at once with the ticket of the batch (`prfit_client::Client::submit`: at
+/// most two in flight per client, results matched to their request).
+#[pyfunction]
+fn submit(
+    py: Python<'_>,
+    client: Py<NativeClient>,
+    model_id: u64,
+    x: PyReadonlyArray2<'_, f64>,
+) -> PyResult<NativePending> {
+    let [n, d] = [x.shape()[0], x.shape()[1]];
+    if n == 0 || d == 0 {
+        return Err(PyValueError::new_err(format!(
+            "X has shape ({n}, {d}); need at least one row and column"
+        )));
+    }
+    let xs =
+        x.as_slice().map_err(|_| PyValueError::new_err("X must be a C-contiguous aligned float64 array"))?;
+    let native = client.get();
+    let pending = py.detach(|| native.with(|c| c.submit(model_id, xs, n))).map_err(to_py_err)?;
+    let batch_id = pending.batch_id();
+    Ok(NativePending { client, ticket: Mutex::new(Some(pending)), batch_id })
+}
+
 /// Converts records (`n × width`, any layout) into the `prfit eval --json` particle objects
 /// (docs/interfaces.md §3; NaN → `null`) given the `record` object of `load_model`; returns a JSON
 /// array as text. Shares the converter with the server and the CLI, so the objects are identical.
@@ -359,6 +438,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // iceoryx2 logs to stderr; keep the library quiet unless `IOX2_LOG_LEVEL` asks otherwise.
     prfit_client::quiet_ipc_logging();
     m.add_class::<NativeClient>()?;
+    m.add_class::<NativePending>()?;
+    m.add_function(wrap_pyfunction!(submit, m)?)?;
     m.add_function(wrap_pyfunction!(records_json, m)?)?;
     m.add("STAGE_NAMES", stage_names(m.py())?)?;
     m.add("PROTOCOL_VERSION", prfit_schema::PROTOCOL_VERSION)?;

@@ -786,37 +786,25 @@ impl Client {
     }
 
     /// The result of `pending` if it has arrived (`Ok(None)`: not yet, `pending` stays valid);
-    /// never blocks. An error or a result consumes the request: do not poll it again. Past its
-    /// deadline it is [`ClientError::Timeout`] and dropped.
+    /// never blocks. A result or an error consumes the request: do not poll it again.
     pub fn poll(&mut self, pending: &Pending) -> Result<Option<BatchResult>, ClientError> {
-        let request = self.take_in_flight(pending)?;
-        let mut records = Vec::new();
-        loop {
-            match receive_eval(&request, &mut |payload, _| {
-                records.extend_from_slice(payload);
-                Ok(())
-            })? {
-                Received::Mine(info) => return info.map(|info| Some(BatchResult { info, records })),
-                Received::Foreign(why) => self.discard("eval", &why),
-                Received::Nothing if Instant::now() >= request.deadline_at => {
-                    return Err(ClientError::Timeout(self.deadline));
-                }
-                Received::Nothing => {
-                    self.in_flight.push(request);
-                    return Ok(None);
-                }
-            }
-        }
+        self.poll_for(pending, Duration::ZERO)
     }
 
-    /// Blocks until the result of `pending` arrives (or its deadline passes, [`ClientError::Timeout`]);
-    /// the records of a batch the server cancelled are dropped ([`ClientError::Cancelled`]).
-    pub fn wait(&mut self, pending: Pending) -> Result<BatchResult, ClientError> {
-        let request = self.take_in_flight(&pending)?;
+    /// [`Client::poll`] that waits up to `timeout` for the result. Past the request's own
+    /// deadline (the client deadline at submission) the request is dropped: [`ClientError::Timeout`].
+    pub fn poll_for(
+        &mut self,
+        pending: &Pending,
+        timeout: Duration,
+    ) -> Result<Option<BatchResult>, ClientError> {
+        let request = self.take_in_flight(pending)?;
+        let until =
+            Instant::now().checked_add(timeout).map_or(request.deadline_at, |t| t.min(request.deadline_at));
         let mut records = Vec::new();
-        let info = self.wait_for(
+        let got = self.wait_for(
             "eval",
-            request.deadline_at,
+            until,
             || {
                 receive_eval(&request, &mut |payload, _| {
                     records.clear();
@@ -825,8 +813,21 @@ impl Client {
                 })
             },
             || request.response.is_connected(),
-        )??;
-        Ok(BatchResult { info, records })
+        );
+        match got {
+            Err(ClientError::Timeout(_)) if Instant::now() < request.deadline_at => {
+                self.in_flight.push(request);
+                Ok(None)
+            }
+            r => Ok(Some(BatchResult { info: r??, records })),
+        }
+    }
+
+    /// Blocks until the result of `pending` arrives or its deadline passes
+    /// ([`ClientError::Timeout`]); the records of a batch the server cancelled are dropped
+    /// ([`ClientError::Cancelled`]).
+    pub fn wait(&mut self, pending: Pending) -> Result<BatchResult, ClientError> {
+        self.poll_for(&pending, Duration::MAX)?.ok_or(ClientError::Timeout(self.deadline))
     }
 
     /// Removes the request of `pending` from the in-flight list.

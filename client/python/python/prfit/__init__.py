@@ -13,7 +13,7 @@ Optimizer adapters (pymoo, pygmo, Optuna) are in :mod:`prfit.adapters`.
 """
 
 from . import _native
-from ._client import STAGE_NAMES, BatchInfo, Client, Model, Result, as_rows, stage_name
+from ._client import STAGE_NAMES, BatchInfo, Client, Model, PendingResult, Result, as_rows, stage_name
 from ._errors import (
     DeadlineExceeded,
     InvalidInput,
@@ -42,6 +42,7 @@ __all__ = [
     "IpcError",
     "Model",
     "ModelError",
+    "PendingResult",
     "PrfitError",
     "ProtocolError",
     "Result",

@@ -15,7 +15,7 @@ import numpy as np
 from . import _native
 from ._errors import DeadlineExceeded, InvalidInput
 
-__all__ = ["STAGE_NAMES", "BatchInfo", "Client", "Model", "Result", "as_rows", "stage_name"]
+__all__ = ["STAGE_NAMES", "BatchInfo", "Client", "Model", "PendingResult", "Result", "as_rows", "stage_name"]
 
 #: Stage names by code (docs/model.md §5.2): ``STAGE_NAMES[code]``; code 0 is ``"valid"``.
 STAGE_NAMES: tuple[str, ...] = tuple(_native.STAGE_NAMES)
@@ -228,6 +228,50 @@ class Result:
 ModelLike = Union[str, Model]
 
 
+class PendingResult:
+    """A batch sent by :meth:`Client.submit`; :meth:`result` returns its :class:`Result`."""
+
+    def __init__(self, model: Model, native: Any):
+        self._model = model
+        self._native = native
+        self._result: Result | None = None
+
+    @property
+    def batch_id(self) -> int:
+        """The ``batch_id`` of the request (echoed by its response)."""
+        return self._native.batch_id
+
+    def done(self) -> bool:
+        """Whether the result is here (collects it if it has arrived; never blocks)."""
+        return self._collect(0.0)
+
+    def result(self, timeout: float | None = None) -> Result:
+        """The records, waiting up to ``timeout`` s (``None``: until the request's deadline).
+
+        Raises :class:`prfit.DeadlineExceeded` (a ``TimeoutError``) if they do not arrive in time
+        (with ``timeout``, the request stays in flight: call again) or if the server cancelled
+        the batch; the other errors of :meth:`Client.evaluate` likewise. Repeated calls return
+        the same :class:`Result`.
+        """
+        if not self._collect(timeout):
+            raise DeadlineExceeded(f"batch {self.batch_id}: no result within {timeout} s")
+        assert self._result is not None
+        return self._result
+
+    def _collect(self, timeout: float | None) -> bool:
+        if self._result is None:
+            got = self._native.result(timeout)
+            if got is None:
+                return False
+            records, batch_id, compute_ns = got
+            self._result = Result(self._model, records.reshape(-1, self._model.record_width), batch_id, compute_ns)
+        return True
+
+    def __repr__(self) -> str:
+        state = "done" if self._result is not None else "in flight"
+        return f"PendingResult(batch_id={self.batch_id}, {state})"
+
+
 class Client:
     """Connection to one ``prfit-server`` (docs/model.md §9.5).
 
@@ -392,6 +436,20 @@ class Client:
                 e.partial = Result(m, out[: e.finished])
             raise
         return Result(m, out, batch_id, compute_ns)
+
+    def submit(self, model: ModelLike, X: Any, task: str = "hrc") -> PendingResult:
+        """Sends the particles ``X`` and returns at once; :meth:`PendingResult.result` collects them.
+
+        Up to two batches are in flight per client (the QoS, schema/README.md §1): while the
+        server evaluates one, Python prepares and sends the next. Results are matched to their
+        request, never mixed; each request has the client's deadline from submission. A third
+        submission before one is collected raises :class:`prfit.InvalidInput`.
+        """
+        m = self.model(model, task)
+        x = as_rows(X, m.dim)
+        if x.shape[0] == 0:
+            raise InvalidInput("X has no rows")
+        return PendingResult(m, _native.submit(self._native, m.model_id, x))
 
     def evaluate_into(self, model: ModelLike, X: Any, out: np.ndarray, task: str = "hrc") -> BatchInfo:
         """Evaluates ``X`` into the caller's ``out`` (``n × record_width`` C-contiguous float64).
