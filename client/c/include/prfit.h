@@ -121,6 +121,11 @@
 #define PRFIT_STAGE_INVALID_INPUT 45
 
 /**
+ * Most batches in flight per handle (`prfit_submit`), the QoS of schema/README.md §1.
+ */
+#define PRFIT_MAX_IN_FLIGHT 2
+
+/**
  * Status of a `prfit_*` call (`int` return value). 0 is success; -1 ..= -13 mirror the wire
  * status codes of the server (schema/README.md §3), -100 and below come from this library.
  */
@@ -349,6 +354,47 @@ int prfit_evaluate(struct prfit_client *client,
                    uint32_t d,
                    double *out,
                    size_t out_len);
+
+/**
+ * Sends `n` particles of `d` parameters (`x` as in `prfit_evaluate`, copied before the call
+ * returns) of a model this handle loaded and returns at once; `*ticket` identifies the batch
+ * for `prfit_poll`. At most `PRFIT_MAX_IN_FLIGHT` batches of one handle are in flight at a
+ * time (another is `PRFIT_STATUS_INVALID_ARGUMENT`); while the server evaluates one, the caller
+ * prepares and sends the next. Each batch has the handle's deadline from submission, and its
+ * records are matched to it, never mixed. On failure `*ticket` is not written.
+ *
+ * # Safety
+ * `client` is a live handle (or NULL); `x` is valid for reading `n * d` doubles; `ticket` is
+ * valid for one write.
+ */
+int prfit_submit(struct prfit_client *client,
+                 uint64_t model_id,
+                 const double *x,
+                 uint32_t n,
+                 uint32_t d,
+                 uint64_t *ticket);
+
+/**
+ * Collects the records of a batch of `prfit_submit`, waiting up to `timeout_s` seconds (0: do
+ * not wait; `<= 0` and NaN count as 0; at most `PRFIT_MAX_DEADLINE_S`). If they arrived,
+ * writes `n * record_width` doubles to `out` (room for `out_len`, as in `prfit_evaluate`),
+ * sets `*ready = 1` and the ticket is used up; if not yet, sets `*ready = 0` and the batch stays
+ * in flight (poll again). Past the batch's deadline it is `PRFIT_STATUS_TIMEOUT`, and a batch the
+ * server cancelled is `PRFIT_STATUS_CANCELLED` (its records are not returned). A failure of the
+ * batch itself (timeout, cancelled, a server status) uses the ticket up; argument errors
+ * (`PRFIT_STATUS_INVALID_ARGUMENT` for NULL pointers or a ticket not in flight,
+ * `PRFIT_STATUS_BUFFER_TOO_SMALL`) leave it in flight.
+ *
+ * # Safety
+ * `client` is a live handle (or NULL); `out` is valid for writing `out_len` doubles; `ready` is
+ * valid for one write.
+ */
+int prfit_poll(struct prfit_client *client,
+               uint64_t ticket,
+               double timeout_s,
+               double *out,
+               size_t out_len,
+               int *ready);
 
 /**
  * Reports the shape of a model loaded through this handle: for each non-NULL pointer the

@@ -36,7 +36,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use prfit_client::prfit_schema::{self, BatchStatus, RecordLayout};
-use prfit_client::{Client, ClientError, ModelHandle};
+use prfit_client::{Client, ClientError, MAX_IN_FLIGHT, ModelHandle, Pending};
 use serde_json::Value;
 
 // ---------------------------------------------------------------------------------------------
@@ -354,8 +354,17 @@ pub struct PrfitClient {
     /// `prfit_model_*` queries). An entry is never replaced or removed while the handle lives, so
     /// the strings handed out by `prfit_model_name` stay valid.
     models: BTreeMap<u64, LoadedModel>,
+    /// Batches of `prfit_submit` not yet collected by `prfit_poll`.
+    submitted: Vec<Submitted>,
     /// Set when a call panicked: the client state is unknown, further calls are refused.
     poisoned: bool,
+}
+
+/// A batch of `prfit_submit` in flight: its ticket and the size of its records, in `f64`.
+#[derive(Debug)]
+struct Submitted {
+    pending: Pending,
+    records_len: usize,
 }
 
 /// What a handle knows about a model it loaded: the reply of `load_model` (schema/README.md §5)
@@ -581,7 +590,12 @@ pub unsafe extern "C" fn prfit_client_new(service: *const c_char, deadline_s: f6
             builder = builder.service(s);
         }
         let client = builder.connect()?;
-        handle = Box::into_raw(Box::new(PrfitClient { client, models: BTreeMap::new(), poisoned: false }));
+        handle = Box::into_raw(Box::new(PrfitClient {
+            client,
+            models: BTreeMap::new(),
+            submitted: Vec::new(),
+            poisoned: false,
+        }));
         Ok(())
     });
     handle
@@ -714,6 +728,126 @@ pub unsafe extern "C" fn prfit_evaluate(
         // doubles by the caller's contract, and disjoint from `xs` (checked).
         let outs = unsafe { std::slice::from_raw_parts_mut(out, out_used) };
         c.client.evaluate_into(model_id, xs, n, outs)?;
+        Ok(())
+    };
+    // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).
+    unsafe { with_client(client, run) }
+}
+
+/// Most batches in flight per handle (`prfit_submit`), the QoS of schema/README.md §1.
+pub const PRFIT_MAX_IN_FLIGHT: u32 = 2;
+const _: () = assert!(PRFIT_MAX_IN_FLIGHT as usize == MAX_IN_FLIGHT);
+
+/// Sends `n` particles of `d` parameters (`x` as in `prfit_evaluate`, copied before the call
+/// returns) of a model this handle loaded and returns at once; `*ticket` identifies the batch
+/// for `prfit_poll`. At most `PRFIT_MAX_IN_FLIGHT` batches of one handle are in flight at a
+/// time (another is `PRFIT_STATUS_INVALID_ARGUMENT`); while the server evaluates one, the caller
+/// prepares and sends the next. Each batch has the handle's deadline from submission, and its
+/// records are matched to it, never mixed. On failure `*ticket` is not written.
+///
+/// # Safety
+/// `client` is a live handle (or NULL); `x` is valid for reading `n * d` doubles; `ticket` is
+/// valid for one write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_submit(
+    client: *mut PrfitClient,
+    model_id: u64,
+    x: *const f64,
+    n: u32,
+    d: u32,
+    ticket: *mut u64,
+) -> c_int {
+    let run = |c: &mut PrfitClient| {
+        if n == 0 || d == 0 {
+            return Err(Failure::invalid(format!("empty batch (n = {n}, d = {d})")));
+        }
+        check_ptr(x, "x", true)?;
+        check_ptr(ticket, "ticket", true)?;
+        let records_len = elements(n as usize, c.model(model_id)?.width as usize, "n * record_width")?;
+        let x_len = elements(n as usize, d as usize, "n * d")?;
+        // SAFETY: `x` is non-NULL and aligned (checked), readable for `n * d` doubles by the
+        // caller's contract, and `x_len` bytes fit in `isize`; it is only read during this call.
+        let xs = unsafe { std::slice::from_raw_parts(x, x_len) };
+        let pending = c.client.submit(model_id, xs, n as usize)?;
+        // SAFETY: non-NULL, aligned (checked) and writable by the caller's contract.
+        unsafe { ticket.write(pending.batch_id()) };
+        c.submitted.push(Submitted { pending, records_len });
+        Ok(())
+    };
+    // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).
+    unsafe { with_client(client, run) }
+}
+
+/// Collects the records of a batch of `prfit_submit`, waiting up to `timeout_s` seconds (0: do
+/// not wait; `<= 0` and NaN count as 0; at most `PRFIT_MAX_DEADLINE_S`). If they arrived,
+/// writes `n * record_width` doubles to `out` (room for `out_len`, as in `prfit_evaluate`),
+/// sets `*ready = 1` and the ticket is used up; if not yet, sets `*ready = 0` and the batch stays
+/// in flight (poll again). Past the batch's deadline it is `PRFIT_STATUS_TIMEOUT`, and a batch the
+/// server cancelled is `PRFIT_STATUS_CANCELLED` (its records are not returned). A failure of the
+/// batch itself (timeout, cancelled, a server status) uses the ticket up; argument errors
+/// (`PRFIT_STATUS_INVALID_ARGUMENT` for NULL pointers or a ticket not in flight,
+/// `PRFIT_STATUS_BUFFER_TOO_SMALL`) leave it in flight.
+///
+/// # Safety
+/// `client` is a live handle (or NULL); `out` is valid for writing `out_len` doubles; `ready` is
+/// valid for one write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn prfit_poll(
+    client: *mut PrfitClient,
+    ticket: u64,
+    timeout_s: f64,
+    out: *mut f64,
+    out_len: usize,
+    ready: *mut c_int,
+) -> c_int {
+    let run = |c: &mut PrfitClient| {
+        check_ptr(out, "out", true)?;
+        check_ptr(ready, "ready", true)?;
+        let timeout = if timeout_s.is_nan() || timeout_s <= 0.0 {
+            Duration::ZERO
+        } else if timeout_s > PRFIT_MAX_DEADLINE_S {
+            return Err(Failure::invalid(format!(
+                "timeout_s = {timeout_s} exceeds {PRFIT_MAX_DEADLINE_S} s"
+            )));
+        } else {
+            Duration::from_secs_f64(timeout_s)
+        };
+        let i =
+            c.submitted.iter().position(|s| s.pending.batch_id() == ticket).ok_or_else(|| {
+                Failure::invalid(format!("ticket {ticket} is not in flight on this handle"))
+            })?;
+        let need = c.submitted[i].records_len;
+        if out_len < need {
+            return Err(Failure::new(
+                PrfitStatus::BufferTooSmall,
+                format!("out has {out_len} doubles, the records of the batch need {need}"),
+            ));
+        }
+        let got = c.client.poll_for(&c.submitted[i].pending, timeout);
+        let result = match got {
+            Ok(None) => {
+                // SAFETY: non-NULL, aligned (checked) and writable by the caller's contract.
+                unsafe { ready.write(0) };
+                return Ok(());
+            }
+            Ok(Some(result)) => {
+                c.submitted.swap_remove(i);
+                result
+            }
+            Err(e) => {
+                c.submitted.swap_remove(i);
+                return Err(e.into());
+            }
+        };
+        if result.records.len() > need {
+            return Err(Failure::new(PrfitStatus::ProtocolError, "more records than requested"));
+        }
+        // SAFETY: `out` is non-NULL, aligned (checked) and writable for `out_len >= need >=
+        // records.len()` doubles by the caller's contract; the source is a Rust allocation.
+        unsafe {
+            ptr::copy_nonoverlapping(result.records.as_ptr(), out, result.records.len());
+            ready.write(1);
+        }
         Ok(())
     };
     // SAFETY: `client` is NULL or a live, exclusively used handle (caller's contract).

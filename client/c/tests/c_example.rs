@@ -22,7 +22,8 @@ use common::{Server, artifact, c_compiler, compile, deps_dir, manifest_dir, serv
 
 use prfit::{
     PrfitName, PrfitStatus, prfit_client_free, prfit_client_new, prfit_evaluate, prfit_last_error,
-    prfit_last_status, prfit_load_model, prfit_model_bounds, prfit_model_name, prfit_model_shape,
+    prfit_last_status, prfit_load_model, prfit_model_bounds, prfit_model_name, prfit_model_shape, prfit_poll,
+    prfit_submit,
 };
 use prfit_client::prfit_schema::RecordLayout;
 
@@ -402,6 +403,61 @@ fn ffi_layout_queries() {
             ptr::null_mut(),
         );
         assert_eq!((s, last_error().as_str()), (code(PrfitStatus::InvalidArgument), "client is NULL"));
+        prfit_client_free(c);
+    }
+}
+
+#[test]
+fn ffi_two_batches_in_flight() {
+    let server = Server::start("submit");
+    let service = CString::new(server.service.clone()).unwrap();
+    let code = |s: PrfitStatus| s.code();
+    // SAFETY: every pointer below points to a live local of sufficient size, and the handle is
+    // used by this thread only and freed once.
+    unsafe {
+        let c = prfit_client_new(service.as_ptr(), 30.0);
+        assert!(!c.is_null(), "connect: {}", last_error());
+        let mut id = 0u64;
+        let (n0, n1, n2, n3) = (ptr::null_mut(), ptr::null_mut(), ptr::null_mut(), ptr::null_mut());
+        assert_eq!(prfit_load_model(c, c"null:3".as_ptr(), ptr::null(), &mut id, n0, n1, n2, n3), 0);
+        let (xa, xb): (Vec<f64>, Vec<f64>) =
+            ((0..300).map(|i| (i as f64 * 0.37).sin()).collect(), (0..6).map(|i| i as f64 * 0.1).collect());
+        let (mut ta, mut tb, mut tc) = (0u64, 0u64, 0u64);
+        assert_eq!(prfit_submit(c, id, xa.as_ptr(), 100, 3, &mut ta), 0, "{}", last_error());
+        assert_eq!(prfit_submit(c, id, xb.as_ptr(), 2, 3, &mut tb), 0, "{}", last_error());
+        assert_ne!(ta, tb);
+        assert_eq!(prfit_submit(c, id, xb.as_ptr(), 2, 3, &mut tc), code(PrfitStatus::InvalidArgument));
+        assert!(last_error().contains("in flight"), "{}", last_error());
+
+        // Too small a buffer leaves the batch in flight; then collect the second batch first.
+        let (mut out_a, mut out_b) = (vec![-7.0; 100 * 9], vec![-7.0; 2 * 9 + 1]);
+        let mut ready = -1;
+        let s = prfit_poll(c, tb, 0.0, out_b.as_mut_ptr(), 17, &mut ready);
+        assert_eq!((s, ready), (code(PrfitStatus::BufferTooSmall), -1));
+        for (ticket, out) in [(tb, &mut out_b), (ta, &mut out_a)] {
+            let mut ready = 0;
+            while ready == 0 {
+                let s = prfit_poll(c, ticket, 5.0, out.as_mut_ptr(), out.len(), &mut ready);
+                assert_eq!(s, 0, "{}", last_error());
+            }
+            assert_eq!(ready, 1);
+        }
+        for (x, out) in [(&xa, &out_a), (&xb, &out_b)] {
+            for (i, row) in x.chunks_exact(3).enumerate() {
+                let want = null_line(i, row);
+                let got = &out[i * 9..(i + 1) * 9];
+                assert_eq!(got[0].to_bits(), want.fval.to_bits(), "particle {i}");
+                assert_eq!(
+                    &got[4..9],
+                    &[want.obj_norm[0], want.obj_norm[1], want.obj_phys[0], want.obj_phys[1], want.g[0]]
+                );
+            }
+        }
+        assert_eq!(out_b[18], -7.0, "nothing written beyond the records");
+        // A collected ticket is gone.
+        let s = prfit_poll(c, ta, 0.0, out_a.as_mut_ptr(), out_a.len(), &mut ready);
+        assert_eq!(s, code(PrfitStatus::InvalidArgument));
+        assert!(last_error().contains("not in flight"), "{}", last_error());
         prfit_client_free(c);
     }
 }
