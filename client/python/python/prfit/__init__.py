@@ -9,7 +9,9 @@ The package is a wheel built from the workspace's Rust client (iceoryx2 shared m
         result = client.evaluate(model, np.random.rand(64, model.dim))
         print(result.fval, result.stage_names[:3])
 
-Optimizer adapters (pymoo, pygmo, Optuna) are in :mod:`prfit.adapters`.
+:class:`prfit.Problem` is the optimization problem of one model (bounds, names, what to minimize,
+which constraints, evaluation counters); the optimizer adapters built on it (pymoo, pygmo, Optuna,
+nevergrad, SciPy, cma, pyswarms) are in :mod:`prfit.adapters`.
 """
 
 from . import _native
@@ -24,6 +26,7 @@ from ._errors import (
     ServerError,
     ServerUnavailable,
 )
+from .problem import Evaluation, Problem
 
 __version__: str = _native.__version__
 #: Wire protocol version of this client (schema/README.md §7).
@@ -38,11 +41,13 @@ __all__ = [
     "BatchInfo",
     "Client",
     "DeadlineExceeded",
+    "Evaluation",
     "InvalidInput",
     "IpcError",
     "Model",
     "ModelError",
     "PrfitError",
+    "Problem",
     "ProtocolError",
     "Result",
     "ServerError",

@@ -1,49 +1,66 @@
-"""Optimizer adapters for prfit models: pymoo, pygmo and Optuna (docs/model.md §9.5).
+"""Optimizer adapters for prfit models (docs/interfaces.md §6, docs/model.md §9.5).
+
+Every adapter is built on a :class:`prfit.Problem` (bounds, names, what to minimize, which
+constraints, evaluation counters): pass one, or an evaluator (e.g. :class:`prfit.Client`) and a
+model plus the problem's keyword arguments (``task``, ``objective``, ``constraints``,
+``unreached``), e.g. ``PymooProblem(client, "6-RUS:G6P4", objective="fval")``. Each adapter hands
+the optimizer whole populations, so that every population is **one batch** of the evaluator.
 
 None of the optimizer libraries is a dependency of :mod:`prfit`; each adapter imports its library
 only when it needs it and raises an :class:`ImportError` naming the package to install.
 
-Every adapter minimizes the **normalized objectives** of the model (``Result.objectives``; invalid
-particles carry the penalty there) or the scalar ``fval``, within the parameter bounds of the
-model layout. Constraint values are the raw ``G`` of docs/model.md §5.4 (``≤ 0`` feasible, the
-convention of pymoo, pygmo and Optuna); ``constraints`` selects them: ``"all"`` (default),
-``"hard"`` (the ones the layout marks hard), ``"none"``, or a list of names. ``G = NaN`` (not
-reached: a higher-priority check failed) is replaced by ``unreached`` (default ``1e6``, violated).
+========== ======================================================== ==============================
+library    adapter                                                  batch
+========== ======================================================== ==============================
+pymoo      :class:`PymooProblem` (``elementwise=False``)            one per population
+pygmo      :class:`PygmoUDP` (``batch_fitness``), :func:`pygmo_bfe` one per population
+Optuna     :func:`optuna_batch` (ask/tell), :func:`optuna_objective` ``n`` trials / one trial
+nevergrad  :func:`nevergrad_optimizer`, :func:`nevergrad_step`      ``num_workers`` candidates
+SciPy      :func:`scipy_objective` (``vectorized=True``)            one per generation
+cma        :func:`cma_strategy`, :func:`cma_step`                   one per ``ask``
+pyswarms   :func:`pyswarms_global_best`                             one per iteration
+========== ======================================================== ==============================
 
-* :class:`PymooProblem` – a vectorized ``pymoo.core.problem.Problem`` (``elementwise=False``):
-  one server batch per population.
-* :class:`PygmoUDP` – a pygmo user-defined problem with ``batch_fitness``;
-  :func:`pygmo_problem` wraps it into ``pygmo.problem``.
-* :func:`optuna_objective` – an Optuna objective (one particle per trial), with
-  :func:`optuna_constraints` for samplers' ``constraints_func`` and :func:`create_optuna_study`.
+The optimizers of one value (SciPy, cma, pyswarms) minimize :meth:`prfit.Problem.loss` and take
+no constraints: build their problem with ``constraints="none"`` (``fval`` already carries the
+penalty of the first violated constraint, docs/model.md §5.2).
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Sequence
-from typing import Any, Callable, Union
+from typing import Any, Callable
 
 import numpy as np
 
-from ._client import Client, Model, Result
+from ._client import Model, Result
+from .problem import UNREACHED, Evaluator, Problem, constraint_indices, constraint_matrix
 
 __all__ = [
+    "UNREACHED",
     "PygmoUDP",
+    "as_problem",
+    "cma_step",
+    "cma_strategy",
     "constraint_indices",
     "constraint_matrix",
     "create_optuna_study",
+    "nevergrad_optimizer",
+    "nevergrad_step",
+    "optuna_batch",
     "optuna_constraints",
     "optuna_directions",
     "optuna_objective",
+    "pygmo_bfe",
     "pygmo_problem",
     "pymoo_problem",
+    "pyswarms_global_best",
+    "scipy_bounds",
+    "scipy_objective",
 ]
 
-ConstraintSpec = Union[str, Sequence[str]]
-
-#: Value substituted for a constraint that was not reached (NaN on the wire).
-UNREACHED = 1e6
+#: Keyword arguments of :class:`prfit.Problem` the adapters accept next to an evaluator and a model.
+_PROBLEM_OPTIONS = ("task", "objective", "constraints", "unreached")
 
 
 def _require(module: str, feature: str) -> Any:
@@ -55,62 +72,39 @@ def _require(module: str, feature: str) -> Any:
         raise ImportError(f"{feature} needs the optional package {package!r}: pip install {package}") from e
 
 
-def constraint_indices(model: Model, constraints: ConstraintSpec = "all") -> np.ndarray:
-    """Column indices into ``Result.constraints`` selected by ``constraints`` (see module docs)."""
-    if isinstance(constraints, str):
-        if constraints == "all":
-            return np.arange(model.n_constraints)
-        if constraints == "none":
-            return np.arange(0)
-        if constraints == "hard":
-            return np.flatnonzero(model.hard_constraints)
-        constraints = [constraints]
-    names = list(model.constraint_names)
-    unknown = [c for c in constraints if c not in names]
+def as_problem(source: Problem | Evaluator, model: str | Model | None = None, **options: Any) -> Problem:
+    """``source`` if it is a :class:`prfit.Problem` (then without ``model`` and options), else
+    ``Problem(source, model, **options)``."""
+    if isinstance(source, Problem):
+        if model is not None or options:
+            raise TypeError("pass either a prfit.Problem or an evaluator and a model with the problem's options")
+        return source
+    if model is None:
+        raise TypeError("an evaluator needs a model (a structure name or a prfit.Model)")
+    unknown = sorted(set(options) - set(_PROBLEM_OPTIONS))
     if unknown:
-        raise ValueError(f"unknown constraints {unknown}; the model has {names}")
-    return np.array([names.index(c) for c in constraints], dtype=np.intp)
+        raise TypeError(f"unknown problem options {unknown}; the options are {list(_PROBLEM_OPTIONS)}")
+    return Problem(source, model, **options)
 
 
-def constraint_matrix(result: Result, indices: np.ndarray, unreached: float = UNREACHED) -> np.ndarray:
-    """Selected constraint columns of ``result`` as a new ``(n, len(indices))`` array, NaN → ``unreached``."""
-    g = result.constraints[:, indices]
-    return np.where(np.isnan(g), unreached, g)
+def _split(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """Removes the problem options from ``kwargs`` and returns them."""
+    return {k: kwargs.pop(k) for k in _PROBLEM_OPTIONS if k in kwargs}
 
 
-#: The keyword arguments every adapter takes (their defaults are those of :class:`_Bound`).
-_OPTIONS = ("task", "constraints", "unreached", "objectives")
-
-
-class _Bound:
-    """Model, selection and evaluation shared by the adapters."""
-
-    def __init__(
-        self,
-        client: Client,
-        model: str | Model,
-        task: str = "hrc",
-        constraints: ConstraintSpec = "all",
-        unreached: float = UNREACHED,
-        objectives: str = "objectives",
-    ):
-        if objectives not in ("objectives", "fval"):
-            raise ValueError(f"objectives must be 'objectives' or 'fval', got {objectives!r}")
-        self.client = client
-        self.model = client.model(model, task)
-        self.constraint_index = constraint_indices(self.model, constraints)
-        self.unreached = float(unreached)
-        self.objectives = objectives
-
-    @property
-    def n_obj(self) -> int:
-        return 1 if self.objectives == "fval" else self.model.n_objectives
-
-    def evaluate(self, X: Any) -> tuple[np.ndarray, np.ndarray, Result]:
-        """``(F (n, n_obj), G (n, n_con), result)`` of the particles ``X``."""
-        r = self.client.evaluate(self.model, X)
-        f = r.fval[:, None].copy() if self.objectives == "fval" else np.ascontiguousarray(r.objectives)
-        return f, constraint_matrix(r, self.constraint_index, self.unreached), r
+def _single_objective(problem: Problem, optimizer: str, constraints: bool = False) -> Problem:
+    """``problem`` if ``optimizer`` can handle it (one objective; constraints only if supported)."""
+    if problem.n_obj != 1:
+        raise ValueError(
+            f"{optimizer} minimizes one value; the problem has objectives {list(problem.objective_names)} "
+            "(build it with objective='fval' or one objective name)"
+        )
+    if problem.n_constr and not constraints:
+        raise ValueError(
+            f"{optimizer} takes no constraints here; the problem has {list(problem.constraint_names)} "
+            "(build it with constraints='none': fval already carries the penalty, docs/model.md §5.2)"
+        )
+    return problem
 
 
 # --------------------------------------------------------------------------------------------
@@ -127,27 +121,28 @@ def _pymoo_class() -> type:
     problem_mod = _require("pymoo.core.problem", "prfit.adapters.PymooProblem")
 
     class PymooProblem(problem_mod.Problem):
-        """Vectorized pymoo problem of a prfit model: one server batch per population.
+        """Vectorized pymoo problem (``elementwise=False``): one batch per population.
 
-        ``PymooProblem(client, model, task="hrc", constraints="all", unreached=1e6,
-        objectives="objectives", **problem_kwargs)``: the other keyword arguments go to pymoo's
-        ``Problem``. ``out["F"]`` are the normalized objectives
-        (or ``fval`` with ``objectives="fval"``), ``out["G"]`` the selected constraint values,
-        ``out["fval"]``/``out["stage"]`` are stored on the population; the last
-        :class:`prfit.Result` is kept in ``last_result``.
+        ``PymooProblem(problem)`` or ``PymooProblem(evaluator, model, **options)`` with the options
+        of :class:`prfit.Problem` (here ``objective="objectives"`` by default); the other keyword
+        arguments go to pymoo's ``Problem``. ``out["F"]`` and ``out["G"]`` are the problem's ``F``
+        and ``G``; ``out["fval"]``/``out["stage"]`` end up on the population
+        (``pop.get("fval")``); the last :class:`prfit.Result` is kept in ``last_result``.
         """
 
-        def __init__(self, client: Client, model: str | Model, **kwargs: Any):
-            options = {k: kwargs.pop(k) for k in _OPTIONS if k in kwargs}
-            self._prfit = _Bound(client, model, **options)
+        def __init__(self, source: Problem | Evaluator, model: str | Model | None = None, **kwargs: Any):
+            options = _split(kwargs)
+            if not isinstance(source, Problem):
+                options.setdefault("objective", "objectives")
+            self.prfit_problem = as_problem(source, model, **options)
             self.last_result: Result | None = None
-            m = self._prfit.model
+            p = self.prfit_problem
             super().__init__(
-                n_var=m.dim,
-                n_obj=self._prfit.n_obj,
-                n_ieq_constr=len(self._prfit.constraint_index),
-                xl=m.lower,
-                xu=m.upper,
+                n_var=p.dim,
+                n_obj=p.n_obj,
+                n_ieq_constr=p.n_constr,
+                xl=p.lower,
+                xu=p.upper,
                 elementwise=False,
                 **kwargs,
             )
@@ -155,15 +150,14 @@ def _pymoo_class() -> type:
         @property
         def prfit_model(self) -> Model:
             """The prfit model."""
-            return self._prfit.model
+            return self.prfit_problem.model
 
         def _evaluate(self, x: np.ndarray, out: dict, *args: Any, **kwargs: Any) -> None:
-            f, g, r = self._prfit.evaluate(x)
+            f, g, r = self.prfit_problem.evaluate(x)
             self.last_result = r
             out["F"] = f
             if g.shape[1]:
                 out["G"] = g
-            # Extra keys end up on pymoo's population (`pop.get("fval")`, `pop.get("stage")`).
             out["fval"] = r.fval.copy()
             out["stage"] = r.stage.astype(np.float64)
 
@@ -171,9 +165,9 @@ def _pymoo_class() -> type:
     return PymooProblem
 
 
-def pymoo_problem(client: Client, model: str | Model, **kwargs: Any) -> Any:
-    """A :class:`PymooProblem` (see there for the keyword arguments)."""
-    return _pymoo_class()(client, model, **kwargs)
+def pymoo_problem(source: Problem | Evaluator, model: str | Model | None = None, **kwargs: Any) -> Any:
+    """A :class:`PymooProblem` (see there for the arguments)."""
+    return _pymoo_class()(source, model, **kwargs)
 
 
 def __getattr__(name: str) -> Any:
@@ -189,34 +183,34 @@ def __getattr__(name: str) -> Any:
 
 
 class PygmoUDP:
-    """pygmo user-defined problem of a prfit model (pygmo itself is needed only by
-    :func:`pygmo_problem`).
+    """pygmo user-defined problem (pygmo itself is needed only by :func:`pygmo_problem`).
 
-    Fitness vector = objectives followed by the selected inequality constraints (``≤ 0``
-    feasible); ``batch_fitness`` evaluates a whole population as one server batch. pygmo's
-    multi-objective algorithms do not handle constraints: use ``constraints="none"`` there.
-    Picklable (the client reconnects by service name), so it works on multiprocessing islands.
-
-    ``PygmoUDP(client, model, task="hrc", constraints="all", unreached=1e6,
-    objectives="objectives")``: the keyword arguments of :class:`PymooProblem`.
+    ``PygmoUDP(problem)`` or ``PygmoUDP(evaluator, model, **options)`` (options of
+    :class:`prfit.Problem`, here ``objective="objectives"`` by default). Fitness vector = ``F``
+    followed by ``G`` (``≤ 0`` feasible). ``batch_fitness`` evaluates the decision vectors pygmo
+    hands over as one batch: algorithms with ``set_bfe`` use it through :func:`pygmo_bfe`.
+    pygmo's multi-objective algorithms take no constraints: use ``constraints="none"`` there.
+    Picklable (a client reconnects by service name), so it works on multiprocessing islands.
     """
 
-    def __init__(self, client: Client, model: str | Model, **options: Any):
-        self._prfit = _Bound(client, model, **options)
+    def __init__(self, source: Problem | Evaluator, model: str | Model | None = None, **options: Any):
+        if not isinstance(source, Problem):
+            options.setdefault("objective", "objectives")
+        self.prfit_problem = as_problem(source, model, **options)
 
     @property
     def prfit_model(self) -> Model:
         """The prfit model."""
-        return self._prfit.model
+        return self.prfit_problem.model
 
     def fitness(self, x: Any) -> np.ndarray:
-        """Objectives and constraints of one decision vector."""
+        """Objectives and constraints of one decision vector (a batch of one)."""
         return self.batch_fitness(x)
 
     def batch_fitness(self, dvs: Any) -> np.ndarray:
-        """Fitness of ``n`` decision vectors given flattened (``n·dim``); returned flattened."""
-        x = np.asarray(dvs, dtype=np.float64).reshape(-1, self._prfit.model.dim)
-        f, g, _ = self._prfit.evaluate(x)
+        """Fitness of ``n`` decision vectors given flattened (``n·dim``), returned flattened."""
+        x = np.asarray(dvs, dtype=np.float64).reshape(-1, self.prfit_problem.dim)
+        f, g, _ = self.prfit_problem.evaluate(x)
         return np.hstack([f, g]).reshape(-1)
 
     def has_batch_fitness(self) -> bool:
@@ -225,15 +219,15 @@ class PygmoUDP:
 
     def get_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Parameter bounds of the layout."""
-        return self._prfit.model.lower.copy(), self._prfit.model.upper.copy()
+        return self.prfit_problem.lower.copy(), self.prfit_problem.upper.copy()
 
     def get_nobj(self) -> int:
         """Number of objectives."""
-        return self._prfit.n_obj
+        return self.prfit_problem.n_obj
 
     def get_nic(self) -> int:
         """Number of inequality constraints."""
-        return len(self._prfit.constraint_index)
+        return self.prfit_problem.n_constr
 
     def get_nec(self) -> int:
         """Number of equality constraints (none)."""
@@ -241,81 +235,203 @@ class PygmoUDP:
 
     def get_name(self) -> str:
         """Problem name."""
-        return f"prfit {self._prfit.model.description}"
+        return f"prfit {self.prfit_problem.model.description}"
 
 
-def pygmo_problem(client: Client, model: str | Model, **kwargs: Any) -> Any:
-    """``pygmo.problem(PygmoUDP(client, model, **kwargs))``."""
+def pygmo_problem(source: Problem | Evaluator, model: str | Model | None = None, **options: Any) -> Any:
+    """``pygmo.problem(PygmoUDP(source, model, **options))``."""
     pg = _require("pygmo", "prfit.adapters.pygmo_problem")
-    return pg.problem(PygmoUDP(client, model, **kwargs))
+    return pg.problem(PygmoUDP(source, model, **options))
+
+
+def pygmo_bfe() -> Any:
+    """A ``pygmo.bfe`` that hands each batch to ``batch_fitness`` (``member_bfe``): one batch of
+    the evaluator per call, e.g. ``algo.set_bfe(pygmo_bfe())`` and
+    ``pygmo.population(prob, size, b=pygmo_bfe())``."""
+    pg = _require("pygmo", "prfit.adapters.pygmo_bfe")
+    return pg.bfe(pg.member_bfe())
 
 
 # --------------------------------------------------------------------------------------------
-# Optuna
+# Optuna (>= 5: constraints are set on the trial with `Trial.set_constraint`)
 # --------------------------------------------------------------------------------------------
+
+
+def _optuna_record(trial: Any, problem: Problem, f: np.ndarray, g: np.ndarray, r: Result, i: int) -> Any:
+    """Stores particle ``i`` of a batch on ``trial``; returns the value(s) to tell Optuna."""
+    values = [float(v) for v in g[i]]
+    trial.set_user_attr("stage", r.stage_names[i])
+    trial.set_user_attr("fval", float(r.fval[i]))
+    trial.set_user_attr("constraints", values)
+    if hasattr(trial, "set_constraint"):
+        for name, v in zip(problem.constraint_names, values):
+            trial.set_constraint(name, v)
+    return float(f[i, 0]) if problem.n_obj == 1 else [float(v) for v in f[i]]
 
 
 def optuna_objective(
-    client: Client,
-    model: str | Model,
-    task: str = "hrc",
-    objectives: str = "fval",
-    constraints: ConstraintSpec = "all",
-    unreached: float = UNREACHED,
+    source: Problem | Evaluator, model: str | Model | None = None, **options: Any
 ) -> Callable[[Any], float | tuple[float, ...]]:
-    """An Optuna objective ``f(trial)`` evaluating one particle per trial.
+    """An Optuna objective ``f(trial)`` evaluating one particle per trial (a batch of one; for
+    batches use :func:`optuna_batch`).
 
     Parameters are suggested with ``trial.suggest_float(name, lower, upper)`` in layout order.
-    Returns ``fval`` (``objectives="fval"``, one direction) or the tuple of normalized objectives
-    (``objectives="objectives"``, see :func:`optuna_directions`). User attributes: ``stage``,
-    ``fval`` and ``constraints`` (for :func:`optuna_constraints`); with Optuna >= 5 the
-    constraints are also set by name with ``trial.set_constraint``. Needs no Optuna import itself.
+    Returns the problem's single value (default ``objective="fval"``) or the tuple of its
+    objectives (see :func:`optuna_directions`). User attributes: ``stage``, ``fval`` and
+    ``constraints``; the constraints are also set by name with ``trial.set_constraint``.
     """
-    bound = _Bound(client, model, task, constraints, unreached, objectives)
-    m = bound.model
-    params = list(zip(m.parameter_names, m.lower.tolist(), m.upper.tolist()))
-    names = [m.constraint_names[i] for i in bound.constraint_index]
+    problem = as_problem(source, model, **options)
+    params = list(zip(problem.names, problem.lower.tolist(), problem.upper.tolist()))
 
     def objective(trial: Any) -> float | tuple[float, ...]:
         x = np.array([[trial.suggest_float(name, lo, hi) for name, lo, hi in params]], dtype=np.float64)
-        f, g, r = bound.evaluate(x)
-        values = [float(v) for v in g[0]]
-        trial.set_user_attr("stage", r.stage_names[0])
-        trial.set_user_attr("fval", float(r.fval[0]))
-        trial.set_user_attr("constraints", values)
-        if hasattr(trial, "set_constraint"):  # Optuna >= 5: constraints live on the trial
-            for name, v in zip(names, values):
-                trial.set_constraint(name, v)
-        return float(f[0, 0]) if objectives == "fval" else tuple(float(v) for v in f[0])
+        f, g, r = problem.evaluate(x)
+        v = _optuna_record(trial, problem, f, g, r, 0)
+        return v if isinstance(v, float) else tuple(v)
 
     return objective
 
 
+def optuna_batch(study: Any, problem: Problem, n: int) -> list[Any]:
+    """Asks ``study`` for ``n`` trials, evaluates them as **one batch** and tells the results
+    (values, user attributes and constraints as :func:`optuna_objective`); returns the frozen
+    trials. The parameters come from ``study.ask`` with fixed float distributions over the layout
+    bounds (``trial.params`` keyed by parameter name)."""
+    optuna = _require("optuna", "prfit.adapters.optuna_batch")
+    distributions = {
+        name: optuna.distributions.FloatDistribution(lo, hi)
+        for name, lo, hi in zip(problem.names, problem.lower.tolist(), problem.upper.tolist())
+    }
+    trials = [study.ask(distributions) for _ in range(n)]
+    x = np.array([[t.params[name] for name in problem.names] for t in trials], dtype=np.float64)
+    f, g, r = problem.evaluate(x)
+    return [study.tell(t, _optuna_record(t, problem, f, g, r, i)) for i, t in enumerate(trials)]
+
+
 def optuna_constraints(trial: Any) -> list[float]:
-    """``constraints_func`` for Optuna < 5 samplers: the constraint values stored by the objective."""
+    """A sampler's ``constraints_func`` (deprecated since Optuna 5, which reads the constraints the
+    adapters set with ``set_constraint``): the constraint values stored on the trial."""
     return list(trial.user_attrs.get("constraints", []))
 
 
-def optuna_directions(model: Model, objectives: str = "fval") -> list[str]:
-    """Study directions matching :func:`optuna_objective` (all ``"minimize"``)."""
-    return ["minimize"] * (1 if objectives == "fval" else model.n_objectives)
+def optuna_directions(problem: Problem) -> list[str]:
+    """Study directions matching the problem's values (all ``"minimize"``)."""
+    return ["minimize"] * problem.n_obj
 
 
-def create_optuna_study(
-    client: Client,
-    model: str | Model,
-    task: str = "hrc",
-    objectives: str = "fval",
-    constrained: bool = True,
-    **study_kwargs: Any,
-) -> Any:
-    """``optuna.create_study`` with matching directions. Before Optuna 5, ``constrained`` selects a
-    sampler using :func:`optuna_constraints` (TPE for one objective, NSGA-II for several); from
-    Optuna 5 on, samplers read the constraints the objective sets on each trial."""
+def create_optuna_study(source: Problem | Evaluator, model: str | Model | None = None, **kwargs: Any) -> Any:
+    """``optuna.create_study`` with the directions of the problem; the problem options
+    (``task``, ``objective``, ``constraints``, ``unreached``) build the problem, the other
+    keyword arguments (``sampler``, ``storage``, …) go to ``create_study``."""
     optuna = _require("optuna", "prfit.adapters.create_optuna_study")
-    m = client.model(model, task)
-    legacy = not hasattr(optuna.trial.Trial, "set_constraint")
-    if constrained and legacy and "sampler" not in study_kwargs:
-        sampler_cls = optuna.samplers.TPESampler if objectives == "fval" else optuna.samplers.NSGAIISampler
-        study_kwargs["sampler"] = sampler_cls(constraints_func=optuna_constraints)
-    return optuna.create_study(directions=optuna_directions(m, objectives), **study_kwargs)
+    problem = as_problem(source, model, **_split(kwargs))
+    return optuna.create_study(directions=optuna_directions(problem), **kwargs)
+
+
+# --------------------------------------------------------------------------------------------
+# nevergrad
+# --------------------------------------------------------------------------------------------
+
+
+def nevergrad_optimizer(
+    problem: Problem, budget: int, num_workers: int, optimizer: str = "NGOpt", seed: int | None = None
+) -> Any:
+    """A nevergrad optimizer (registry name ``optimizer``) over the layout box
+    (``ng.p.Array`` with the bounds, started at the box centre) for ``budget`` evaluations with
+    ``num_workers`` candidates in flight: :func:`nevergrad_step` evaluates them as one batch.
+    ``seed`` seeds the parametrization's random state (the optimizer's only randomness)."""
+    _single_objective(problem, "nevergrad", constraints=True)
+    ng = _require("nevergrad", "prfit.adapters.nevergrad_optimizer")
+    param = ng.p.Array(init=(problem.lower + problem.upper) / 2, lower=problem.lower, upper=problem.upper)
+    if seed is not None:
+        param.random_state = np.random.RandomState(seed)
+    return ng.optimizers.registry[optimizer](parametrization=param, budget=budget, num_workers=num_workers)
+
+
+def nevergrad_step(optimizer: Any, problem: Problem, n: int | None = None) -> int:
+    """Asks ``n`` candidates (default ``num_workers``), evaluates them as one batch and tells the
+    losses (and the constraints as ``constraint_violation``, violated when ``> 0``); returns ``n``."""
+    n = optimizer.num_workers if n is None else n
+    candidates = [optimizer.ask() for _ in range(n)]
+    f, g, _ = problem.evaluate(np.array([c.value for c in candidates], dtype=np.float64))
+    for i, c in enumerate(candidates):
+        if g.shape[1]:
+            optimizer.tell(c, float(f[i, 0]), constraint_violation=g[i].tolist())
+        else:
+            optimizer.tell(c, float(f[i, 0]))
+    return n
+
+
+# --------------------------------------------------------------------------------------------
+# SciPy
+# --------------------------------------------------------------------------------------------
+
+
+def scipy_objective(problem: Problem) -> Callable[[np.ndarray], np.ndarray]:
+    """``func`` for ``scipy.optimize.differential_evolution(func, ..., vectorized=True)``: takes
+    ``x`` of shape ``(dim, S)`` (one solution per column), returns the ``(S,)`` losses of one batch."""
+    _single_objective(problem, "scipy")
+
+    def func(x: np.ndarray) -> np.ndarray:
+        return problem.loss(np.asarray(x).T)
+
+    return func
+
+
+def scipy_bounds(problem: Problem) -> Any:
+    """``scipy.optimize.Bounds`` of the layout."""
+    optimize = _require("scipy.optimize", "prfit.adapters.scipy_bounds")
+    return optimize.Bounds(problem.lower, problem.upper)
+
+
+# --------------------------------------------------------------------------------------------
+# cma
+# --------------------------------------------------------------------------------------------
+
+
+def cma_strategy(
+    problem: Problem, sigma0: float = 0.25, popsize: int | None = None, seed: int = 1, **options: Any
+) -> Any:
+    """A ``cma.CMAEvolutionStrategy`` started at the box centre, bounded by the layout box, with
+    the initial standard deviation ``sigma0·(upper − lower)`` per parameter (``CMA_stds``) and
+    quiet; ``seed`` (≠ 0) seeds it, ``popsize`` is the batch of :func:`cma_step`, further
+    ``options`` are CMA options (e.g. ``maxfevals``)."""
+    _single_objective(problem, "cma")
+    cma = _require("cma", "prfit.adapters.cma_strategy")
+    opts: dict[str, Any] = {
+        "bounds": [problem.lower.tolist(), problem.upper.tolist()],
+        "CMA_stds": (problem.upper - problem.lower).tolist(),
+        "seed": seed,
+        "verbose": -9,
+    }
+    if popsize is not None:
+        opts["popsize"] = popsize
+    opts.update(options)
+    return cma.CMAEvolutionStrategy(((problem.lower + problem.upper) / 2).tolist(), sigma0, opts)
+
+
+def cma_step(es: Any, problem: Problem) -> int:
+    """One ``ask``/``tell`` generation of ``es`` evaluated as one batch; returns the batch size."""
+    solutions = es.ask()
+    es.tell(solutions, problem.loss(np.array(solutions, dtype=np.float64)).tolist())
+    return len(solutions)
+
+
+# --------------------------------------------------------------------------------------------
+# pyswarms
+# --------------------------------------------------------------------------------------------
+
+
+def pyswarms_global_best(problem: Problem, n_particles: int, options: dict[str, float] | None = None) -> Any:
+    """A ``pyswarms.single.GlobalBestPSO`` over the layout box; run it with
+    ``optimizer.optimize(problem.loss, iters)``: one batch of ``n_particles`` per iteration.
+    ``options`` default to ``c1 = c2 = 1.5, w = 0.7``; pyswarms draws from numpy's global random
+    state (seed it with ``numpy.random.seed``)."""
+    _single_objective(problem, "pyswarms")
+    ps = _require("pyswarms", "prfit.adapters.pyswarms_global_best")
+    return ps.single.GlobalBestPSO(
+        n_particles=n_particles,
+        dimensions=problem.dim,
+        options=options or {"c1": 1.5, "c2": 1.5, "w": 0.7},
+        bounds=(problem.lower.copy(), problem.upper.copy()),
+    )
