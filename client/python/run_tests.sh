@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Builds and tests the Python package `prfit` from a clean state (docs/model.md §9.5):
-# fresh venv → pip install maturin numpy pytest and the pinned optimizers (pymoo, pygmo, Optuna)
-# → abi3 wheel (maturin, release) →
+# fresh venv → pip install maturin numpy pytest and the pinned optimizers (pymoo, pygmo, Optuna,
+# nevergrad, cma, pyswarms, SciPy) → abi3 wheel (maturin, release) →
 # install it → release build of prfit-server (and the CLI) → pytest against real servers.
 #
 # Needs only PyPI and crates.io. Environment: CARGO_TARGET_DIR (default <repo>/target),
 # PYTHON (default python3), PRFIT_VENV (default $CARGO_TARGET_DIR/python-venv),
-# PRFIT_SKIP_CLI=1 (the CLI is only needed by the real-model test).
+# PRFIT_SKIP_CLI=1 (the CLI is only needed by the real-model tests, which fail without it).
 # Extra arguments go to pytest.
 set -euo pipefail
 
@@ -26,6 +26,10 @@ rm -rf "$VENV"
 # The optimizers the adapters serve, pinned; a package that does not install fails the run.
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
     pymoo==0.6.2 pygmo==2.20.0 optuna==5.1.0
+# The optimizers of the other examples (examples/, tests/test_optimizers.py), pinned; a package
+# that does not install fails the run.
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+    nevergrad==1.0.12 cma==4.6.0 pyswarms==1.3.0 scipy==1.17.1
 
 step "wheel (maturin build --release, abi3)"
 rm -rf "$WHEELS"
@@ -37,8 +41,7 @@ step "server (cargo build --release -p prfit-server)"
 cargo build --release -p prfit-server
 if [ "${PRFIT_SKIP_CLI:-0}" != 1 ]; then
     step "CLI for the real-model comparison (cargo build --release -p prfit-cli)"
-    cargo build --release -p prfit-cli \
-        || echo "warning: the CLI did not build; the real-model comparison will be skipped"
+    cargo build --release -p prfit-cli
 fi
 
 step "pytest"
