@@ -5,7 +5,8 @@ against raw ``Client.evaluate`` on the same batches (docs/interfaces.md §6).
 Each example's ``optimize`` runs on a :class:`prfit.Problem` whose evaluator passes every batch
 on to the client and keeps a copy of it; the same batches are then evaluated again with
 ``Client.evaluate`` alone. "adapter" is evaluations per second of the whole optimizer run
-(optimizer, adapter and evaluation), "raw" evaluations per second of the replay. Needs the
+(optimizer, adapter and evaluation), "raw" evaluations per second of the replay, "outside" the
+share of the run spent outside ``Client.evaluate`` (the optimizer's own work and the adapter). Needs the
 installed ``prfit`` wheel and the optimizer libraries, and a server: a running one
 (``--service``) or one this script starts (``--spawn PATH/TO/prfit-server``)::
 
@@ -16,6 +17,7 @@ installed ``prfit`` wheel and the optimizer libraries, and a server: a running o
 from __future__ import annotations
 
 import argparse
+import importlib
 import importlib.util
 import json
 import os
@@ -30,7 +32,17 @@ import numpy as np
 import prfit
 
 EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples"
-EXAMPLES = ("pymoo", "pygmo", "optuna", "nevergrad", "scipy_de", "cma", "pyswarms")
+#: Example → the library it optimizes with (imported before the clock starts: the adapters
+#: import their library on first use).
+LIBRARIES = {
+    "pymoo": "pymoo.algorithms.moo.nsga2",
+    "pygmo": "pygmo",
+    "optuna": "optuna",
+    "nevergrad": "nevergrad",
+    "scipy_de": "scipy.optimize",
+    "cma": "cma",
+    "pyswarms": "pyswarms",
+}
 
 
 class Recorder:
@@ -39,13 +51,18 @@ class Recorder:
     def __init__(self, client: prfit.Client):
         self.client = client
         self.batches: list[np.ndarray] = []
+        #: Time spent in ``Client.evaluate``, s.
+        self.seconds = 0.0
 
     def load_model(self, structure: str, task: str = "hrc") -> prfit.Model:
         return self.client.load_model(structure, task)
 
     def evaluate(self, model: prfit.Model, X: Any) -> prfit.Result:
         self.batches.append(np.array(X, dtype=np.float64))
-        return self.client.evaluate(model, X)
+        t = time.perf_counter()
+        r = self.client.evaluate(model, X)
+        self.seconds += time.perf_counter() - t
+        return r
 
 
 def load_example(name: str) -> Any:
@@ -61,6 +78,7 @@ def load_example(name: str) -> Any:
 
 def measure(client: prfit.Client, name: str, structure: str, budget: int, seed: int) -> dict[str, Any]:
     example = load_example(name)
+    importlib.import_module(LIBRARIES[name])
     recorder = Recorder(client)
     problem = prfit.Problem(recorder, structure, **example.PROBLEM)
     t = time.perf_counter()
@@ -79,6 +97,7 @@ def measure(client: prfit.Client, name: str, structure: str, budget: int, seed: 
         "adapter_evals_per_s": n / adapter_s,
         "raw_evals_per_s": n / raw_s,
         "overhead_percent": 100.0 * (adapter_s - raw_s) / raw_s,
+        "outside_evaluate_percent": 100.0 * (adapter_s - recorder.seconds) / adapter_s,
     }
 
 
@@ -92,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--structure", default="6-RUS:G6P4", help="structure (default 6-RUS:G6P4; null:<d> needs --spawn)")
     p.add_argument("--budget", type=int, default=480, help="evaluations per optimizer (default 480)")
     p.add_argument("--seed", type=int, default=1, help="seed (default 1)")
-    p.add_argument("--optimizers", default=",".join(EXAMPLES), help="comma-separated examples (default: all)")
+    p.add_argument("--optimizers", default=",".join(LIBRARIES), help="comma-separated examples (default: all)")
     p.add_argument("--json", action="store_true", help="print one JSON object per optimizer instead of a table")
     a = p.parse_args(argv)
 
@@ -110,7 +129,9 @@ def main(argv: list[str] | None = None) -> int:
         with prfit.Client(service, deadline=900.0, connect_timeout=30.0) as client:
             if not a.json:
                 print(f"{a.structure}, budget {a.budget}, server {client.server_info().get('threads')} threads")
-                print(f"{'optimizer':<10} {'evals':>6} {'batches':>7} {'adapter/s':>10} {'raw/s':>10} {'overhead':>9}")
+                print(
+                    f"{'optimizer':<10} {'evals':>6} {'batches':>7} {'adapter/s':>10} {'raw/s':>10} {'overhead':>9} {'outside':>8}"
+                )
             for name in a.optimizers.split(","):
                 row = measure(client, name, a.structure, a.budget, a.seed)
                 if a.json:
@@ -118,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
                 else:
                     print(
                         f"{name:<10} {row['evaluations']:>6} {row['batches']:>7} {row['adapter_evals_per_s']:>10.1f} "
-                        f"{row['raw_evals_per_s']:>10.1f} {row['overhead_percent']:>8.1f}%"
+                        f"{row['raw_evals_per_s']:>10.1f} {row['overhead_percent']:>8.1f}% "
+                        f"{row['outside_evaluate_percent']:>7.1f}%"
                     )
     finally:
         if server is not None:

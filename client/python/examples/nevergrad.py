@@ -1,4 +1,4 @@
-"""nevergrad (``NGOpt``) on the fval of a prfit model, ask/tell with ``num_workers`` = batch.
+"""nevergrad (``TwoPointsDE``) on the fval of a prfit model, ask/tell with ``num_workers`` = batch.
 
 Each step asks ``num_workers`` candidates and evaluates them as one server batch. Example:
 ``python examples/nevergrad.py --structure 6-RUS:G6P4 --budget 2000``.

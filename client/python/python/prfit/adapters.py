@@ -334,12 +334,15 @@ def create_optuna_study(source: Problem | Evaluator, model: str | Model | None =
 
 
 def nevergrad_optimizer(
-    problem: Problem, budget: int, num_workers: int, optimizer: str = "NGOpt", seed: int | None = None
+    problem: Problem, budget: int, num_workers: int, optimizer: str = "TwoPointsDE", seed: int | None = None
 ) -> Any:
     """A nevergrad optimizer (registry name ``optimizer``) over the layout box
     (``ng.p.Array`` with the bounds, started at the box centre) for ``budget`` evaluations with
     ``num_workers`` candidates in flight: :func:`nevergrad_step` evaluates them as one batch.
-    ``seed`` seeds the parametrization's random state (the optimizer's only randomness)."""
+    ``seed`` seeds the parametrization's random state (the optimizer's only randomness). The
+    default, ``TwoPointsDE``, is nevergrad's differential evolution for many workers; ``NGOpt``
+    picks metamodel-based optimizers at some budgets, which fail with numpy 2.4 in nevergrad
+    1.0.12 (a worker thread raises and the optimizer hangs)."""
     _single_objective(problem, "nevergrad", constraints=True)
     ng = _require("nevergrad", "prfit.adapters.nevergrad_optimizer")
     param = ng.p.Array(init=(problem.lower + problem.upper) / 2, lower=problem.lower, upper=problem.upper)
