@@ -1,7 +1,6 @@
 //! The error every subcommand returns: a one-line message and its exit status.
 
 use std::fmt;
-use std::process::ExitCode;
 
 /// A failed subcommand: what to print (one line) and how to exit.
 #[derive(Debug)]
@@ -20,11 +19,11 @@ pub enum CliError {
 
 impl CliError {
     /// The process exit status of this error (see `--help`).
-    pub fn exit_code(&self) -> ExitCode {
+    pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Input(_) => ExitCode::from(2),
-            CliError::Unreachable(_) | CliError::Output(_) | CliError::System(_) => ExitCode::from(1),
-            CliError::Interrupted(_) => ExitCode::from(130),
+            CliError::Input(_) => 2,
+            CliError::Unreachable(_) | CliError::Output(_) | CliError::System(_) => 1,
+            CliError::Interrupted(_) => 130,
         }
     }
 }

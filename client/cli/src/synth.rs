@@ -335,7 +335,7 @@ fn evaluator(args: &SynthArgs, task_source: &str) -> Result<(Box<dyn BatchEvalua
     }
     let locate_server = || {
         let spawn_error = |path: PathBuf, source: io::Error| EvaluatorError::Spawn { path, source };
-        let exe = std::env::current_exe()
+        let exe = crate::program_path()
             .map_err(|e| {
                 spawn_error(
                     "prfit-server".into(),
@@ -594,4 +594,12 @@ mod tests {
         assert_eq!(clock(185.0), "3 min 05 s");
         assert_eq!(clock(3725.0), "1 h 02 min");
     }
+}
+
+/// The structures `prfit synth` runs with `args`, in list order (the order `--shard K/N` deals
+/// them out), resolved as the run resolves them.
+pub fn structure_list(args: &SynthArgs) -> Result<Vec<String>, CliError> {
+    let (task, source) = load_task(&args.task)?;
+    let task = SynthTask::new(task, source, args.task.clone());
+    run::resolve_structures(args.structures.as_deref(), args.full, &task).map_err(run_error)
 }

@@ -147,6 +147,31 @@ impl CoreFactory {
         let source = if request.task.trim() == BUILTIN_TASK { BUILTIN_TASK } else { request.task.as_str() };
         Ok((task, format!("{}\n{source}", structure.short_name())))
     }
+
+    /// Compiles the fitness model of `request` (not `null:<d>`) for a pool of `ctx.threads`
+    /// workers within the memory budget `ctx.max_model_bytes`: the model `load_model` serves, for
+    /// evaluation in the caller's process (the Python wheel's `prfit.LocalEvaluator`,
+    /// docs/interfaces.md §6). Errors are those of `load_model` (`model_error`).
+    pub fn compile(request: &LoadModel, ctx: &FactoryContext) -> Result<CoreModel, LoadError> {
+        let (_, description) = Self::parse(request)?;
+        Self::compile_described(request, &description, ctx)
+    }
+
+    /// [`CoreFactory::compile`] with the canonical `description` of `request` already known.
+    fn compile_described(
+        request: &LoadModel,
+        description: &str,
+        ctx: &FactoryContext,
+    ) -> Result<CoreModel, LoadError> {
+        let (task, _) = Self::parse(request)?;
+        let source = description.split_once('\n').map_or(BUILTIN_TASK, |(_, s)| s);
+        let model = Model::compile(&request.structure, task, source)
+            .map_err(|e| LoadError::Compile(e.to_string()))?;
+        MemoryBudget::new(ctx.max_model_bytes)
+            .check(Workspace::memory_need(&model, ctx.threads))
+            .map_err(|e| LoadError::Compile(format!("{e} (server setting `max_model_bytes`)")))?;
+        Ok(CoreModel::new(model, description.to_owned(), ctx.threads))
+    }
 }
 
 impl ModelFactory for CoreFactory {
@@ -180,14 +205,7 @@ impl ModelFactory for CoreFactory {
         if request.structure.trim().starts_with("null:") {
             return NullFactory.load(request, description, ctx);
         }
-        let (task, _) = Self::parse(request)?;
-        let source = description.split_once('\n').map_or(BUILTIN_TASK, |(_, s)| s);
-        let model = Model::compile(&request.structure, task, source)
-            .map_err(|e| LoadError::Compile(e.to_string()))?;
-        MemoryBudget::new(ctx.max_model_bytes)
-            .check(Workspace::memory_need(&model, ctx.threads))
-            .map_err(|e| LoadError::Compile(format!("{e} (server setting `max_model_bytes`)")))?;
-        Ok(Arc::new(CoreModel::new(model, description.to_owned(), ctx.threads)))
+        Ok(Arc::new(Self::compile_described(request, description, ctx)?))
     }
 }
 

@@ -7,7 +7,8 @@
 //!   (queue, round robin, per-client limits, chunking, cancellation) are the transport seam: they
 //!   work on plain headers and slices, the iceoryx2 side only moves them between ports;
 //! * [`model`] is the seam for models: the [`model::ServedModel`] trait object per loaded model
-//!   and the [`model::ModelFactory`] hook; `main` passes [`CoreFactory`] (the `prfit-core`
+//!   and the [`model::ModelFactory`] hook; [`cli::run`] (the command line, shared by the binary and
+//!   the Python wheel's `prfit-server` command) passes [`CoreFactory`] (the `prfit-core`
 //!   fitness models, which delegates `null:<d>` to [`model::NullFactory`]); the `null:<d>`
 //!   transport dummy is served only with `null_model` / `--null-model` ([`state::ServerState`]);
 //! * [`batch`], [`registry`], [`state`], [`stats`], [`group_times`] (time per stage group) are
@@ -15,6 +16,7 @@
 //! * the wire format lives in `prfit-schema`.
 
 pub mod batch;
+pub mod cli;
 pub mod config;
 pub mod core_model;
 pub mod group_times;
