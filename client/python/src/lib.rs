@@ -14,6 +14,12 @@
 //!   `NativeClient` may be shared by threads (calls are serialized). For parallel requests use
 //!   one client per thread.
 //! * **Errors** become the exception classes of `prfit._errors` (see [`to_py_err`]).
+//!
+//! Besides the client: [`local::NativeLocal`], in-process evaluation for `prfit.LocalEvaluator`,
+//! and [`entry`], the `prfit` and `prfit-server` commands of the wheel (docs/interfaces.md §6).
+
+mod entry;
+mod local;
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -359,6 +365,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // iceoryx2 logs to stderr; keep the library quiet unless `IOX2_LOG_LEVEL` asks otherwise.
     prfit_client::quiet_ipc_logging();
     m.add_class::<NativeClient>()?;
+    m.add_class::<local::NativeLocal>()?;
+    m.add_function(wrap_pyfunction!(entry::run_cli, m)?)?;
+    m.add_function(wrap_pyfunction!(entry::run_server, m)?)?;
+    m.add_function(wrap_pyfunction!(entry::synth_structures, m)?)?;
     m.add_function(wrap_pyfunction!(records_json, m)?)?;
     m.add("STAGE_NAMES", stage_names(m.py())?)?;
     m.add("PROTOCOL_VERSION", prfit_schema::PROTOCOL_VERSION)?;

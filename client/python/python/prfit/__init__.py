@@ -9,7 +9,9 @@ The package is a wheel built from the workspace's Rust client (iceoryx2 shared m
         result = client.evaluate(model, np.random.rand(64, model.dim))
         print(result.fval, result.stage_names[:3])
 
-Optimizer adapters (pymoo, pygmo, Optuna) are in :mod:`prfit.adapters`.
+Without a server, :class:`prfit.LocalEvaluator` evaluates in this process (same results);
+:mod:`prfit.ray` spreads evaluation and ``prfit synth`` over a Ray cluster. Optimizer adapters
+(pymoo, pygmo, Optuna) are in :mod:`prfit.adapters`; they take a client or an evaluator.
 """
 
 from . import _native
@@ -24,6 +26,7 @@ from ._errors import (
     ServerError,
     ServerUnavailable,
 )
+from ._local import LocalEvaluator
 
 __version__: str = _native.__version__
 #: Wire protocol version of this client (schema/README.md §7).
@@ -40,6 +43,7 @@ __all__ = [
     "DeadlineExceeded",
     "InvalidInput",
     "IpcError",
+    "LocalEvaluator",
     "Model",
     "ModelError",
     "PrfitError",

@@ -129,6 +129,26 @@ class Model:
         )
 
 
+def model_from_reply(
+    structure: str, task: str, options: Mapping[str, Any], reply: tuple[int, str, int, str, str]
+) -> Model:
+    """The :class:`Model` of a ``load_model`` reply ``(model_id, description, dim, record_json,
+    layout_json)`` (as ``NativeClient.load_model`` and ``NativeLocal.info`` return it)."""
+    mid, description, dim, record, layout = reply
+    rec = json.loads(record)
+    return Model(
+        model_id=mid,
+        description=description,
+        structure=structure,
+        task=task,
+        dim=dim,
+        record_width=int(rec["width"]),
+        record_fields=tuple(rec["fields"]),
+        layout=json.loads(layout),
+        options=dict(options),
+    )
+
+
 class BatchInfo(NamedTuple):
     """Summary of one evaluated batch."""
 
@@ -329,21 +349,9 @@ class Client:
         """Loads (or finds in the server cache) the model of ``structure`` on ``task``."""
         opts = dict(options or {})
         key = (structure, task, json.dumps(opts, sort_keys=True))
-        mid, description, dim, record, layout = self._native.load_model(structure, task, key[2])
-        rec = json.loads(record)
-        model = Model(
-            model_id=mid,
-            description=description,
-            structure=structure,
-            task=task,
-            dim=dim,
-            record_width=int(rec["width"]),
-            record_fields=tuple(rec["fields"]),
-            layout=json.loads(layout),
-            options=opts,
-        )
+        model = model_from_reply(structure, task, opts, self._native.load_model(structure, task, key[2]))
         self._models[key] = model
-        self._ids[mid] = model
+        self._ids[model.model_id] = model
         return model
 
     def model(self, structure_or_model: ModelLike, task: str = "hrc") -> Model:

@@ -51,3 +51,24 @@ class NativeClient:
 
 def records_json(record: str, records: npt.NDArray[np.float64]) -> str:
     """Records (n × width) → JSON array of ``prfit eval --json`` objects."""
+
+class NativeLocal:
+    """A model compiled in this process with its rayon pool (``prfit.LocalEvaluator``); calls
+    release the GIL."""
+
+    def __init__(self, structure: str, task: str = "hrc", options: str = "{}", threads: int | None = None) -> None: ...
+    @property
+    def threads(self) -> int: ...
+    def info(self) -> tuple[int, str, int, str, str]:
+        """→ ``(model_id, description, dim, record_json, layout_json)`` as ``load_model``."""
+    def evaluate_into(self, x: npt.NDArray[np.float64], out: npt.NDArray[np.float64]) -> int:
+        """``x`` (n × d) and ``out`` (n × record_width): C-contiguous float64; → wall time, ns."""
+
+def run_cli(program: str, args: list[str]) -> int:
+    """Runs the ``prfit`` command line ``args`` (``program``: the command's path); → exit status."""
+
+def run_server(args: list[str]) -> int:
+    """Runs the ``prfit-server`` command line ``args`` until SIGINT/SIGTERM; → exit status."""
+
+def synth_structures(flags: list[str]) -> list[str]:
+    """The structures ``prfit synth FLAGS`` runs, in list order; bad flags raise ``InvalidInput``."""
