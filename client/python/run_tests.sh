@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Builds and tests the Python package `prfit` from a clean state (docs/model.md §9.5):
-# fresh venv → pip install maturin numpy pytest and the pinned optimizers (pymoo, pygmo, Optuna)
-# → abi3 wheel (maturin, release) →
+# fresh venv → pip install maturin numpy pytest, the pinned optimizers (pymoo, pygmo, Optuna) and
+# Ray → abi3 wheel (maturin, release) →
 # install it → release build of prfit-server (and the CLI) → pytest against real servers.
 #
 # Needs only PyPI and crates.io. Environment: CARGO_TARGET_DIR (default <repo>/target),
 # PYTHON (default python3), PRFIT_VENV (default $CARGO_TARGET_DIR/python-venv),
-# PRFIT_SKIP_CLI=1 (the CLI is only needed by the real-model test).
+# PRFIT_SKIP_CLI=1 (the CLI is needed by the real-model test and the comparison of the wheel's `prfit`
+# command with it).
 # Extra arguments go to pytest.
 set -euo pipefail
 
@@ -26,6 +27,9 @@ rm -rf "$VENV"
 # The optimizers the adapters serve, pinned; a package that does not install fails the run.
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
     pymoo==0.6.2 pygmo==2.20.0 optuna==5.1.0
+# Ray for prfit.ray (tests/test_ray.py: a two-node ray.cluster_utils.Cluster), pinned; a failed
+# install fails the run.
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check ray==2.60.1
 
 step "wheel (maturin build --release, abi3)"
 rm -rf "$WHEELS"

@@ -27,8 +27,8 @@ STORE = 80 * 1024 * 1024
 #: The distributed run: 3 structures at a small budget, in-process evaluation.
 SYNTH_FLAGS = [
     "--structures", "6-RUS:G6P4,6-RUS:G8P4,6-RRRS:G6P4",
-    "--particles", "12",
-    "--iterations", "3",
+    "--particles", "24",
+    "--iterations", "6",
     "--seed", "5",
     "--in-process",
 ]
@@ -96,13 +96,13 @@ def test_a_dead_actors_chunk_is_evaluated_again(cluster):
 # python -m prfit.ray synth
 # ------------------------------------------------------------------------------------------------
 
-#: summary.json entries that are wall times (they differ between any two runs).
-WALL_TIMES = {"wall_s", "wall_time_s", "elapsed_s", "started", "finished", "seconds", "time_s"}
+#: summary.json entries that are times (they differ between any two runs).
+TIMES = {"wall_s", "eval_cpu_time_s"}
 
 
 def without_wall_times(v):
     if isinstance(v, dict):
-        return {k: without_wall_times(x) for k, x in v.items() if k not in WALL_TIMES and not k.endswith("_wall_s")}
+        return {k: without_wall_times(x) for k, x in v.items() if k not in TIMES}
     if isinstance(v, list):
         return [without_wall_times(x) for x in v]
     return v
@@ -162,11 +162,12 @@ def test_distributed_synth_survives_a_lost_node(cluster, local_run, tmp_path):
             line = proc.stderr.readline()
             assert line, "".join(lines)
             lines.append(line)
-        time.sleep(2.0)
+        time.sleep(1.0)
         lost = cluster.workers[1]
         cluster.remove_node(lost)
         _, err = proc.communicate(timeout=300)
         err = "".join(lines) + err
+        print(err)  # the driver's progress lines (shown with pytest -rP)
         assert proc.returncode == 0, err
         assert err.count(" done on node ") == 3, err
         assert_same_results(out, local_run)
