@@ -401,6 +401,14 @@ fn interrupt_flag(out: &Path, server_pid: Arc<AtomicU32>) -> Result<Arc<AtomicBo
     Ok(stop)
 }
 
+/// The structures `prfit synth` runs with `args`, in list order (the order `--shard K/N` deals
+/// them out), resolved as the run resolves them.
+pub fn structure_list(args: &SynthArgs) -> Result<Vec<String>, CliError> {
+    let (task, source) = load_task(&args.task)?;
+    let task = SynthTask::new(task, source, args.task.clone());
+    run::resolve_structures(args.structures.as_deref(), args.full, &task).map_err(run_error)
+}
+
 /// The run settings from the flags, for `task`.
 fn settings(args: &SynthArgs, task: &SynthTask) -> Result<SynthSettings, CliError> {
     let whole = run::resolve_structures(args.structures.as_deref(), args.full, task).map_err(run_error)?;
@@ -698,12 +706,4 @@ mod tests {
         assert_eq!(clock(185.0), "3 min 05 s");
         assert_eq!(clock(3725.0), "1 h 02 min");
     }
-}
-
-/// The structures `prfit synth` runs with `args`, in list order (the order `--shard K/N` deals
-/// them out), resolved as the run resolves them.
-pub fn structure_list(args: &SynthArgs) -> Result<Vec<String>, CliError> {
-    let (task, source) = load_task(&args.task)?;
-    let task = SynthTask::new(task, source, args.task.clone());
-    run::resolve_structures(args.structures.as_deref(), args.full, &task).map_err(run_error)
 }
