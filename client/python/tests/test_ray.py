@@ -177,3 +177,13 @@ def test_distributed_synth_survives_a_lost_node(cluster, local_run, tmp_path):
             proc.wait()
     # The remaining worker serves on.
     assert wait_for(lambda: sum(1 for n in ray.nodes() if n["Alive"]) == 2, 30, 0.2)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["bogus"], ["synth", "--shard", "1/2"], ["synth", "--structures", "6-XYZ:G1P1"], ["synth", "--particles", "x"]],
+)
+def test_distributed_synth_usage_errors_exit_2(args):
+    run = subprocess.run([sys.executable, "-m", "prfit.ray", *args], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.strip(), "a message on stderr"

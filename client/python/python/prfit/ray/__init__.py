@@ -199,6 +199,9 @@ class RayEvaluator:
         start = time.perf_counter_ns()
         slots = list(self._slots)
         chunks = [(a, b) for a, b in chunk_bounds(x.shape[0], [s.threads for s in slots]) if b > a]
+        # Every actor may fail once per batch and be replaced once; beyond that the cluster is
+        # failing faster than it recovers.
+        failures_left = 2 * len(slots)
         pending = {}
         for (a, b), slot in zip(chunks, slots):
             pending[slot.handle.records.remote(x[a:b])] = (a, b, slot)
@@ -213,11 +216,14 @@ class RayEvaluator:
                 for r in pending:
                     ray.cancel(r)
                 raise e.cause from None
-            except RayActorError:
+            except RayActorError as e:
                 if slot in self._slots:
                     self._replace(slot)
-                if not self._slots:
-                    raise ServerUnavailable("every Ray actor of the evaluator died") from None
+                failures_left -= 1
+                if not self._slots or failures_left < 0:
+                    for r in pending:
+                        ray.cancel(r)
+                    raise ServerUnavailable(f"the Ray actors of the evaluator keep failing: {e}") from None
                 # The least loaded actor takes the chunk again.
                 load = {id(s): 0 for s in self._slots}
                 for _, _, s in pending.values():

@@ -17,7 +17,8 @@ Own flags: ``--address ADDR`` (``ray.init`` address; default: the running cluste
 one), ``--cpus N`` (CPUs a task reserves; default: the smallest node's, so a node runs one
 structure at a time), ``--retries N`` (runs of a task after a lost node; default 3).
 ``--out DIR`` and ``--force`` go to the merge; every other flag goes to each task's
-``prfit synth``.
+``prfit synth`` (run in a temporary folder of its node; a ``--task`` file given by a relative path
+is read on the driver and written at that path there, an absolute one must exist on every node).
 """
 
 from __future__ import annotations
@@ -31,8 +32,6 @@ import tarfile
 import tempfile
 import time
 from pathlib import Path
-from typing import Optional
-
 import numpy as np
 import ray
 
@@ -80,14 +79,18 @@ def measured_costs(structures: list[str], task: str) -> list[float]:
 
 
 @ray.remote
-def _synth_shard(prfit: Optional[str], flags: list[str], k: int, n: int) -> tuple[bytes, str]:
-    """Runs shard ``k``/``n`` of ``prfit synth FLAGS`` on this node; returns the results folder
-    as a tar archive and the node's id. A failed run raises with its stderr."""
-    command = prfit or prfit_command()
+def _synth_shard(flags: list[str], files: dict[str, str], k: int, n: int) -> tuple[bytes, str]:
+    """Runs shard ``k``/``n`` of ``prfit synth FLAGS`` on this node in a temporary folder that
+    holds ``files`` (relative path → text: the task file, as the driver read it); returns the
+    results folder as a tar archive and the node's id. A failed run raises with its stderr."""
     with tempfile.TemporaryDirectory(prefix="prfit-shard-") as tmp:
+        for rel, text in files.items():
+            path = Path(tmp, rel)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
         out = os.path.join(tmp, "out")
-        argv = [command, "synth", *flags, "--shard", f"{k}/{n}", "--out", out, "--quiet"]
-        run = subprocess.run(argv, stdin=subprocess.DEVNULL, capture_output=True, text=True)
+        argv = [prfit_command(), "synth", *flags, "--shard", f"{k}/{n}", "--out", out, "--quiet"]
+        run = subprocess.run(argv, cwd=tmp, stdin=subprocess.DEVNULL, capture_output=True, text=True)
         if run.returncode != 0:
             raise RuntimeError(f"prfit synth --shard {k}/{n} exited with {run.returncode}: {run.stderr.strip()}")
         buf = io.BytesIO()
@@ -147,7 +150,15 @@ def synth(argv: list[str]) -> int:
     failed task)."""
     own, merge_flags, flags = _split_flags(argv)
     structures = _native.synth_structures(flags)
-    costs = measured_costs(structures, _flag_value(flags, "--task", "hrc"))
+    task = _flag_value(flags, "--task", "hrc")
+    costs = measured_costs(structures, task)
+    # A task file given by a relative path travels with the tasks (no shared file system) and is
+    # written at that path in each task's folder, so the runs record the same task label.
+    files: dict[str, str] = {}
+    if task != "hrc" and not os.path.isabs(task):
+        if ".." in Path(task).parts:
+            raise PrfitError(f"--task {task}: give the task file by a path without `..` (or an absolute one on every node)")
+        files[task] = _task_source(task)
     if not ray.is_initialized():
         ray.init(address=own.get("--address"), log_to_driver=False)
     nodes = cpu_nodes()
@@ -158,8 +169,8 @@ def synth(argv: list[str]) -> int:
     n = len(structures)
     order = sorted(range(n), key=lambda i: (-costs[i], i))
     started = time.perf_counter()
-    task = _synth_shard.options(num_cpus=cpus, max_retries=retries)
-    pending = {task.remote(None, flags, i + 1, n): i for i in order}
+    shard_task = _synth_shard.options(num_cpus=cpus, max_retries=retries)
+    pending = {shard_task.remote(flags, files, i + 1, n): i for i in order}
     print(
         f"prfit.ray synth: {n} structures as {n} tasks on {len(nodes)} nodes ({cpus} CPUs each task)",
         file=sys.stderr,
