@@ -327,11 +327,11 @@ fn synth_files_match_the_golden_digests() {
     let mut summary: Value =
         serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary.json"))
             .expect("summary JSON");
-    strip_wall_times(&mut summary);
+    strip_times(&mut summary);
     let summary = serde_json::to_string(&summary).expect("serialize summary");
     writeln!(
         text,
-        "summary.json without wall_s\t{}\t{:016x}",
+        "summary.json without times\t{}\t{:016x}",
         summary.len(),
         Fnv1a64::hash(summary.as_bytes())
     )
@@ -340,14 +340,16 @@ fn synth_files_match_the_golden_digests() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Removes every `wall_s` entry (the only run-dependent values of `summary.json`).
-fn strip_wall_times(value: &mut Value) {
+/// Removes every `wall_s` and `eval_cpu_time_s` entry (the only run-dependent values of
+/// `summary.json`, docs/interfaces.md §5).
+fn strip_times(value: &mut Value) {
     match value {
         Value::Object(map) => {
             map.remove("wall_s");
-            map.values_mut().for_each(strip_wall_times);
+            map.remove("eval_cpu_time_s");
+            map.values_mut().for_each(strip_times);
         }
-        Value::Array(items) => items.iter_mut().for_each(strip_wall_times),
+        Value::Array(items) => items.iter_mut().for_each(strip_times),
         _ => {}
     }
 }
