@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Builds and tests the Python package `prfit` from a clean state (docs/model.md §9.5):
-# fresh venv → pip install maturin numpy pytest and the pinned optimizers (pymoo, pygmo, Optuna,
-# nevergrad, cma, pyswarms, SciPy) → abi3 wheel (maturin, release) →
+# fresh venv → pip install maturin numpy pytest, the pinned optimizers (pymoo, pygmo, Optuna,
+# nevergrad, cma, pyswarms, SciPy) and Ray → abi3 wheel (maturin, release) →
 # install it → release build of prfit-server (and the CLI) → pytest against real servers.
 #
 # Needs only PyPI and crates.io. Environment: CARGO_TARGET_DIR (default <repo>/target),
 # PYTHON (default python3), PRFIT_VENV (default $CARGO_TARGET_DIR/python-venv),
-# PRFIT_SKIP_CLI=1 (the CLI is only needed by the real-model tests, which fail without it).
+# PRFIT_SKIP_CLI=1 (the CLI is needed by the real-model tests, which fail without it, and the
+# comparison of the wheel's `prfit` command with it).
 # Extra arguments go to pytest.
 set -euo pipefail
 
@@ -30,6 +31,9 @@ rm -rf "$VENV"
 # that does not install fails the run.
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
     nevergrad==1.0.12 cma==4.6.0 pyswarms==1.3.0 scipy==1.17.1
+# Ray for prfit.ray (tests/test_ray.py: a two-node ray.cluster_utils.Cluster), pinned; a failed
+# install fails the run.
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check ray==2.60.1
 
 step "wheel (maturin build --release, abi3)"
 rm -rf "$WHEELS"

@@ -405,6 +405,14 @@ fn interrupt_flag(out: &Path, server_pid: Arc<AtomicU32>) -> Result<Arc<AtomicBo
     Ok(stop)
 }
 
+/// The structures `prfit synth` runs with `args`, in list order (the order `--shard K/N` deals
+/// them out), resolved as the run resolves them.
+pub fn structure_list(args: &SynthArgs) -> Result<Vec<String>, CliError> {
+    let (task, source) = load_task(&args.task)?;
+    let task = SynthTask::new(task, source, args.task.clone());
+    run::resolve_structures(args.structures.as_deref(), args.full, &task).map_err(run_error)
+}
+
 /// The run settings from the flags, for `task`.
 fn settings(args: &SynthArgs, task: &SynthTask) -> Result<SynthSettings, CliError> {
     let whole = run::resolve_structures(args.structures.as_deref(), args.full, task).map_err(run_error)?;
@@ -457,7 +465,7 @@ fn evaluator(args: &SynthArgs, task_source: &str) -> Result<(Box<dyn BatchEvalua
     }
     let locate_server = || {
         let spawn_error = |path: PathBuf, source: io::Error| EvaluatorError::Spawn { path, source };
-        let exe = std::env::current_exe()
+        let exe = crate::program_path()
             .map_err(|e| {
                 spawn_error(
                     "prfit-server".into(),

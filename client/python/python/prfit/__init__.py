@@ -11,7 +11,9 @@ The package is a wheel built from the workspace's Rust client (iceoryx2 shared m
 
 :class:`prfit.Problem` is the optimization problem of one model (bounds, names, what to minimize,
 which constraints, evaluation counters); the optimizer adapters built on it (pymoo, pygmo, Optuna,
-nevergrad, SciPy, cma, pyswarms) are in :mod:`prfit.adapters`.
+nevergrad, SciPy, cma, pyswarms) are in :mod:`prfit.adapters`; they evaluate through a client or an
+evaluator. Without a server, :class:`prfit.LocalEvaluator` evaluates in this process (same
+results); :mod:`prfit.ray` spreads evaluation and ``prfit synth`` over a Ray cluster.
 """
 
 from . import _native
@@ -26,6 +28,7 @@ from ._errors import (
     ServerError,
     ServerUnavailable,
 )
+from ._local import LocalEvaluator
 from .problem import Evaluation, Problem
 
 __version__: str = _native.__version__
@@ -44,6 +47,7 @@ __all__ = [
     "Evaluation",
     "InvalidInput",
     "IpcError",
+    "LocalEvaluator",
     "Model",
     "ModelError",
     "PendingResult",
