@@ -17,7 +17,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use prfit_client::{BatchEvaluator, EvaluatorError, InProcess, ServerEvaluator};
 use prfit_synth::checkpoint::{Checkpoint, CheckpointError};
 use prfit_synth::data::{StructureRun, SynthResult, SynthSettings, select_designs};
-use prfit_synth::mopso::{Dominance, Init};
+use prfit_synth::mopso::{Dominance, Guidance, Init};
 use prfit_synth::run::{self, Observer, Outcome, SynthTask};
 use prfit_synth::{artifacts, figures};
 
@@ -82,6 +82,12 @@ pub struct SynthArgs {
     /// then the penalty) (docs/model.md §5.8).
     #[arg(long, value_name = "penalty|constrained", default_value_t = Dominance::Penalty, value_parser = str::parse::<Dominance>)]
     dominance: Dominance,
+    /// How valid designs steer a swarm once it has found some: `feasible` (a particle whose
+    /// personal best is invalid takes its valid leader as personal best; particles with a valid
+    /// personal best move at most 1 % of each range per iteration) or `reference` (the paper's
+    /// MOPSO) (docs/model.md §5.8).
+    #[arg(long, value_name = "feasible|reference", default_value_t = Guidance::Feasible, value_parser = str::parse::<Guidance>)]
+    guidance: Guidance,
     /// Use a running prfit-server only (fail if there is none) [default: attach to a running
     /// server, else start one].
     #[arg(long, conflicts_with = "in_process")]
@@ -317,6 +323,7 @@ fn settings(args: &SynthArgs, task: &SynthTask) -> Result<SynthSettings, CliErro
         evaluator: if args.in_process { "in-process" } else { "server" }.to_owned(),
         init: args.init,
         dominance: args.dominance,
+        guidance: args.guidance,
     })
 }
 

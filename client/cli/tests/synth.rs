@@ -258,6 +258,7 @@ fn bad_arguments_are_usage_errors() {
         (vec!["--task", bad_task], bad_task),
         (vec!["--init", "halton"], "uniform, feasible"),
         (vec!["--dominance", "pareto"], "penalty, constrained"),
+        (vec!["--guidance", "leader"], "reference, feasible"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_prfit"))
             .args(["synth", "--in-process", "--out"])

@@ -6,7 +6,7 @@ use prfit_core::pareto;
 use prfit_core::task::{Constraint, Objective};
 use serde::{Deserialize, Serialize};
 
-use crate::mopso::{Dominance, Init};
+use crate::mopso::{Dominance, Guidance, Init};
 
 /// One entry of the normalized parameter vector (docs/model.md §1.7), as `prfit layout` names it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -233,6 +233,10 @@ pub struct SynthSettings {
     /// How the swarms compare particles (`--dominance`; absent in older files: `penalty`).
     #[serde(default)]
     pub dominance: Dominance,
+    /// How feasible positions steer the swarms (`--guidance`; absent in older files: the
+    /// reference's `reference`).
+    #[serde(default)]
+    pub guidance: Guidance,
 }
 
 /// A whole run.
@@ -575,6 +579,7 @@ pub(crate) mod tests {
                 evaluator: "in-process".into(),
                 init: Init::Uniform,
                 dominance: Dominance::Penalty,
+                guidance: Guidance::Reference,
             },
             structures: vec![
                 run(

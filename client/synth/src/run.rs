@@ -457,6 +457,7 @@ fn member(settings: &SynthSettings, task: &SynthTask, name: &str) -> Result<Memb
         init: settings.init,
         oversample: oversample(settings),
         dominance: settings.dominance,
+        guidance: settings.guidance,
         ..MopsoSettings::default()
     };
     let swarm = Mopso::new(mopso, &lower, &upper, run.selected.len(), seed)?;
@@ -615,12 +616,13 @@ fn settings_difference(saved: &SynthSettings, now: &SynthSettings) -> Option<Str
         })
         .or_else(|| differs("init", saved.init.to_string(), now.init.to_string()))
         .or_else(|| differs("dominance", saved.dominance.to_string(), now.dominance.to_string()))
+        .or_else(|| differs("guidance", saved.guidance.to_string(), now.guidance.to_string()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mopso::Dominance;
+    use crate::mopso::{Dominance, Guidance};
     use prfit_client::{Evaluated, InProcess};
     use prfit_core::evaluation::Stage;
 
@@ -660,6 +662,7 @@ mod tests {
             evaluator: "in-process".to_owned(),
             init: Init::Uniform,
             dominance: Dominance::Penalty,
+            guidance: Guidance::Reference,
         }
     }
 

@@ -9,7 +9,9 @@
 //! Beyond the reference, each switchable (docs/model.md §5.8): [`Init::Feasible`] starts from the
 //! least-penalty part of an oversampled scrambled Halton sample, and [`Dominance::Constrained`]
 //! compares candidates by constrained domination on their [`Violation`] instead of the penalty
-//! carried in their objectives.
+//! carried in their objectives. [`Guidance::Feasible`] keeps a swarm that has found valid
+//! designs near them: an infeasible personal best is replaced by the particle's feasible leader,
+//! and particles with a feasible personal best move in finer steps.
 
 mod grid;
 mod halton;
@@ -51,6 +53,11 @@ pub struct MopsoSettings {
     pub oversample: usize,
     /// How personal bests and the repository compare candidates (`--dominance`).
     pub dominance: Dominance,
+    /// How feasible repository members steer the swarm (`--guidance`).
+    pub guidance: Guidance,
+    /// Velocity limit per coordinate, as a fraction of its range, of a particle whose personal
+    /// best is feasible under [`Guidance::Feasible`] (the others keep `max_velocity_fraction`).
+    pub feasible_velocity_fraction: f64,
 }
 
 /// The initial swarm (`--init`, docs/model.md §5.8).
@@ -122,7 +129,24 @@ macro_rules! flag_values {
     };
 }
 
+/// How feasible positions steer the swarm (`--guidance`, docs/model.md §5.8).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Guidance {
+    /// The reference: personal bests change only by the [`Dominance`] rule, every particle moves
+    /// with the same velocity limit.
+    #[default]
+    Reference,
+    /// Once the repository holds feasible members: a particle whose personal best is infeasible
+    /// takes its leader as personal best when the leader is feasible, and a particle whose
+    /// personal best is feasible moves with the velocity limit
+    /// [`MopsoSettings::feasible_velocity_fraction`] (a valid region is thin: the reference's
+    /// 5 % of every range per step leaves it again most of the time).
+    Feasible,
+}
+
 flag_values!(Init { Uniform => "uniform", Feasible => "feasible" });
+flag_values!(Guidance { Reference => "reference", Feasible => "feasible" });
 flag_values!(Dominance { Penalty => "penalty", Constrained => "constrained" });
 
 impl Dominance {
@@ -151,7 +175,8 @@ impl Dominance {
 
 impl Default for MopsoSettings {
     /// 50 particles, `w = 0.4`, `c1 = c2 = 2`, 20 grid divisions, velocity ≤ 5 % of the range,
-    /// mutation rate `1/d`, uniform initial swarm, penalty dominance (docs/model.md §5.8).
+    /// mutation rate `1/d`, uniform initial swarm, penalty dominance, the reference's guidance
+    /// (1 % velocity limit for [`Guidance::Feasible`]) (docs/model.md §5.8).
     fn default() -> Self {
         Self {
             particles: 50,
@@ -165,6 +190,8 @@ impl Default for MopsoSettings {
             init: Init::Uniform,
             oversample: 4,
             dominance: Dominance::Penalty,
+            guidance: Guidance::Reference,
+            feasible_velocity_fraction: 0.01,
         }
     }
 }
@@ -468,8 +495,8 @@ impl Mopso {
         }
     }
 
-    /// One move of every particle: leader from the grid, velocity update limited to the
-    /// velocity bound, step, mutation, clamping to the box with the velocity reversed on a
+    /// One move of every particle: leader from the grid, [`Guidance`], velocity update limited to
+    /// the velocity bound, step, mutation, clamping to the box with the velocity reversed on a
     /// clamped coordinate (docs/model.md §5.8).
     ///
     /// Mutation as the reference MOPSO: the swarm is split into thirds; the first is never
@@ -480,14 +507,30 @@ impl Mopso {
         let s = &self.settings;
         let grid = Grid::build(&self.repository.fitness, m, s.grid_divisions);
         let rows = self.positions.chunks_exact_mut(d).zip(self.velocities.chunks_exact_mut(d));
+        let guided = s.guidance == Guidance::Feasible;
         for (i, (x, v)) in rows.enumerate() {
+            let pick = grid.select_leader(rng);
+            if let Some(h) = pick
+                && guided
+                && !self.pbest_violation[i].is_feasible()
+                && self.repository.violation[h].is_feasible()
+            {
+                let r = &self.repository;
+                self.pbest_positions[i * d..(i + 1) * d].copy_from_slice(&r.positions[h * d..(h + 1) * d]);
+                self.pbest_fitness[i * m..(i + 1) * m].copy_from_slice(&r.fitness[h * m..(h + 1) * m]);
+                self.pbest_violation[i] = r.violation[h];
+            }
             let pbest = &self.pbest_positions[i * d..(i + 1) * d];
             // The repository is never empty after an update; the personal best stands in.
-            let leader =
-                grid.select_leader(rng).map_or(pbest, |h| &self.repository.positions[h * d..(h + 1) * d]);
+            let leader = pick.map_or(pbest, |h| &self.repository.positions[h * d..(h + 1) * d]);
+            let fraction = if guided && self.pbest_violation[i].is_feasible() {
+                s.feasible_velocity_fraction
+            } else {
+                s.max_velocity_fraction
+            };
             for j in 0..d {
                 let (lo, hi) = (self.lower[j], self.upper[j]);
-                let v_max = s.max_velocity_fraction * (hi - lo);
+                let v_max = fraction * (hi - lo);
                 let (r1, r2) = (rng.next_f64(), rng.next_f64());
                 let vj = s.inertia * v[j] + s.c1 * r1 * (pbest[j] - x[j]) + s.c2 * r2 * (leader[j] - x[j]);
                 v[j] = if vj.is_nan() { 0.0 } else { vj.clamp(-v_max, v_max) };
@@ -623,6 +666,7 @@ fn check_problem(
         ("c1", s.c1),
         ("c2", s.c2),
         ("max_velocity_fraction", s.max_velocity_fraction),
+        ("feasible_velocity_fraction", s.feasible_velocity_fraction),
     ];
     for (name, value) in coefficients {
         if !(value >= 0.0 && value.is_finite()) {

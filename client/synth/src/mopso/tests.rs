@@ -433,3 +433,30 @@ fn violations_are_checked() {
         Err(MopsoError::InvalidSetting { name: "oversample", .. })
     ));
 }
+
+#[test]
+fn feasible_guidance_adopts_a_valid_leader_and_moves_in_finer_steps() {
+    // One valid position (particle 0) among invalid ones: after the first move the repository
+    // holds only it, so with feasible guidance every personal best becomes valid and every step
+    // stays within 1 % of the range; the reference keeps its 5 % steps.
+    let d = 3;
+    let violations: Vec<Violation> = (0..12)
+        .map(|i| if i == 0 { Violation::FEASIBLE } else { Violation { total: 1.0, penalty: 1e4 + i as f64 } })
+        .collect();
+    let steps = |guidance| {
+        let s = MopsoSettings { particles: 12, guidance, ..MopsoSettings::default() };
+        let mut mopso = Mopso::new(s, &vec![0.0; d], &vec![1.0; d], 2, 4).unwrap();
+        let f: Vec<f64> = violations
+            .iter()
+            .zip(mopso.positions().chunks_exact(d))
+            .flat_map(|(v, x)| if v.is_feasible() { [x[0], 1.0 - x[0]] } else { [v.penalty; 2] })
+            .collect();
+        mopso.tell_constrained(&f, &violations).unwrap();
+        assert_eq!(mopso.repository_len(), 1);
+        mopso.velocities().iter().fold(0.0_f64, |a, v| a.max(v.abs()))
+    };
+    let guided = steps(Guidance::Feasible);
+    assert!(guided > 0.0 && guided <= 0.01 + 1e-15, "largest guided step {guided}");
+    let reference = steps(Guidance::Reference);
+    assert!(reference > 0.01, "largest reference step {reference}");
+}
