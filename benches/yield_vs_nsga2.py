@@ -4,12 +4,12 @@
 
 usage: benches/yield_vs_nsga2.py [--bin-dir target/release] [--structures LIST]
                                  [--particles 80] [--iterations 80] [--seeds 1,2,3]
-                                 [--settings uniform/penalty,feasible/constrained]
+                                 [--settings uniform/penalty/reference,uniform/penalty/feasible]
                                  [--no-nsga2] [--nsga2-constraints all|hard] [--out DIR]
                                  [--json FILE]
 
-Settings of the built-in synthesis are `INIT/DOMINANCE` pairs (`--init`, `--dominance` of
-`prfit synth`); each runs `prfit synth --in-process --quiet` once per seed and reads its
+Settings of the built-in synthesis are `INIT/DOMINANCE[/GUIDANCE]` (`--init`, `--dominance`,
+`--guidance` of `prfit synth`; without GUIDANCE `prfit synth`'s default); each runs `prfit synth --in-process --quiet` once per seed and reads its
 `summary.json` and `structures/<NAME>/pareto.csv`. NSGA-II runs through the project's Python
 client and adapter (`prfit.adapters.PymooProblem`, normalized objectives f1..f6 with the penalty
 for invalid particles, raw constraints G with `unreached = 1e6`) against a `prfit-server` that the
@@ -67,12 +67,13 @@ def hypervolume_2d(points: list[tuple[float, float]], reference=HV_REFERENCE) ->
 
 def synth_run(bin_dir: Path, args, setting: str, seed: int, out: Path) -> dict:
     """One `prfit synth` run; per structure the valid count and the f3–f4 points of its Pareto set."""
-    init, dominance = setting.split("/")
+    init, dominance, *guidance = setting.split("/")
     cmd = [
         str(bin_dir / "prfit"), "synth", "--in-process", "--quiet", "--out", str(out),
         "--structures", args.structures, "--particles", str(args.particles),
         "--iterations", str(args.iterations), "--seed", str(seed),
         "--init", init, "--dominance", dominance,
+        *(["--guidance", guidance[0]] if guidance else []),
     ]
     t0 = time.monotonic()
     subprocess.run(cmd, check=True, stdin=subprocess.DEVNULL)
@@ -185,7 +186,7 @@ def main() -> int:
     p.add_argument("--particles", type=int, default=80)
     p.add_argument("--iterations", type=int, default=80)
     p.add_argument("--seeds", default="1,2,3")
-    p.add_argument("--settings", default="uniform/penalty,feasible/constrained")
+    p.add_argument("--settings", default="uniform/penalty/reference,uniform/penalty/feasible")
     p.add_argument("--no-nsga2", action="store_true", help="only the built-in synthesis")
     p.add_argument("--nsga2-constraints", default="all", help="constraints of the adapter: all or hard")
     p.add_argument("--out", type=Path, help="keep the synth results here (default: a temporary folder)")
@@ -195,8 +196,8 @@ def main() -> int:
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     settings = [s.strip() for s in args.settings.split(",") if s.strip()]
     for s in settings:
-        if len(s.split("/")) != 2:
-            p.error(f"setting {s!r} is not INIT/DOMINANCE")
+        if len(s.split("/")) not in (2, 3):
+            p.error(f"setting {s!r} is not INIT/DOMINANCE[/GUIDANCE]")
     if not (args.bin_dir / "prfit").is_file():
         p.error(f"{args.bin_dir / 'prfit'} not found: cargo build --release -p prfit-cli -p prfit-server")
 
