@@ -471,6 +471,7 @@ fn member(settings: &SynthSettings, task: &SynthTask, name: &str) -> Result<Memb
         init: settings.init,
         oversample: oversample(settings),
         dominance: settings.dominance,
+        guidance: settings.guidance,
         ..MopsoSettings::default()
     };
     let swarm = Mopso::new(mopso, &lower, &upper, run.selected.len(), seed)?;
@@ -641,6 +642,7 @@ pub(crate) fn settings_difference(saved: &SynthSettings, now: &SynthSettings) ->
         })
         .or_else(|| differs("init", saved.init.to_string(), now.init.to_string()))
         .or_else(|| differs("dominance", saved.dominance.to_string(), now.dominance.to_string()))
+        .or_else(|| differs("guidance", saved.guidance.to_string(), now.guidance.to_string()))
         .or_else(|| differs("shard", shard_label(saved), shard_label(now)))
 }
 
@@ -652,7 +654,7 @@ fn shard_label(settings: &SynthSettings) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mopso::Dominance;
+    use crate::mopso::{Dominance, Guidance};
     use prfit_client::{Evaluated, InProcess};
     use prfit_core::evaluation::Stage;
 
@@ -692,6 +694,7 @@ mod tests {
             evaluator: "in-process".to_owned(),
             init: Init::Uniform,
             dominance: Dominance::Penalty,
+            guidance: Guidance::Reference,
             shard: None,
         }
     }
