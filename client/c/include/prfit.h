@@ -48,7 +48,8 @@
  *   - NULL and misaligned pointers, zero sizes and overlapping buffers are reported as
  *     PRFIT_STATUS_INVALID_ARGUMENT; internal errors never unwind into C (PRFIT_STATUS_PANIC).
  *   - A handle is used by one thread at a time (it may move between threads); use one handle per
- *     thread for concurrency. Every call blocks until done or until the handle's deadline.
+ *     thread for concurrency. Every call blocks until done or until the handle's deadline, but
+ *     prfit_submit (returns at once) and prfit_poll (waits at most its timeout).
  *   - Server and clients run as the same user (shared memory is mode 0600). The transport's own
  *     diagnostics on stderr are limited to errors unless IOX2_LOG_LEVEL is set.
  *
