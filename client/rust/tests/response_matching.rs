@@ -202,15 +202,19 @@ fn parse_output(out: &Output) -> (Vec<Vec<f64>>, u64) {
 }
 
 /// The next client after an abandoned batch: a new process on the same server evaluating
-/// [`own_rows`]; it must get exactly its records and must have discarded the orphan.
-fn next_client_gets_its_own_records(server: &Server, dir: &Path) {
+/// [`own_rows`]; it must get exactly its records and, if `orphan_expected`, must have discarded
+/// the orphan.
+fn next_client_gets_its_own_records(server: &Server, dir: &Path, orphan_expected: bool) {
     let csv = dir.join("own.csv");
     write_csv(&csv, &own_rows(0, OWN_PARTICLES));
     let out =
         eval_loop(server.service(), &csv, OWN_PARTICLES, &["--discarded"]).output().expect("run eval_loop");
     let (records, discarded) = parse_output(&out);
     assert_same_records(&records, own_reference(), "next client");
-    assert!(discarded >= 1, "the orphaned response must have reached the next client and been discarded");
+    assert!(
+        !orphan_expected || discarded >= 1,
+        "the orphaned response must have reached the next client and been discarded"
+    );
 }
 
 /// Starts a client process sending [`ORPHAN_PARTICLES`] valid particles in one batch; returns
@@ -246,7 +250,7 @@ fn killed_client_leaves_no_records_behind(signal: &str) {
     assert!(status.success(), "kill {signal}");
     let exit = first.wait().expect("reap the first client");
     assert!(!exit.success(), "the first client was killed ({exit:?})");
-    next_client_gets_its_own_records(&server, &dir);
+    next_client_gets_its_own_records(&server, &dir, true);
 }
 
 #[test]
@@ -268,7 +272,10 @@ fn orphan_of_a_timed_out_client_is_discarded() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "the first client must fail: {stderr}");
     assert!(stderr.contains("deadline") || stderr.contains("cancelled"), "time-out expected: {stderr}");
-    next_client_gets_its_own_records(&server, &dir);
+    // The server checks the deadline before every particle: it answers the batch `cancelled` at
+    // its deadline, about when the client gives up, so the answer is dropped or (if it comes
+    // late) discarded by the next client; either way that client gets exactly its own records.
+    next_client_gets_its_own_records(&server, &dir, false);
 }
 
 /// Clients connect and disconnect in sequence on one server with its automatic chunking, each
