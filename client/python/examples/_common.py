@@ -34,7 +34,7 @@ def parse_args(description: str | None, argv: list[str] | None = None) -> argpar
     parser = argparse.ArgumentParser(description=(description or "").strip().splitlines()[0])
     parser.add_argument("--service", default=None, help="server service prefix (default: $PRFIT_SERVICE or prfit)")
     parser.add_argument("--structure", default="6-RUS:G6P4", help="structure to optimize (default: 6-RUS:G6P4)")
-    parser.add_argument("--task", default="hrc", help="task: hrc or the text of a task file (default: hrc)")
+    parser.add_argument("--task", default="hrc", help="task: hrc or a task file (TOML; default: hrc)")
     parser.add_argument(
         "--budget", type=int, default=1000, help=f"evaluations at most, >= {MIN_BUDGET} (default: 1000)"
     )
@@ -44,6 +44,12 @@ def parse_args(description: str | None, argv: list[str] | None = None) -> argpar
         parser.error(f"--budget must be at least {MIN_BUDGET}")
     if args.seed < 1:
         parser.error("--seed must be at least 1")
+    if args.task != "hrc":
+        try:
+            with open(args.task, encoding="utf-8") as f:
+                args.task = f.read()
+        except OSError as e:
+            parser.error(f"--task: {e}")
     return args
 
 
