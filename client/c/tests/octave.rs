@@ -55,6 +55,9 @@ fn octave(code: &str) -> Output {
         matlab_dir().join("examples").display()
     );
     Command::new("octave-cli")
+        // The library of this build, not a stale copy elsewhere on the loader's path (cargo
+        // puts target/<profile> there, and LD_LIBRARY_PATH outranks the MEX file's runpath).
+        .env("LD_LIBRARY_PATH", deps_dir())
         .args(["--no-init-file", "--no-site-file", "--norc", "--quiet", "--no-history", "--eval"])
         .arg(format!("{path} {code}"))
         .env_remove("PRFIT_SERVICE")
