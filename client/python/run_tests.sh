@@ -2,12 +2,11 @@
 # Builds and tests the Python package `prfit` from a clean state (docs/model.md §9.5):
 # fresh venv → pip install maturin numpy pytest, the pinned optimizers (pymoo, pygmo, Optuna,
 # nevergrad, cma, pyswarms, SciPy) and Ray → abi3 wheel (maturin, release) →
-# install it → release build of prfit-server (and the CLI) → pytest against real servers.
+# install it → release build of prfit-server and the CLI (the real-model tests and the comparison
+# of the wheel's `prfit` command need both) → pytest against real servers.
 #
 # Needs only PyPI and crates.io. Environment: CARGO_TARGET_DIR (default <repo>/target),
-# PYTHON (default python3), PRFIT_VENV (default $CARGO_TARGET_DIR/python-venv),
-# PRFIT_SKIP_CLI=1 (the CLI is needed by the real-model tests, which fail without it, and the
-# comparison of the wheel's `prfit` command with it).
+# PYTHON (default python3), PRFIT_VENV (default $CARGO_TARGET_DIR/python-venv).
 # Extra arguments go to pytest.
 set -euo pipefail
 
@@ -41,12 +40,10 @@ rm -rf "$WHEELS"
     --interpreter "$VENV/bin/python" --out "$WHEELS"
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall "$WHEELS"/prfit-*.whl
 
-step "server (cargo build --release -p prfit-server)"
-cargo build --release -p prfit-server
-if [ "${PRFIT_SKIP_CLI:-0}" != 1 ]; then
-    step "CLI for the real-model comparison (cargo build --release -p prfit-cli)"
-    cargo build --release -p prfit-cli
-fi
+# Server and CLI in one build, the command of tests/run: one feature set, so a suite run after it
+# reuses its artifacts instead of building the crates again.
+step "server and CLI (cargo build --release -p prfit-cli -p prfit-server)"
+cargo build --release -p prfit-cli -p prfit-server
 
 step "pytest"
 export PRFIT_SERVER_BIN="${PRFIT_SERVER_BIN:-$CARGO_TARGET_DIR/release/prfit-server}"
