@@ -29,14 +29,28 @@ impl LegFrames {
     }
 }
 
+/// `(sin α_j, cos α_j)` of the six joint twists of `dh`: the part of [`leg_fk`] that does not
+/// depend on `q`, computed once per IK solve by [`leg_fk_with`]'s callers.
+#[inline]
+pub fn twist_sin_cos(dh: &LegDh) -> [(f64, f64); 6] {
+    dh.alpha.map(f64::sin_cos)
+}
+
 /// Computes all frames for joint angles `q` (rad):
 /// `T_{j−1,j} = Rx(α_j)·Tx(a_j)·Rz(q_j)·Tz(d_j)`, so `O_j = O_{j−1} + a_j x_{j−1} + d_j z_j`.
 #[inline]
 pub fn leg_fk(dh: &LegDh, q: &[f64; 6], out: &mut LegFrames) {
+    leg_fk_with(dh, &twist_sin_cos(dh), q, out);
+}
+
+/// [`leg_fk`] with the twists' `(sin α_j, cos α_j)` given ([`twist_sin_cos`] of `dh`): the same
+/// operations, bit for bit, without the six twist sines and cosines per call.
+#[inline]
+pub fn leg_fk_with(dh: &LegDh, twist: &[(f64, f64); 6], q: &[f64; 6], out: &mut LegFrames) {
     out.rot[0] = Matrix3::identity();
     out.pos[0] = Vector3::zeros();
     for j in 0..6 {
-        let (sa, ca) = dh.alpha[j].sin_cos();
+        let (sa, ca) = twist[j];
         let (sq, cq) = q[j].sin_cos();
         // Rx(α)·Rz(q)
         let local = Matrix3::new(cq, -sq, 0.0, ca * sq, ca * cq, -sa, sa * sq, sa * cq, ca);

@@ -8,7 +8,7 @@ use std::f64::consts::{PI, TAU};
 
 use nalgebra::{Matrix6, Vector6};
 
-use super::leg_fk::{LegFrames, leg_fk, leg_jacobian};
+use super::leg_fk::{LegFrames, leg_fk_with, leg_jacobian, twist_sin_cos};
 use crate::math::linalg::cond6;
 use crate::math::{Fnv1a64, Pose, SplitMix64, rotation_vector};
 use crate::robot::{JointLimits, LegDh};
@@ -223,28 +223,58 @@ fn limit_step(mut dq: Vector6<f64>) -> Vector6<f64> {
     dq
 }
 
-/// Backtracking line search along `dq` from `q` (error norm `norm`). On acceptance `q`,
-/// `frames`, `e` are updated and `true` is returned; otherwise they are unchanged.
-fn line_search(
-    dh: &LegDh,
-    target: &Pose,
-    dq: &Vector6<f64>,
-    q: &mut [f64; 6],
-    frames: &mut LegFrames,
-    e: &mut Vector6<f64>,
-    norm: f64,
-) -> bool {
-    let mut trial = LegFrames::default();
+/// The target and the `q`-independent part of the forward kinematics of one leg IK solve.
+struct Problem<'a> {
+    dh: &'a LegDh,
+    /// [`twist_sin_cos`] of `dh`.
+    twist: [(f64, f64); 6],
+    target: &'a Pose,
+}
+
+impl Problem<'_> {
+    /// Forward kinematics of `q` into `out` and the IK error there.
+    #[inline]
+    fn eval(&self, q: &[f64; 6], out: &mut LegFrames) -> Vector6<f64> {
+        leg_fk_with(self.dh, &self.twist, q, out);
+        leg_ik_error(out, self.target)
+    }
+}
+
+/// The iterate of a leg IK: joint angles, their forward kinematics and error, and a second
+/// frame buffer for trial points; an accepted trial swaps the buffers instead of copying frames.
+struct Iterate<'f> {
+    q: [f64; 6],
+    e: Vector6<f64>,
+    frames: &'f mut LegFrames,
+    trial: &'f mut LegFrames,
+    /// Whether the buffers are swapped an odd number of times (`frames` is the second buffer).
+    swapped: bool,
+}
+
+impl Iterate<'_> {
+    /// Evaluates `qt` into the trial buffer and accepts it if `accept(‖e(qt)‖)`.
+    #[inline]
+    fn try_step(&mut self, problem: &Problem<'_>, qt: [f64; 6], accept: impl FnOnce(f64) -> bool) -> bool {
+        let et = problem.eval(&qt, self.trial);
+        if accept(et.norm()) {
+            self.q = qt;
+            self.e = et;
+            std::mem::swap(&mut self.frames, &mut self.trial);
+            self.swapped = !self.swapped;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// Backtracking line search along `dq` from the iterate (error norm `norm`). On acceptance the
+/// iterate moves and `true` is returned; otherwise it is unchanged.
+fn line_search(problem: &Problem<'_>, dq: &Vector6<f64>, it: &mut Iterate<'_>, norm: f64) -> bool {
     let mut t = 1.0;
     for _ in 0..LINE_SEARCH_STEPS {
-        let qt: [f64; 6] = std::array::from_fn(|j| q[j] + t * dq[j]);
-        leg_fk(dh, &qt, &mut trial);
-        let et = leg_ik_error(&trial, target);
-        let nt = et.norm();
-        if nt <= (1.0 - SUFFICIENT_DECREASE * t) * norm {
-            *q = qt;
-            *frames = trial;
-            *e = et;
+        let qt: [f64; 6] = std::array::from_fn(|j| it.q[j] + t * dq[j]);
+        if it.try_step(problem, qt, |nt| nt <= (1.0 - SUFFICIENT_DECREASE * t) * norm) {
             return true;
         }
         t *= 0.5;
@@ -259,21 +289,15 @@ const POLISHED: f64 = 1e-11;
 /// it lowers `‖e‖`: the quadratic convergence takes the closure error from the `1e-9` acceptance
 /// level to rounding level, so reported residuals stay below `1e-10` wherever the iteration
 /// happened to stop.
-fn polish(dh: &LegDh, target: &Pose, q: &mut [f64; 6], frames: &mut LegFrames, e: &mut Vector6<f64>) {
-    let (err_pos, err_rot) = inf_norms(e);
+fn polish(problem: &Problem<'_>, it: &mut Iterate<'_>) {
+    let (err_pos, err_rot) = inf_norms(&it.e);
     if err_pos <= POLISHED && err_rot <= POLISHED {
         return;
     }
-    let Some(dq) = newton_step(&leg_jacobian(frames), e) else { return };
-    let qt: [f64; 6] = std::array::from_fn(|j| q[j] + dq[j]);
-    let mut trial = LegFrames::default();
-    leg_fk(dh, &qt, &mut trial);
-    let et = leg_ik_error(&trial, target);
-    if et.norm() < e.norm() {
-        *q = qt;
-        *frames = trial;
-        *e = et;
-    }
+    let Some(dq) = newton_step(&leg_jacobian(it.frames), &it.e) else { return };
+    let qt: [f64; 6] = std::array::from_fn(|j| it.q[j] + dq[j]);
+    let norm = it.e.norm();
+    it.try_step(problem, qt, |nt| nt < norm);
 }
 
 /// Leg-wise IK (docs/model.md §2.2): frame 6 of the leg with MDH table `dh` onto `target` (given in the
@@ -294,44 +318,58 @@ pub fn leg_ik(
     max_iter: usize,
     frames: &mut LegFrames,
 ) -> Result<LegIkSolution, LegIkFailure> {
-    let mut q = *q0;
-    leg_fk(dh, &q, frames);
-    let mut e = leg_ik_error(frames, target);
+    let problem = Problem { dh, twist: twist_sin_cos(dh), target };
+    let mut spare = LegFrames::default();
+    let e = problem.eval(q0, frames);
+    let mut it = Iterate { q: *q0, e, frames, trial: &mut spare, swapped: false };
+    let result = iterate(&problem, max_iter, &mut it);
+    if it.swapped {
+        // The last iterate lives in the spare buffer.
+        *frames = spare;
+    }
+    result
+}
+
+/// The iterations of [`leg_ik`] from the evaluated start `it`.
+fn iterate(
+    problem: &Problem<'_>,
+    max_iter: usize,
+    it: &mut Iterate<'_>,
+) -> Result<LegIkSolution, LegIkFailure> {
     // Error norms of the last STALL_WINDOW + 1 iterates (ring buffer).
     let mut history = [f64::INFINITY; STALL_WINDOW + 1];
-    let fail = |kind, q: [f64; 6], it, e: &Vector6<f64>, frames: &LegFrames| {
-        let (err_pos, err_rot) = inf_norms(e);
-        let cond = cond6(&leg_jacobian(frames));
-        Err(LegIkFailure { kind, q, iterations: it, err_pos, err_rot, cond })
+    let fail = |kind, it: &Iterate<'_>, n| {
+        let (err_pos, err_rot) = inf_norms(&it.e);
+        let cond = cond6(&leg_jacobian(it.frames));
+        Err(LegIkFailure { kind, q: it.q, iterations: n, err_pos, err_rot, cond })
     };
-    for it in 0..=max_iter {
-        let norm = e.norm();
-        if !norm.is_finite() || !q.iter().all(|v| v.is_finite()) {
-            return fail(LegIkFailureKind::NonFinite, q, it, &e, frames);
+    for n in 0..=max_iter {
+        let norm = it.e.norm();
+        if !norm.is_finite() || !it.q.iter().all(|v| v.is_finite()) {
+            return fail(LegIkFailureKind::NonFinite, it, n);
         }
-        let (err_pos, err_rot) = inf_norms(&e);
+        let (err_pos, err_rot) = inf_norms(&it.e);
         if err_pos <= IK_TOL_POS && err_rot <= IK_TOL_ROT {
-            polish(dh, target, &mut q, frames, &mut e);
-            let (err_pos, err_rot) = inf_norms(&e);
-            return Ok(LegIkSolution { q, iterations: it, err_pos, err_rot });
+            polish(problem, it);
+            let (err_pos, err_rot) = inf_norms(&it.e);
+            return Ok(LegIkSolution { q: it.q, iterations: n, err_pos, err_rot });
         }
-        if it == max_iter {
-            return fail(LegIkFailureKind::MaxIterations, q, it, &e, frames);
+        if n == max_iter {
+            return fail(LegIkFailureKind::MaxIterations, it, n);
         }
-        history[it % (STALL_WINDOW + 1)] = norm;
-        if it >= STALL_WINDOW && norm > STALL_RATIO * history[(it - STALL_WINDOW) % (STALL_WINDOW + 1)] {
-            return fail(LegIkFailureKind::Stalled, q, it, &e, frames);
+        history[n % (STALL_WINDOW + 1)] = norm;
+        if n >= STALL_WINDOW && norm > STALL_RATIO * history[(n - STALL_WINDOW) % (STALL_WINDOW + 1)] {
+            return fail(LegIkFailureKind::Stalled, it, n);
         }
-        let jac = leg_jacobian(frames);
-        let accepted = match newton_step(&jac, &e) {
-            Some(dq) => line_search(dh, target, &limit_step(dq), &mut q, frames, &mut e, norm),
+        let jac = leg_jacobian(it.frames);
+        let accepted = match newton_step(&jac, &it.e) {
+            Some(dq) => line_search(problem, &limit_step(dq), it, norm),
             None => {
                 let mut lambda = LM_LAMBDA * jac.norm_squared();
                 let mut ok = false;
                 for _ in 0..=LM_MAX_DOUBLINGS {
-                    ok = lm_step(&jac, &e, lambda).is_some_and(|dq| {
-                        line_search(dh, target, &limit_step(dq), &mut q, frames, &mut e, norm)
-                    });
+                    ok = lm_step(&jac, &it.e, lambda)
+                        .is_some_and(|dq| line_search(problem, &limit_step(dq), it, norm));
                     if ok {
                         break;
                     }
@@ -341,11 +379,11 @@ pub fn leg_ik(
             }
         };
         if !accepted {
-            return fail(LegIkFailureKind::NoStepAccepted, q, it, &e, frames);
+            return fail(LegIkFailureKind::NoStepAccepted, it, n);
         }
     }
-    // The loop always returns at `it == max_iter`.
-    fail(LegIkFailureKind::MaxIterations, q, max_iter, &e, frames)
+    // The loop always returns at `n == max_iter`.
+    fail(LegIkFailureKind::MaxIterations, it, max_iter)
 }
 
 /// FNV-1a-64 of the canonical structure name bytes, then the little-endian bytes of all `p_k`:
@@ -530,6 +568,7 @@ pub fn leg_ik_restarts_until(
 mod tests {
     use super::*;
     use crate::fixtures::robots::{CHAIN_STRUCTURES, chain_robot};
+    use crate::kinematics::leg_fk::leg_fk;
     use crate::math::rot_xyz;
     use nalgebra::{Matrix3, Vector3};
 
@@ -578,8 +617,13 @@ mod tests {
         let robot = chain_robot("6-RUS:G1P1");
         let dh = &robot.legs[0];
         let far = Pose::new(rot_xyz(&Vector3::new(0.2, 0.1, 0.0)), Vector3::new(2.0 * dh.reach(), 0.0, 0.0));
-        let err = leg_ik(dh, &far, &[0.1; 6], LEG_IK_MAX_ITER, &mut LegFrames::default()).unwrap_err();
+        let mut f = LegFrames::default();
+        let err = leg_ik(dh, &far, &[0.1; 6], LEG_IK_MAX_ITER, &mut f).unwrap_err();
         assert!(matches!(err.kind, LegIkFailureKind::Stalled | LegIkFailureKind::NoStepAccepted), "{err:?}");
+        // The frames describe the last iterate, whichever buffer it was evaluated in.
+        let mut g = LegFrames::default();
+        leg_fk(dh, &err.q, &mut g);
+        assert_eq!(f, g);
         assert!(err.err_pos > 0.1 && err.iterations < LEG_IK_MAX_ITER);
         assert!(err.cond >= 1.0);
         // Too few iterations.
