@@ -11,6 +11,7 @@
 use nalgebra::Vector3;
 
 use super::leg_fk::LegFrames;
+pub use super::leg_ik::IK_ALL_SINGULAR_COND;
 use super::leg_ik::{
     IkRestarts, LEG_IK_MAX_ITER, LegIkFailureKind, PURPOSE_DISCOVERY_START, PURPOSE_LEG_IK_RESTART,
     PURPOSE_TRACK_RESTART, RestartSeed, leg_ik_restarts_until, random_start,
@@ -48,9 +49,6 @@ pub const BRANCH_DISTANCE_RATIO: f64 = 0.05;
 pub const DUPLICATE_MODE_TOL: f64 = 1e-5;
 /// Elbow offsets `|(Q − F)·u_r|` up to this fraction of `L_leg` give the elbow sign 0 (docs/model.md §2.3).
 pub const ELBOW_SIGN_RATIO: f64 = 0.01;
-/// A failed IK is "all singular" when every failed attempt ended with `cond(Φ_q,i)` above this
-/// (`ref_ik_all_singular`, docs/model.md §5.2).
-pub const IK_ALL_SINGULAR_COND: f64 = 1e10;
 /// Branches kept per leg.
 pub const MAX_BRANCHES: usize = 2;
 /// Tracks of one robot: [`MAX_BRANCHES`] per leg.

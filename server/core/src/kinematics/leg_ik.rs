@@ -39,6 +39,10 @@ const STALL_WINDOW: usize = 5;
 /// Stall test ratio.
 const STALL_RATIO: f64 = 0.99;
 
+/// A failed attempt is "singular" when `cond(Φ_q,i)` exceeds this; a leg IK failure all of whose
+/// attempts are singular is `ref_ik_all_singular` (docs/model.md §5.2).
+pub const IK_ALL_SINGULAR_COND: f64 = 1e10;
+
 /// Purpose code of the random restarts of [`leg_ik_restarts`] in the seed path (docs/model.md §2.2).
 pub const PURPOSE_LEG_IK_RESTART: u64 = 1;
 /// Purpose code of the random leg-1 starts of assembly-mode discovery (docs/model.md §2.3).
@@ -89,7 +93,9 @@ pub struct LegIkFailure {
     /// `‖e_r‖_∞` of the last iterate (rad).
     pub err_rot: f64,
     /// `cond(Φ_q,i)` (2-norm; = cond of the leg's geometric Jacobian) at the last iterate, as needed
-    /// by `ref_ik_all_singular` (docs/model.md §5.2); ∞ if singular or non-finite.
+    /// by `ref_ik_all_singular` (docs/model.md §5.2): exact whenever it exceeds
+    /// [`IK_ALL_SINGULAR_COND`], otherwise possibly an upper bound of it that is at most half that
+    /// limit ([`failure_cond`]); ∞ if singular or non-finite.
     pub cond: f64,
 }
 
@@ -190,6 +196,23 @@ impl Lu6 {
         }
         Some(x)
     }
+}
+
+/// [`LegIkFailure::cond`] of a failed attempt with Jacobian `jac`: the Frobenius bound
+/// `κ_F = ‖J‖_F‖J⁻¹‖_F ≥ cond₂(J)` from the stack LU when it is at most half of
+/// [`IK_ALL_SINGULAR_COND`] (the factor 2 dwarfs the rounding of `κ_F`), else `cond₂(J)` by the SVD.
+/// Only the comparison with [`IK_ALL_SINGULAR_COND`] uses the value, and it is the same either way.
+fn failure_cond(jac: &Matrix6<f64>) -> f64 {
+    let lu = Lu6::new(jac);
+    let mut inv_norm2 = 0.0;
+    for c in 0..6 {
+        match lu.solve(&Vector6::ith(c, 1.0)) {
+            Some(x) => inv_norm2 += x.norm_squared(),
+            None => return cond6(jac),
+        }
+    }
+    let bound = jac.norm() * inv_norm2.sqrt();
+    if bound <= 0.5 * IK_ALL_SINGULAR_COND { bound } else { cond6(jac) }
 }
 
 /// Newton step `J Δq = −e` by partial-pivot LU; `None` if the pivots indicate `cond > 1e8`.
@@ -340,7 +363,7 @@ fn iterate(
     let mut history = [f64::INFINITY; STALL_WINDOW + 1];
     let fail = |kind, it: &Iterate<'_>, n| {
         let (err_pos, err_rot) = inf_norms(&it.e);
-        let cond = cond6(&leg_jacobian(it.frames));
+        let cond = failure_cond(&leg_jacobian(it.frames));
         Err(LegIkFailure { kind, q: it.q, iterations: n, err_pos, err_rot, cond })
     };
     for n in 0..=max_iter {
@@ -442,8 +465,8 @@ pub struct LegIkRestartFailure {
     pub last: LegIkFailure,
     /// Attempts made (1 + restarts, fewer after an early stop of [`leg_ik_restarts_until`]).
     pub attempts: usize,
-    /// Smallest `cond(Φ_q,i)` over all failed attempts: `> 1e10` means every attempt failed near a
-    /// singularity (`ref_ik_all_singular`, docs/model.md §5.2).
+    /// Smallest [`LegIkFailure::cond`] over all failed attempts: `> 1e10` means every attempt failed
+    /// near a singularity (`ref_ik_all_singular`, docs/model.md §5.2), and then it is exact.
     pub min_cond: f64,
 }
 
@@ -538,7 +561,7 @@ pub fn leg_ik_restarts_until(
                         iterations: sol.iterations,
                         err_pos: sol.err_pos,
                         err_rot: sol.err_rot,
-                        cond: cond6(&leg_jacobian(frames)),
+                        cond: failure_cond(&leg_jacobian(frames)),
                     },
                 },
             },
@@ -700,6 +723,31 @@ mod tests {
                 (x, y) => panic!("{x:?} vs {y:?} for {a}"),
             }
         }
+    }
+
+    #[test]
+    fn failure_cond_is_exact_above_the_singular_limit_and_a_bound_below() {
+        // Well-conditioned to numerically singular: the same side of 1e10 as the SVD, the SVD's
+        // value above half the limit, an upper bound below.
+        let mut rng = SplitMix64::new(7);
+        let (mut bounded, mut exact) = (0, 0);
+        for n in 0..2000 {
+            let mut a = Matrix6::from_fn(|_, _| rng.uniform(-1.0, 1.0));
+            let eps = 10f64.powf(-rng.uniform(0.0, 16.0));
+            a.set_column(n % 6, &(a.column((n + 1) % 6) * rng.uniform(-2.0, 2.0) + a.column(n % 6) * eps));
+            let (c, svd) = (failure_cond(&a), cond6(&a));
+            assert_eq!(c > IK_ALL_SINGULAR_COND, svd > IK_ALL_SINGULAR_COND, "{c:e} vs {svd:e}");
+            if c <= 0.5 * IK_ALL_SINGULAR_COND {
+                assert!(c >= svd * (1.0 - 1e-6), "{c:e} vs {svd:e}");
+                bounded += 1;
+            } else {
+                assert_eq!(c, svd);
+                exact += 1;
+            }
+        }
+        assert!(bounded > 100 && exact > 100, "{bounded} {exact}");
+        assert_eq!(failure_cond(&Matrix6::zeros()), f64::INFINITY);
+        assert_eq!(failure_cond(&Matrix6::repeat(f64::NAN)), f64::INFINITY);
     }
 
     #[test]
