@@ -91,9 +91,10 @@ pub struct SynthArgs {
     dominance: Dominance,
     /// How valid designs steer a swarm once it has found some: `feasible` (a particle whose
     /// personal best is invalid takes its valid leader as personal best; particles with a valid
-    /// personal best move at most 1 % of each range per iteration) or `reference` (the paper's
-    /// MOPSO) (docs/model.md §5.8).
-    #[arg(long, value_name = "feasible|reference", default_value_t = Guidance::Feasible, value_parser = str::parse::<Guidance>)]
+    /// personal best move at most 1 % of each range per iteration), `restart` (`feasible`, and a
+    /// swarm without valid designs whose least penalty has not fallen by 1 % in 10 iterations is
+    /// re-drawn uniformly) or `reference` (the paper's MOPSO) (docs/model.md §5.8).
+    #[arg(long, value_name = "feasible|restart|reference", default_value_t = Guidance::Feasible, value_parser = str::parse::<Guidance>)]
     guidance: Guidance,
     /// Use a running prfit-server only (fail if there is none) [default: attach to a running
     /// server, else start one].

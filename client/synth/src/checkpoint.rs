@@ -16,10 +16,11 @@ use serde::{Deserialize, Serialize};
 use crate::data::{Particle, SynthSettings};
 use crate::mopso::Mopso;
 
-/// Format version of `run.json` and `state.json` (4: the settings and swarms name `--guidance`;
+/// Format version of `run.json` and `state.json` (5: swarms with the restart state of
+/// `--guidance restart`; 4: the settings and swarms name `--guidance`;
 /// 3: the settings name the task's identity, `task_id`, `--init` and `--dominance`; swarms with
 /// violations).
-const VERSION: u32 = 4;
+const VERSION: u32 = 5;
 
 /// Checkpoint failures.
 #[derive(Debug, thiserror::Error)]

@@ -11,7 +11,8 @@
 //! compares candidates by constrained domination on their [`Violation`] instead of the penalty
 //! carried in their objectives. [`Guidance::Feasible`] keeps a swarm that has found valid
 //! designs near them: an infeasible personal best is replaced by the particle's feasible leader,
-//! and particles with a feasible personal best move in finer steps.
+//! and particles with a feasible personal best move in finer steps. [`Guidance::Restart`] adds
+//! restarts: a swarm without feasible designs whose least penalty has stopped falling is re-drawn.
 
 mod grid;
 mod halton;
@@ -58,7 +59,16 @@ pub struct MopsoSettings {
     /// Velocity limit per coordinate, as a fraction of its range, of a particle whose personal
     /// best is feasible under [`Guidance::Feasible`] (the others keep `max_velocity_fraction`).
     pub feasible_velocity_fraction: f64,
+    /// Iterations without progress of the repository's least penalty (a fall by at least
+    /// [`RESTART_PROGRESS`] of it) after which [`Guidance::Restart`] re-draws a swarm that has
+    /// no feasible design (≥ 1).
+    pub restart_after: u32,
 }
+
+/// The relative fall of the least penalty that counts as progress for [`Guidance::Restart`]:
+/// 1 % (within the band `ref_installation_space`, 2e9 + 1e9·sat(d_out), about 2 cm of the
+/// distance outside the installation space; docs/model.md §5.2, §5.8).
+pub const RESTART_PROGRESS: f64 = 0.01;
 
 /// The initial swarm (`--init`, docs/model.md §5.8).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -143,10 +153,26 @@ pub enum Guidance {
     /// [`MopsoSettings::feasible_velocity_fraction`] (a valid region is thin: the reference's
     /// 5 % of every range per step leaves it again most of the time).
     Feasible,
+    /// [`Guidance::Feasible`] with restarts (docs/model.md §5.8): while the repository holds no
+    /// feasible member, a swarm whose least repository penalty has not fallen by
+    /// [`RESTART_PROGRESS`] of it for [`MopsoSettings::restart_after`] iterations is stagnant at
+    /// its band; it is re-drawn
+    /// uniformly in the bounds with zero velocities, and its next evaluation starts afresh
+    /// (personal bests and repository of the new positions only). A swarm with a feasible
+    /// design is never restarted.
+    Restart,
+}
+
+impl Guidance {
+    /// Whether feasible repository members steer the swarm ([`Guidance::Feasible`] and
+    /// [`Guidance::Restart`]).
+    fn keeps_feasible(self) -> bool {
+        matches!(self, Guidance::Feasible | Guidance::Restart)
+    }
 }
 
 flag_values!(Init { Uniform => "uniform", Feasible => "feasible" });
-flag_values!(Guidance { Reference => "reference", Feasible => "feasible" });
+flag_values!(Guidance { Reference => "reference", Feasible => "feasible", Restart => "restart" });
 flag_values!(Dominance { Penalty => "penalty", Constrained => "constrained" });
 
 impl Dominance {
@@ -176,7 +202,8 @@ impl Dominance {
 impl Default for MopsoSettings {
     /// 50 particles, `w = 0.4`, `c1 = c2 = 2`, 20 grid divisions, velocity ≤ 5 % of the range,
     /// mutation rate `1/d`, uniform initial swarm, penalty dominance, the reference's guidance
-    /// (1 % velocity limit for [`Guidance::Feasible`]) (docs/model.md §5.8).
+    /// (1 % velocity limit for [`Guidance::Feasible`], restarts after 10 stagnant iterations for
+    /// [`Guidance::Restart`]) (docs/model.md §5.8).
     fn default() -> Self {
         Self {
             particles: 50,
@@ -192,6 +219,7 @@ impl Default for MopsoSettings {
             dominance: Dominance::Penalty,
             guidance: Guidance::Reference,
             feasible_velocity_fraction: 0.01,
+            restart_after: 10,
         }
     }
 }
@@ -299,6 +327,16 @@ pub struct Mopso {
     /// `n` personal best violations; empty before the first [`Mopso::tell`].
     pbest_violation: Vec<Violation>,
     repository: Repository,
+    /// The least repository penalty of [`Guidance::Restart`] at its last progress since the
+    /// last (re)start (`f64::MAX` = none yet).
+    best_penalty: f64,
+    /// Iterations since `best_penalty` last fell.
+    stall: u32,
+    /// Restarts so far ([`Guidance::Restart`]).
+    restarts: u32,
+    /// The positions are a restart's: the next [`Mopso::tell_constrained`] sets the personal
+    /// bests and the repository from them alone.
+    fresh_start: bool,
 }
 
 // The derives with `remote = "Self"` generate the inherent `Mopso::serialize` and
@@ -350,6 +388,10 @@ impl Mopso {
             pbest_fitness: Vec::new(),
             pbest_violation: Vec::new(),
             repository: Repository::default(),
+            best_penalty: f64::MAX,
+            stall: 0,
+            restarts: 0,
+            fresh_start: false,
         })
     }
 
@@ -410,6 +452,11 @@ impl Mopso {
         self.repository.members(self.dimension(), self.n_objectives)
     }
 
+    /// Number of restarts of [`Guidance::Restart`] so far.
+    pub fn restarts(&self) -> u32 {
+        self.restarts
+    }
+
     /// Number of repository members.
     pub fn repository_len(&self) -> usize {
         self.repository.len(self.n_objectives)
@@ -424,8 +471,9 @@ impl Mopso {
     /// Takes the fitness (row-major, [`Mopso::batch_len`] rows × m, minimized, finite) and the
     /// violations (one per row) of [`Mopso::positions`], updates the personal bests and the
     /// repository, then moves the swarm to new positions (docs/model.md §5.8). The first batch
-    /// of [`Init::Feasible`] enters the repository whole; its best n rows become the swarm. On
-    /// error the state is unchanged.
+    /// of [`Init::Feasible`] enters the repository whole; its best n rows become the swarm. A
+    /// stagnant swarm of [`Guidance::Restart`] is re-drawn instead of moved. On error the state
+    /// is unchanged.
     pub fn tell_constrained(&mut self, fitness: &[f64], violation: &[Violation]) -> Result<(), MopsoError> {
         let (rows, d, m) = (self.batch_len(), self.dimension(), self.n_objectives);
         if fitness.len() != rows * m {
@@ -449,13 +497,23 @@ impl Mopso {
             return Err(MopsoError::InvalidViolation { particle, value });
         }
         let mut rng = SplitMix64::new(self.rng_state);
+        if self.fresh_start {
+            self.pbest_fitness.clear();
+            self.pbest_violation.clear();
+            self.repository = Repository::default();
+            self.fresh_start = false;
+        }
         self.update_personal_bests(fitness, violation, &mut rng);
         self.repository.update(&self.positions, fitness, violation, (d, m), &self.settings, &mut rng);
         if self.positions.len() != self.pbest_positions.len() {
             // The oversampled first batch: the swarm is its kept rows.
             self.positions.clone_from(&self.pbest_positions);
         }
-        self.move_swarm(&mut rng);
+        if self.stagnant() {
+            self.restart(&mut rng);
+        } else {
+            self.move_swarm(&mut rng);
+        }
         self.rng_state = rng.state();
         self.iteration = self.iteration.saturating_add(1);
         Ok(())
@@ -495,6 +553,40 @@ impl Mopso {
         }
     }
 
+    /// Whether a [`Guidance::Restart`] swarm without feasible repository members is stagnant:
+    /// its least repository penalty has not fallen below `(1 − RESTART_PROGRESS)` times the
+    /// reference value (the least penalty at the last progress) for
+    /// [`MopsoSettings::restart_after`] iterations (updates the count; false for the other
+    /// guidances).
+    fn stagnant(&mut self) -> bool {
+        let r = &self.repository;
+        if self.settings.guidance != Guidance::Restart || r.violation.iter().any(Violation::is_feasible) {
+            return false;
+        }
+        let best = r.violation.iter().map(|v| v.penalty).fold(f64::MAX, f64::min);
+        if best < self.best_penalty * (1.0 - RESTART_PROGRESS) {
+            self.best_penalty = best;
+            self.stall = 0;
+        } else {
+            self.stall = self.stall.saturating_add(1);
+        }
+        self.stall >= self.settings.restart_after
+    }
+
+    /// A restart of [`Guidance::Restart`]: every particle re-drawn uniformly in the bounds with
+    /// zero velocity; the next evaluation sets personal bests and repository afresh.
+    fn restart(&mut self, rng: &mut SplitMix64) {
+        let d = self.dimension();
+        for (k, x) in self.positions.iter_mut().enumerate() {
+            *x = rng.uniform(self.lower[k % d], self.upper[k % d]);
+        }
+        self.velocities.fill(0.0);
+        self.best_penalty = f64::MAX;
+        self.stall = 0;
+        self.restarts = self.restarts.saturating_add(1);
+        self.fresh_start = true;
+    }
+
     /// One move of every particle: leader from the grid, [`Guidance`], velocity update limited to
     /// the velocity bound, step, mutation, clamping to the box with the velocity reversed on a
     /// clamped coordinate (docs/model.md §5.8).
@@ -507,7 +599,7 @@ impl Mopso {
         let s = &self.settings;
         let grid = Grid::build(&self.repository.fitness, m, s.grid_divisions);
         let rows = self.positions.chunks_exact_mut(d).zip(self.velocities.chunks_exact_mut(d));
-        let guided = s.guidance == Guidance::Feasible;
+        let guided = s.guidance.keeps_feasible();
         for (i, (x, v)) in rows.enumerate() {
             let pick = grid.select_leader(rng);
             if let Some(h) = pick
@@ -627,6 +719,7 @@ impl Mopso {
         let violations = self.pbest_violation.iter().chain(&self.repository.violation);
         let proper = |v: f64| v >= 0.0 && v.is_finite();
         if !arrays.iter().all(|a| finite(a))
+            || !self.best_penalty.is_finite()
             || !violations.into_iter().all(|v| proper(v.total) && proper(v.penalty))
         {
             return Err(bad("non-finite value"));
@@ -683,6 +776,9 @@ fn check_problem(
     }
     if s.oversample == 0 {
         return Err(MopsoError::InvalidSetting { name: "oversample", value: 0.0 });
+    }
+    if s.restart_after == 0 {
+        return Err(MopsoError::InvalidSetting { name: "restart_after", value: 0.0 });
     }
     let too_large = s
         .particles

@@ -460,3 +460,80 @@ fn feasible_guidance_adopts_a_valid_leader_and_moves_in_finer_steps() {
     let reference = steps(Guidance::Reference);
     assert!(reference > 0.01, "largest reference step {reference}");
 }
+
+#[test]
+fn restart_redraws_a_swarm_stagnant_without_feasible_designs() {
+    // Every position invalid with the same penalty: the least penalty never falls, so the swarm
+    // is re-drawn after `restart_after` iterations without improvement, and again after as many
+    // more; its next evaluation starts afresh. The state round-trips through JSON mid-way and
+    // continues bit for bit. A feasible design stops the restarts; the other guidances never
+    // restart.
+    let (d, n, after) = (2, 6, 3);
+    let flat = vec![Violation { total: 1.0, penalty: 5e3 }; n];
+    let tell_flat = |mopso: &mut Mopso| {
+        mopso.tell_constrained(&vec![5e3; n * 2], &flat).unwrap();
+    };
+    let s = MopsoSettings { particles: n, guidance: Guidance::Restart, restart_after: after, ..settings(n) };
+    let mut mopso = Mopso::new(s.clone(), &[0.0; 2], &[1.0; 2], 2, 7).unwrap();
+    // The first tell sets the least penalty; `after` more without a fall trigger the restart.
+    for _ in 0..after {
+        tell_flat(&mut mopso);
+        assert_eq!(mopso.restarts(), 0);
+    }
+    tell_flat(&mut mopso);
+    assert_eq!(mopso.restarts(), 1);
+    assert!(mopso.velocities().iter().all(|&v| v == 0.0), "a restart starts at rest");
+    let json = serde_json::to_string(&mopso).unwrap();
+    let mut back: Mopso = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, mopso);
+    // The fresh start's evaluation alone fills the repository: its positions are the redrawn ones.
+    let redrawn = mopso.positions().to_vec();
+    tell_flat(&mut mopso);
+    tell_flat(&mut back);
+    assert_eq!(fingerprint(&mopso), fingerprint(&back));
+    let members: Vec<&[f64]> = mopso.repository().map(|(x, _)| x).collect();
+    assert!(members.iter().all(|x| redrawn.chunks_exact(d).any(|y| y == *x)));
+    for _ in 0..after {
+        tell_flat(&mut mopso);
+    }
+    assert_eq!(mopso.restarts(), 2);
+
+    // A feasible particle: no restart however long nothing improves.
+    let mut feasible = Mopso::new(s, &[0.0; 2], &[1.0; 2], 2, 7).unwrap();
+    let mut with_valid = flat.clone();
+    with_valid[0] = Violation::FEASIBLE;
+    for _ in 0..3 * after {
+        let f: Vec<f64> = (0..n).flat_map(|i| if i == 0 { [0.5, 0.5] } else { [5e3, 5e3] }).collect();
+        feasible.tell_constrained(&f, &with_valid).unwrap();
+    }
+    assert_eq!(feasible.restarts(), 0);
+    for guidance in [Guidance::Feasible, Guidance::Reference] {
+        let s = MopsoSettings { guidance, restart_after: after, ..settings(n) };
+        let mut other = Mopso::new(s, &[0.0; 2], &[1.0; 2], 2, 7).unwrap();
+        for _ in 0..3 * after {
+            tell_flat(&mut other);
+        }
+        assert_eq!(other.restarts(), 0, "{guidance}");
+    }
+    // Falls adding up to less than RESTART_PROGRESS in `after` iterations are no progress; a
+    // fall by more in one iteration is.
+    let creep = |fall: f64| {
+        let s =
+            MopsoSettings { particles: n, guidance: Guidance::Restart, restart_after: after, ..settings(n) };
+        let mut swarm = Mopso::new(s, &[0.0; 2], &[1.0; 2], 2, 7).unwrap();
+        let mut penalty = 5e3;
+        for _ in 0..=after {
+            let v = vec![Violation { total: 1.0, penalty }; n];
+            swarm.tell_constrained(&vec![penalty; n * 2], &v).unwrap();
+            penalty *= 1.0 - fall;
+        }
+        swarm.restarts()
+    };
+    assert_eq!(creep(RESTART_PROGRESS / (2.0 * f64::from(after))), 1);
+    assert_eq!(creep(RESTART_PROGRESS * 2.0), 0);
+    let zero = MopsoSettings { restart_after: 0, ..settings(n) };
+    assert!(matches!(
+        Mopso::new(zero, &[0.0], &[1.0], 1, 0),
+        Err(MopsoError::InvalidSetting { name: "restart_after", .. })
+    ));
+}
