@@ -4,6 +4,7 @@
 //! (docs/model.md §5.6), so `prfit synth`, `prfit eval` and `prfit bench` hold a
 //! `dyn` [`BatchEvaluator`] and do not care which.
 
+use std::collections::VecDeque;
 use std::io;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -11,9 +12,10 @@ use std::time::{Duration, Instant};
 
 use prfit_core::evaluation::batch::{BatchPart, batch_len, evaluate_parts, start_order};
 use prfit_core::evaluation::{BatchError, Model, evaluate_batch, evaluate_batch_in};
+use prfit_schema::BatchStatus;
 use rayon::ThreadPool;
 
-use crate::{Client, ClientError, DEFAULT_DEADLINE};
+use crate::{Client, ClientError, DEFAULT_DEADLINE, MAX_IN_FLIGHT, Pending};
 
 /// Why a batch could not be evaluated.
 #[derive(Debug, thiserror::Error)]
@@ -195,8 +197,8 @@ pub struct ServerEvaluator {
     loaded: Vec<u64>,
     threads: usize,
     max_batch_particles: usize,
-    /// Rows and records of a part in cost order ([`BatchEvaluator::evaluate_parts`]).
-    sorted: (Vec<f64>, Vec<f64>),
+    /// Rows of every part in cost order and their row indices ([`BatchEvaluator::evaluate_parts`]).
+    sorted: (Vec<Vec<f64>>, Vec<Vec<usize>>),
     /// Dropped after `client`: the client detaches before its server stops.
     server: Option<SpawnedServer>,
 }
@@ -271,6 +273,68 @@ impl ServerEvaluator {
         self.server.as_ref().map(|s| s.child.id())
     }
 
+    /// Sends `requests` (part, first and end position in the part's cost order `orders`, rows
+    /// `rows` in that order) with up to [`MAX_IN_FLIGHT`] outstanding and writes every response's
+    /// records to its particles' rows of the part's `out`. A request answered `unknown_model`
+    /// (the server evicted or reloaded the model) is evaluated again by the blocking call, which
+    /// loads the model anew. On an error the requests still in flight are collected first.
+    fn pipeline(
+        &mut self,
+        parts: &mut [BatchPart<'_>],
+        rows: &[Vec<f64>],
+        orders: &[Vec<usize>],
+        requests: &[(usize, usize, usize)],
+    ) -> Result<Evaluated, EvaluatorError> {
+        let mut total = Evaluated::default();
+        let mut in_flight: VecDeque<(Pending, usize)> = VecDeque::new();
+        let mut next = 0;
+        let outcome = 'requests: loop {
+            while in_flight.len() < MAX_IN_FLIGHT && next < requests.len() {
+                let (j, lo, hi) = requests[next];
+                let (id, d) = (parts[j].model.id(), parts[j].model.dimension());
+                match self.client.submit(id, &rows[j][lo * d..hi * d], hi - lo) {
+                    Ok(pending) => in_flight.push_back((pending, next)),
+                    Err(e) => break 'requests Err(e),
+                }
+                next += 1;
+            }
+            let Some((pending, k)) = in_flight.pop_front() else {
+                break Ok(());
+            };
+            let (j, lo, hi) = requests[k];
+            let part = &mut parts[j];
+            let (d, w) = (part.model.dimension(), part.model.record().width());
+            let records = match self.client.wait(pending) {
+                Ok(result) => {
+                    total.add(Evaluated { compute_ns: Some(result.info.compute_ns) });
+                    result.records
+                }
+                Err(ClientError::Batch(BatchStatus::UnknownModel)) => {
+                    let mut records = vec![f64::NAN; (hi - lo) * w];
+                    match self.client.evaluate_into(
+                        part.model.id(),
+                        &rows[j][lo * d..hi * d],
+                        hi - lo,
+                        &mut records,
+                    ) {
+                        Ok(info) => total.add(Evaluated { compute_ns: Some(info.compute_ns) }),
+                        Err(e) => break Err(e),
+                    }
+                    records
+                }
+                Err(e) => break Err(e),
+            };
+            for (&i, record) in orders[j][lo..hi].iter().zip(records.chunks_exact(w)) {
+                part.out[i * w..(i + 1) * w].copy_from_slice(record);
+            }
+        };
+        for (pending, _) in in_flight {
+            let _ = self.client.wait(pending);
+        }
+        outcome?;
+        Ok(total)
+    }
+
     /// The largest batch the server accepts in one request (`server_info`).
     pub fn max_batch_particles(&self) -> usize {
         self.max_batch_particles
@@ -324,30 +388,37 @@ impl BatchEvaluator for ServerEvaluator {
         Ok(Evaluated { compute_ns: Some(compute_ns) })
     }
 
+    /// Every part is sent in requests of at most `max_batch_particles` rows in cost order, up to
+    /// [`MAX_IN_FLIGHT`] of them outstanding, so the server has the next request queued while it
+    /// evaluates the last chunk of one and its pool never waits for a round trip.
     fn evaluate_parts(&mut self, parts: &mut [BatchPart<'_>]) -> Result<Evaluated, EvaluatorError> {
         for part in parts.iter() {
             part.n_particles()?;
+            self.load(part.model)?;
         }
-        let mut total = Evaluated::default();
-        let (mut x, mut out) = std::mem::take(&mut self.sorted);
-        for part in parts.iter_mut() {
-            if part.cost.is_empty() {
-                total.add(self.evaluate(part.model, part.params, part.out)?);
-                continue;
-            }
-            let order = start_order(std::slice::from_ref(part))?;
-            let (d, w) = (part.model.dimension(), part.model.record().width());
-            x.clear();
-            x.extend(order.iter().flat_map(|&(_, i)| &part.params[i * d..(i + 1) * d]));
-            out.clear();
-            out.resize(order.len() * w, f64::NAN);
-            total.add(self.evaluate(part.model, &x, &mut out)?);
-            for (&(_, i), record) in order.iter().zip(out.chunks_exact(w)) {
-                part.out[i * w..(i + 1) * w].copy_from_slice(record);
-            }
+        // Per part: its rows in cost order and their row indices in the part.
+        let (mut rows, mut orders) = std::mem::take(&mut self.sorted);
+        rows.resize_with(parts.len(), Vec::new);
+        orders.resize_with(parts.len(), Vec::new);
+        for (j, part) in parts.iter().enumerate() {
+            let d = part.model.dimension();
+            orders[j].clear();
+            orders[j].extend(start_order(std::slice::from_ref(part))?.into_iter().map(|(_, i)| i));
+            rows[j].clear();
+            rows[j].extend(orders[j].iter().flat_map(|&i| &part.params[i * d..(i + 1) * d]));
         }
-        self.sorted = (x, out);
-        Ok(total)
+        // Requests as (part, first and end position in its cost order).
+        let max = self.max_batch_particles;
+        let requests: Vec<(usize, usize, usize)> = orders
+            .iter()
+            .enumerate()
+            .flat_map(|(j, order)| {
+                (0..order.len()).step_by(max).map(move |lo| (j, lo, (lo + max).min(order.len())))
+            })
+            .collect();
+        let result = self.pipeline(parts, &rows, &orders, &requests);
+        self.sorted = (rows, orders);
+        result
     }
 
     fn as_server(&mut self) -> Option<&mut ServerEvaluator> {

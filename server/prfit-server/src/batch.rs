@@ -49,20 +49,29 @@ pub fn run_batch_until(
     out: &mut [f64],
     deadline: Option<Instant>,
 ) -> Option<usize> {
+    pool.install(|| run_par_until(model, input, out, deadline))
+}
+
+/// [`run_batch_until`] in the **current** rayon pool (for a job already running on a worker of
+/// the evaluation pool, `crate::scheduler::Chunk::run`); the result is the same.
+pub fn run_par_until(
+    model: &dyn ServedModel,
+    input: &[f64],
+    out: &mut [f64],
+    deadline: Option<Instant>,
+) -> Option<usize> {
     let (d, w) = shape(model)?;
     // The lowest index of a skipped particle; every particle below it was evaluated.
     let first_skipped = AtomicUsize::new(usize::MAX);
-    pool.install(|| {
-        input.par_chunks_exact(d).zip(out.par_chunks_exact_mut(w)).enumerate().with_max_len(1).for_each(
-            |(i, (row, rec))| {
-                if expired(deadline) {
-                    first_skipped.fetch_min(i, Ordering::Relaxed);
-                } else {
-                    run_particle(model, row, rec);
-                }
-            },
-        );
-    });
+    input.par_chunks_exact(d).zip(out.par_chunks_exact_mut(w)).enumerate().with_max_len(1).for_each(
+        |(i, (row, rec))| {
+            if expired(deadline) {
+                first_skipped.fetch_min(i, Ordering::Relaxed);
+            } else {
+                run_particle(model, row, rec);
+            }
+        },
+    );
     let i = first_skipped.into_inner();
     (i != usize::MAX).then_some(i)
 }

@@ -174,10 +174,17 @@ impl<W: Send> PerThread<W> {
         }
     }
 
-    /// Calls `f` on every scratch created so far.
+    /// Calls `f` on every scratch created so far that no worker is using right now: a scratch in
+    /// use by a particle of another chunk still in the pool is skipped (it is seen by a later
+    /// call), so the serving thread never waits for a particle to finish.
     pub fn for_each(&self, mut f: impl FnMut(&mut W)) {
         for slot in &self.slots {
-            if let Some(w) = slot.lock().unwrap_or_else(PoisonError::into_inner).as_mut() {
+            let mut guard = match slot.try_lock() {
+                Ok(guard) => guard,
+                Err(TryLockError::Poisoned(e)) => e.into_inner(),
+                Err(TryLockError::WouldBlock) => continue,
+            };
+            if let Some(w) = guard.as_mut() {
                 f(w);
             }
         }
@@ -436,5 +443,17 @@ mod tests {
         let mut total = 0;
         table.for_each(|w| total += w.len());
         assert_eq!(total, 3);
+        // A scratch in use is skipped by `for_each` instead of waited for.
+        let skipped = |_: &mut Vec<u32>| {
+            std::thread::scope(|s| {
+                s.spawn(|| {
+                    let mut seen = 0;
+                    table.for_each(|_| seen += 1);
+                    seen
+                })
+                .join()
+            })
+        };
+        assert_eq!(table.with(Vec::new, skipped).unwrap(), 0);
     }
 }

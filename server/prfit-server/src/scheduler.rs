@@ -1,26 +1,31 @@
 //! Scheduling of received requests without the transport (schema/README.md §6): the bounded
 //! queue with round robin per client port, the per-client admission limits, and the chunk by
-//! chunk progress of one eval batch with its cancellation decisions.
+//! chunk progress of eval batches with their cancellation decisions.
 //!
 //! The transport supplies the client key `K` (an iceoryx2 client port id in the server), the
 //! control request type `C`, and for eval batches a [`BatchPort`]: the received parameters and
 //! the loaned response records.
 //!
-//! Order: the I/O thread moves all pending requests into the queue; a step serves the request at
-//! the front (a control command completely, an eval batch for one chunk), then
-//! [`Scheduler::rotate`] moves every queued request of that client port behind all others, so
-//! client ports take turns (FIFO within one client). A batch whose deadline passes is cancelled
+//! Order: the I/O thread moves all pending requests into the queue; a step serves the first
+//! request that has a step to take ([`Scheduler::next_ready`]: a control command completely, an
+//! eval batch for one chunk), then [`Scheduler::rotate`] moves every queued request of that
+//! client port behind all others, so client ports take turns (FIFO within one). A chunk goes to
+//! the pool as a [`Chunk`] without waiting for it: up to [`POOL_DEPTH`] chunks of any batches are
+//! in the pool at a time, so a worker that finished its share of one chunk takes the particles
+//! of the next instead of idling while the slowest particle of the first runs; its records come
+//! back as a [`ChunkDone`] ([`Batch::complete`]). A batch whose deadline passes is cancelled
 //! with its finished prefix: the deadline is checked before each chunk and, inside a chunk, before
 //! every particle (`run_batch_until`). One whose client disconnected is dropped between chunks.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use prfit_schema::{BatchStatus, EvalRequestHeader};
 use tracing::{debug, warn};
 
-use crate::batch::{eval_us_sum, run_batch_until, run_inline_until};
+use crate::batch::{eval_us_sum, run_inline_until, run_par_until};
 use crate::config::ServerConfig;
 use crate::model::ServedModel;
 use crate::protocol::ValidRequest;
@@ -66,10 +71,10 @@ pub fn chunk_len(configured: usize, threads: usize, cost_ns: Option<f64>, remain
 /// worker and being woken again, some µs; docs/model.md §10.3 IPC budget).
 pub const INLINE_CHUNK: Duration = Duration::from_micros(20);
 
-/// Whether the serving thread evaluates a chunk of `k` particles itself (bit-identical records,
-/// [`run_inline`]): always with a pool of one worker (the serving thread would only wait for it),
-/// else when `k` particles at the measured `eval_ns` per particle on one thread take at most
-/// [`INLINE_CHUNK`]. A model of unknown cost goes to the pool.
+/// Whether the serving thread evaluates a chunk of `k` particles itself while the pool is idle
+/// (bit-identical records, [`crate::batch::run_inline`]): always with a pool of one worker (the
+/// serving thread would only wait for it), else when `k` particles at the measured `eval_ns` per
+/// particle on one thread take at most [`INLINE_CHUNK`]. A model of unknown cost goes to the pool.
 pub fn runs_inline(threads: usize, eval_ns: Option<f64>, k: usize) -> bool {
     threads <= 1 || eval_ns.is_some_and(|ns| ns * k as f64 <= INLINE_CHUNK.as_nanos() as f64)
 }
@@ -83,6 +88,14 @@ pub trait BatchPort {
     /// Whether the client still waits for the response.
     fn is_connected(&self) -> bool;
 }
+
+/// Chunks in the evaluation pool at a time, over all batches: the one the workers evaluate and
+/// one queued behind it, so the tail of a chunk (its slowest particle; costs differ by up to
+/// 10⁴×, docs/model.md §10.2) never idles a worker while admitted work exists.
+pub const POOL_DEPTH: usize = 2;
+
+/// Source of [`Batch::seq`].
+static NEXT_SEQ: AtomicU64 = AtomicU64::new(0);
 
 /// An accepted eval batch, evaluated chunk by chunk into its response records.
 pub struct Batch<P> {
@@ -98,22 +111,79 @@ pub struct Batch<P> {
     pub deadline: Option<Instant>,
     /// Process of the client's node (for `max_clients_per_process`).
     pub pid: Option<i32>,
+    /// Number of the batch, unique in this process: matches a [`ChunkDone`] to its batch.
+    pub seq: u64,
     /// Particles finished (a prefix in request order).
     pub done: usize,
     /// Time spent evaluating chunks, ns (the `stats` compute time).
     pub busy_ns: u64,
+    /// Particles handed to chunks so far (`done ≤ next ≤ n_particles`).
+    next: usize,
+    /// Chunks of this batch in the pool.
+    in_pool: usize,
+    /// Finished ranges `lo .. end` of chunks past `done` (they finished before an earlier one).
+    ahead: Vec<(usize, usize)>,
+    /// The first particle left unevaluated because the deadline passed.
+    stopped: Option<usize>,
 }
 
-/// What [`Batch::advance`] left the batch in.
+/// What [`Batch::advance`] and [`Batch::complete`] left the batch in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Progress {
-    /// More chunks to go: queue it again.
+    /// More chunks to go, or chunks in the pool: keep it queued.
     Unfinished,
     /// To be answered with this status: `ok` (all records) or `cancelled` (the finished prefix,
     /// deadline passed).
     Respond(BatchStatus),
-    /// The client disconnected: dropped without a response (counted as `cancelled`).
+    /// The client disconnected: dropped without a response (counted as `cancelled`); results
+    /// of its chunks still in the pool are discarded.
     Dropped,
+}
+
+/// The outcome of one step of a batch ([`Batch::advance`]).
+pub enum Advance {
+    /// A chunk for the pool; its [`ChunkDone`] goes back to [`Batch::complete`].
+    Pool(Chunk),
+    /// No chunk for the pool (one ran on the serving thread, or there is none to start).
+    Progress(Progress),
+}
+
+/// A chunk handed to the pool: its own copy of the rows, so it runs while the serving thread
+/// goes on with other requests.
+pub struct Chunk {
+    /// [`Batch::seq`] of its batch.
+    pub seq: u64,
+    /// Index of its first particle in the batch.
+    pub lo: usize,
+    params: Vec<f64>,
+    model: Arc<dyn ServedModel>,
+    deadline: Option<Instant>,
+}
+
+/// The records of a [`Chunk`] evaluated in the pool.
+pub struct ChunkDone {
+    /// [`Batch::seq`] of its batch.
+    pub seq: u64,
+    lo: usize,
+    /// `k × record_width`; only the first `stopped.unwrap_or(k)` records are evaluated.
+    records: Vec<f64>,
+    /// As [`crate::batch::run_batch_until`] returns it.
+    stopped: Option<usize>,
+    /// Wall time of the chunk on the pool, ns.
+    ns: u64,
+}
+
+impl Chunk {
+    /// Evaluates the chunk in the **current** rayon pool (on a worker of the evaluation pool):
+    /// every particle a job of its own, the deadline checked before each.
+    pub fn run(self) -> ChunkDone {
+        let model = self.model.as_ref();
+        let k = self.params.len() / model.dimension().max(1);
+        let mut records = vec![f64::NAN; k * model.record_info().width as usize];
+        let t = Instant::now();
+        let stopped = run_par_until(model, &self.params, &mut records, self.deadline);
+        ChunkDone { seq: self.seq, lo: self.lo, records, stopped, ns: t.elapsed().as_nanos() as u64 }
+    }
 }
 
 impl<P: BatchPort> Batch<P> {
@@ -126,7 +196,21 @@ impl<P: BatchPort> Batch<P> {
         pid: Option<i32>,
     ) -> Self {
         let deadline = valid.time_left.map(|t| received + t);
-        Self { port, header, model: valid.model, received, deadline, pid, done: 0, busy_ns: 0 }
+        Self {
+            port,
+            header,
+            model: valid.model,
+            received,
+            deadline,
+            pid,
+            seq: NEXT_SEQ.fetch_add(1, Ordering::Relaxed),
+            done: 0,
+            busy_ns: 0,
+            next: 0,
+            in_pool: 0,
+            ahead: Vec::new(),
+            stopped: None,
+        }
     }
 
     /// Record width of the model, in `f64`.
@@ -134,62 +218,133 @@ impl<P: BatchPort> Batch<P> {
         self.model.record_info().width as usize
     }
 
-    /// Evaluates the next chunk unless the client disconnected (dropped, its finished prefix
-    /// counted in the statistics) or the deadline passed (to be cancelled); the chunk length is
-    /// [`chunk_len`] at the model's measured cost, which the chunk updates. A small or cheap chunk
-    /// is evaluated on this thread ([`runs_inline`]), else on the pool; its particles and time per
-    /// stage group go to the statistics.
-    pub fn advance(&mut self, state: &mut ServerState) -> Progress {
-        let n = self.header.n_particles as usize;
-        let w = self.width();
+    fn n(&self) -> usize {
+        self.header.n_particles as usize
+    }
+
+    /// Whether [`Batch::advance`] has something to do: no chunk of the batch is in the pool (it
+    /// starts one or decides the response), or particles are left to hand out.
+    pub fn wants_step(&self) -> bool {
+        self.in_pool == 0 || (self.stopped.is_none() && self.next < self.n())
+    }
+
+    /// Takes the next step unless the client disconnected (dropped, its finished prefix counted
+    /// in the statistics) or the deadline passed (cancelled once no chunk is in the pool): the
+    /// next chunk of [`chunk_len`] particles at the model's measured cost. With `pool_idle`, a
+    /// small or cheap chunk is evaluated on this thread ([`runs_inline`]); else it goes to the
+    /// pool ([`Advance::Pool`]).
+    pub fn advance(&mut self, state: &mut ServerState, pool_idle: bool) -> Advance {
+        let n = self.n();
         if !self.port.is_connected() {
-            debug!(
-                batch_id = self.header.batch_id,
-                done = self.done,
-                n,
-                "client disconnected: batch dropped"
-            );
-            state.stats.record_cancelled(&self.port.records()[..self.done * w], w, self.busy_ns);
-            return Progress::Dropped;
+            return Advance::Progress(self.drop_disconnected(state));
         }
-        if self.done < n && self.deadline.is_some_and(|d| Instant::now() >= d) {
-            return Progress::Respond(BatchStatus::Cancelled);
+        if self.stopped.is_none() && self.next < n && self.deadline.is_some_and(|d| Instant::now() >= d) {
+            self.stopped = Some(self.next);
         }
-        if self.done < n {
-            let (id, d) = (self.header.model_id, self.model.dimension());
-            let k = chunk_len(
-                state.config.chunk_particles,
-                state.threads(),
-                state.registry.cost_ns(id),
-                n - self.done,
-            );
-            let inline = runs_inline(state.threads(), state.registry.eval_ns(id), k);
-            let (lo, hi) = (self.done, self.done + k);
+        if self.stopped.is_some() || self.next == n {
+            return Advance::Progress(self.settled());
+        }
+        let (id, d, w) = (self.header.model_id, self.model.dimension(), self.width());
+        let k = chunk_len(
+            state.config.chunk_particles,
+            state.threads(),
+            state.registry.cost_ns(id),
+            n - self.next,
+        );
+        let (lo, hi) = (self.next, self.next + k);
+        self.next = hi;
+        if pool_idle && runs_inline(state.threads(), state.registry.eval_ns(id), k) {
             let t = Instant::now();
             let (params, records) = self.port.params_and_records_mut();
-            let (params, records) = (&params[lo * d..hi * d], &mut records[lo * w..hi * w]);
-            let model = self.model.as_ref();
-            let stopped = if inline {
-                run_inline_until(model, params, records, self.deadline)
-            } else {
-                run_batch_until(&state.pool, model, params, records, self.deadline)
-            };
-            let ns = t.elapsed().as_nanos() as u64;
-            let finished = stopped.unwrap_or(k);
-            let records = &records[..finished * w];
-            let eval_us = eval_us_sum(model, records);
-            if finished > 0 {
-                state.registry.record_cost(id, ns as f64 / finished as f64, eval_us * 1e3 / finished as f64);
-            }
-            state.stats.record_chunk(id, model.description(), finished, eval_us, &model.take_group_times());
-            self.busy_ns += ns;
-            self.done = lo + finished;
-            if stopped.is_some() {
-                // The deadline passed during the chunk: answer with the finished prefix.
-                return Progress::Respond(BatchStatus::Cancelled);
-            }
+            let stopped = run_inline_until(
+                self.model.as_ref(),
+                &params[lo * d..hi * d],
+                &mut records[lo * w..hi * w],
+                self.deadline,
+            );
+            self.finish_chunk(state, lo, k, stopped, t.elapsed().as_nanos() as u64);
+            return Advance::Progress(self.settled());
         }
-        if self.done < n { Progress::Unfinished } else { Progress::Respond(BatchStatus::Ok) }
+        self.in_pool += 1;
+        let params = self.port.params_and_records_mut().0[lo * d..hi * d].to_vec();
+        Advance::Pool(Chunk {
+            seq: self.seq,
+            lo,
+            params,
+            model: Arc::clone(&self.model),
+            deadline: self.deadline,
+        })
+    }
+
+    /// Takes back a chunk of this batch from the pool: its finished records go into the response
+    /// records, its particles and time per stage group to the statistics.
+    pub fn complete(&mut self, state: &mut ServerState, chunk: ChunkDone) -> Progress {
+        let w = self.width();
+        let k = chunk.records.len() / w.max(1);
+        let finished = chunk.stopped.unwrap_or(k);
+        let (lo, end) = (chunk.lo, chunk.lo + finished);
+        self.port.params_and_records_mut().1[lo * w..end * w].copy_from_slice(&chunk.records[..finished * w]);
+        self.in_pool -= 1;
+        self.finish_chunk(state, lo, k, chunk.stopped, chunk.ns);
+        if !self.port.is_connected() {
+            return self.drop_disconnected(state);
+        }
+        self.settled()
+    }
+
+    /// Counts the finished prefix of a batch whose client disconnected.
+    fn drop_disconnected(&self, state: &mut ServerState) -> Progress {
+        let w = self.width();
+        debug!(
+            batch_id = self.header.batch_id,
+            done = self.done,
+            n = self.n(),
+            "client disconnected: batch dropped"
+        );
+        state.stats.record_cancelled(&self.port.records()[..self.done * w], w, self.busy_ns);
+        Progress::Dropped
+    }
+
+    /// Books the chunk of `k` particles from `lo` whose records are in the port (the first
+    /// `stopped.unwrap_or(k)` evaluated) and that took `ns`: cost, statistics, finished prefix.
+    fn finish_chunk(
+        &mut self,
+        state: &mut ServerState,
+        lo: usize,
+        k: usize,
+        stopped: Option<usize>,
+        ns: u64,
+    ) {
+        let (id, w, model) = (self.header.model_id, self.width(), self.model.as_ref());
+        let finished = stopped.unwrap_or(k);
+        let end = lo + finished;
+        let eval_us = eval_us_sum(model, &self.port.records()[lo * w..end * w]);
+        if finished > 0 {
+            state.registry.record_cost(id, ns as f64 / finished as f64, eval_us * 1e3 / finished as f64);
+        }
+        state.stats.record_chunk(id, model.description(), finished, eval_us, &model.take_group_times());
+        self.busy_ns += ns;
+        if stopped.is_some() {
+            // The deadline passed during the chunk: the response ends at its finished prefix.
+            self.stopped = Some(self.stopped.map_or(end, |s| s.min(end)));
+        }
+        self.ahead.push((lo, end));
+        while let Some(i) = self.ahead.iter().position(|&(a, _)| a == self.done) {
+            self.done = self.ahead.swap_remove(i).1;
+        }
+    }
+
+    /// [`Progress::Unfinished`] while chunks are in the pool or particles are left to hand out;
+    /// else the response: `cancelled` once the deadline stopped it (all chunks before the
+    /// stopped particle are back, so `done` is the finished prefix), `ok` otherwise.
+    fn settled(&self) -> Progress {
+        if self.in_pool > 0 || (self.stopped.is_none() && self.next < self.n()) {
+            Progress::Unfinished
+        } else if self.stopped.is_some() {
+            Progress::Respond(BatchStatus::Cancelled)
+        } else {
+            Progress::Respond(BatchStatus::Ok)
+        }
     }
 
     /// Counts the batch answered with `status` (`ok` or `cancelled`) in `stats`; returns the
@@ -227,7 +382,7 @@ pub struct Scheduler<K, P, C> {
     capacity: usize,
 }
 
-impl<K: Copy + Eq, P, C> Scheduler<K, P, C> {
+impl<K: Copy + Eq, P: BatchPort, C> Scheduler<K, P, C> {
     /// An empty queue for at most `capacity` requests.
     pub fn new(capacity: usize) -> Self {
         Self { queue: VecDeque::with_capacity(capacity), capacity }
@@ -243,9 +398,28 @@ impl<K: Copy + Eq, P, C> Scheduler<K, P, C> {
         self.queue.push_back(Queued { client, work });
     }
 
-    /// The request to serve next.
-    pub fn pop(&mut self) -> Option<Queued<K, P, C>> {
-        self.queue.pop_front()
+    /// Index of the first queued request with a step to take: a control request, or a batch
+    /// that [`Batch::wants_step`] (the others wait for their chunks in the pool).
+    pub fn next_ready(&self) -> Option<usize> {
+        self.queue.iter().position(|q| match &q.work {
+            Work::Eval(batch) => batch.wants_step(),
+            Work::Control(_) => true,
+        })
+    }
+
+    /// Index of the batch with [`Batch::seq`] `seq`, if still queued.
+    pub fn find_batch(&self, seq: u64) -> Option<usize> {
+        self.queue.iter().position(|q| matches!(&q.work, Work::Eval(b) if b.seq == seq))
+    }
+
+    /// The queued request at `index`.
+    pub fn get_mut(&mut self, index: usize) -> Option<&mut Queued<K, P, C>> {
+        self.queue.get_mut(index)
+    }
+
+    /// Takes the queued request at `index` out of the queue.
+    pub fn take(&mut self, index: usize) -> Option<Queued<K, P, C>> {
+        self.queue.remove(index)
     }
 
     /// Takes every queued request, in queue order.
@@ -298,13 +472,10 @@ impl<K: Copy + Eq, P, C> Scheduler<K, P, C> {
         Ok(())
     }
 
-    /// Puts `served` (if unfinished) and then every other queued request of `client` behind all
-    /// other clients' requests, keeping their order: the next step serves another client.
-    pub fn rotate(&mut self, client: K, served: Option<Work<P, C>>) {
+    /// Puts every queued request of `client` behind all other clients' requests, keeping their
+    /// order: the next step serves another client.
+    pub fn rotate(&mut self, client: K) {
         let mut boundary = self.queue.len();
-        if let Some(work) = served {
-            self.queue.push_back(Queued { client, work });
-        }
         let mut i = 0;
         while i < boundary {
             if self.queue[i].client == client {
@@ -373,20 +544,45 @@ mod tests {
             .collect()
     }
 
+    /// One step of `b` as the I/O thread takes it, a chunk for the pool evaluated there at once.
+    fn step(b: &mut Batch<VecPort>, st: &mut ServerState) -> Progress {
+        match b.advance(st, true) {
+            Advance::Pool(chunk) => {
+                let done = st.pool.install(|| chunk.run());
+                b.complete(st, done)
+            }
+            Advance::Progress(progress) => progress,
+        }
+    }
+
+    /// Records of `b` without `eval_us` equal those of [`run_particle`] for its first `upto` rows.
+    fn assert_records(b: &Batch<VecPort>, upto: usize) {
+        let mut expected = [0.0; NULL_RECORD_WIDTH];
+        let rows = b.port.params.chunks_exact(2).zip(b.port.records.chunks_exact(NULL_RECORD_WIDTH));
+        for (row, rec) in rows.take(upto) {
+            run_particle(&NullModel::new(2, 0).unwrap(), row, &mut expected);
+            for k in (0..NULL_RECORD_WIDTH).filter(|&k| k != RecordLayout::EVAL_US) {
+                assert_eq!(rec[k].to_bits(), expected[k].to_bits());
+            }
+        }
+    }
+
     #[test]
     fn round_robin_per_client_fifo_within_one() {
         let mut s = Queue::new(8);
         for (client, name) in [(1, "a1"), (1, "a2"), (2, "b1"), (3, "c1"), (2, "b2")] {
             s.push(client, Work::Control(name));
         }
-        let served = s.pop().unwrap();
+        assert_eq!(s.next_ready(), Some(0));
+        let served = s.take(0).unwrap();
         assert_eq!((served.client, order(&s).len()), (1, 4));
-        s.rotate(served.client, None);
+        s.rotate(served.client);
         let names = |s: &Queue| order(s).into_iter().map(|(_, n)| n).collect::<Vec<_>>();
         assert_eq!(names(&s), ["b1", "c1", "b2", "a2"], "client 1 moves behind the others");
-        // An unfinished batch of client 2 goes back before client 2's other requests.
-        let served = s.pop().unwrap();
-        s.rotate(served.client, Some(Work::Eval(batch(5, None, None))));
+        // A batch of client 2 still queued after its step stays before client 2's later requests.
+        s.take(0);
+        s.queue.push_front(Queued { client: 2, work: Work::Eval(batch(5, None, None)) });
+        s.rotate(2);
         assert_eq!(order(&s), [(3, "c1".into()), (1, "a2".into()), (2, "5".into()), (2, "b2".into())]);
         assert!(!s.is_full());
         while s.queue.len() < 8 {
@@ -394,7 +590,7 @@ mod tests {
         }
         assert!(s.is_full());
         assert_eq!(s.drain().count(), 8);
-        assert!(s.pop().is_none());
+        assert!(s.next_ready().is_none() && s.take(0).is_none());
     }
 
     #[test]
@@ -421,41 +617,35 @@ mod tests {
     fn batch_advances_chunk_by_chunk_to_the_in_process_records() {
         let mut st = state(3);
         let mut b = batch(7, None, None);
-        let steps: Vec<(Progress, usize)> = (0..3).map(|_| (b.advance(&mut st), b.done)).collect();
+        let steps: Vec<(Progress, usize)> = (0..3).map(|_| (step(&mut b, &mut st), b.done)).collect();
         assert_eq!(
             steps,
             [(Progress::Unfinished, 3), (Progress::Unfinished, 6), (Progress::Respond(BatchStatus::Ok), 7)]
         );
-        let mut expected = [0.0; NULL_RECORD_WIDTH];
-        for (row, rec) in b.port.params.chunks_exact(2).zip(b.port.records.chunks_exact(NULL_RECORD_WIDTH)) {
-            run_particle(b.model.as_ref(), row, &mut expected);
-            for k in (0..NULL_RECORD_WIDTH).filter(|&k| k != RecordLayout::EVAL_US) {
-                assert_eq!(rec[k].to_bits(), expected[k].to_bits());
-            }
-        }
+        assert_records(&b, 7);
         assert_eq!(b.record_response(&mut st.stats, BatchStatus::Ok), 7 * NULL_RECORD_WIDTH);
         assert_eq!(st.stats.reply(0).particles, 7);
         // Zero particles: answered `ok` at once.
-        assert_eq!(batch(0, None, None).advance(&mut st), Progress::Respond(BatchStatus::Ok));
+        assert_eq!(step(&mut batch(0, None, None), &mut st), Progress::Respond(BatchStatus::Ok));
     }
 
     #[test]
     fn deadline_cancels_and_disconnect_drops_between_chunks() {
         let mut st = state(2);
         let mut b = batch(5, None, Some(Duration::ZERO));
-        assert_eq!(b.advance(&mut st), Progress::Respond(BatchStatus::Cancelled));
+        assert_eq!(step(&mut b, &mut st), Progress::Respond(BatchStatus::Cancelled));
         assert_eq!(b.record_response(&mut st.stats, BatchStatus::Cancelled), 0);
 
         let mut b = batch(5, None, Some(Duration::from_secs(3600)));
-        assert_eq!((b.advance(&mut st), b.done), (Progress::Unfinished, 2));
+        assert_eq!((step(&mut b, &mut st), b.done), (Progress::Unfinished, 2));
         b.deadline = Some(Instant::now());
-        assert_eq!(b.advance(&mut st), Progress::Respond(BatchStatus::Cancelled));
+        assert_eq!(step(&mut b, &mut st), Progress::Respond(BatchStatus::Cancelled));
         assert_eq!(b.record_response(&mut st.stats, BatchStatus::Cancelled), 2 * NULL_RECORD_WIDTH);
 
         let mut b = batch(5, None, None);
-        assert_eq!(b.advance(&mut st), Progress::Unfinished);
+        assert_eq!(step(&mut b, &mut st), Progress::Unfinished);
         b.port.connected = false;
-        assert_eq!(b.advance(&mut st), Progress::Dropped);
+        assert_eq!(step(&mut b, &mut st), Progress::Dropped);
         let stats = st.stats.reply(0);
         let cancelled = stats.batch_status.iter().find(|s| s.code == BatchStatus::Cancelled.code());
         assert_eq!(cancelled.map(|s| s.count), Some(3));
@@ -476,15 +666,9 @@ mod tests {
                 st.registry.record_cost(0, 1.0, 1.0);
             }
             assert_eq!(runs_inline(st.threads(), st.registry.eval_ns(0), 40), inline);
-            assert_eq!(b.advance(&mut st), Progress::Respond(BatchStatus::Cancelled), "inline {inline}");
+            assert_eq!(step(&mut b, &mut st), Progress::Respond(BatchStatus::Cancelled), "inline {inline}");
             assert!(b.done > 0 && b.done < 40, "a prefix of the chunk: {} (inline {inline})", b.done);
-            let mut expected = [0.0; NULL_RECORD_WIDTH];
-            for (row, rec) in
-                b.port.params.chunks_exact(2).zip(b.port.records.chunks_exact(NULL_RECORD_WIDTH)).take(b.done)
-            {
-                run_particle(&NullModel::new(2, 0).unwrap(), row, &mut expected);
-                assert_eq!(rec[RecordLayout::FVAL].to_bits(), expected[RecordLayout::FVAL].to_bits());
-            }
+            assert_records(&b, b.done);
             assert_eq!(b.record_response(&mut st.stats, BatchStatus::Cancelled), b.done * NULL_RECORD_WIDTH);
             assert_eq!(st.stats.reply(0).particles, b.done as u64, "the finished prefix is counted");
         }
@@ -506,11 +690,16 @@ mod tests {
         let mut st = state(0);
         let mut first = batch(40, None, None);
         st.registry.insert(first.header.model_id, Arc::clone(&first.model));
-        while first.advance(&mut st) == Progress::Unfinished {}
+        while step(&mut first, &mut st) == Progress::Unfinished {}
         let eval_ns = st.registry.eval_ns(0).expect("measured");
         assert!(runs_inline(st.threads(), Some(eval_ns), 40), "{eval_ns} ns per null particle");
         let mut second = batch(40, None, None);
-        assert_eq!(second.advance(&mut st), Progress::Respond(BatchStatus::Ok), "one inline chunk");
+        assert!(
+            matches!(second.advance(&mut st, false), Advance::Pool(_)),
+            "inline only while the pool is idle"
+        );
+        let mut second = batch(40, None, None);
+        assert_eq!(step(&mut second, &mut st), Progress::Respond(BatchStatus::Ok), "one inline chunk");
         for (a, b) in first
             .port
             .records
@@ -524,6 +713,93 @@ mod tests {
         let models = st.stats.reply(1).models;
         assert_eq!((models.len(), models[0].particles, models[0].structure.as_str()), (1, 80, "null:2"));
         assert!(models[0].total_us > 0.0 && models[0].groups.is_empty());
+    }
+
+    #[test]
+    fn chunks_in_the_pool_finish_in_any_order_into_the_prefix() {
+        // Two chunks of one batch in the pool at once; the second comes back first.
+        let mut st = state(3);
+        let mut b = batch(7, None, None);
+        let Advance::Pool(first) = b.advance(&mut st, true) else { panic!("a pool chunk") };
+        assert!(b.wants_step(), "particles left: another chunk may go to the pool");
+        let Advance::Pool(second) = b.advance(&mut st, false) else { panic!("a pool chunk") };
+        let (first, second) = st.pool.install(|| (first.run(), second.run()));
+        assert_eq!(b.complete(&mut st, second), Progress::Unfinished);
+        assert_eq!(b.done, 0, "3 .. 6 finished, 0 .. 3 not yet");
+        assert_eq!(b.complete(&mut st, first), Progress::Unfinished);
+        assert_eq!(b.done, 6);
+        assert_eq!(step(&mut b, &mut st), Progress::Respond(BatchStatus::Ok));
+        assert_records(&b, 7);
+        // A batch whose particles are all in the pool waits for them.
+        let mut b = batch(3, None, None);
+        let Advance::Pool(only) = b.advance(&mut st, true) else { panic!("a pool chunk") };
+        assert!(!b.wants_step());
+        let only = st.pool.install(|| only.run());
+        assert_eq!(b.complete(&mut st, only), Progress::Respond(BatchStatus::Ok));
+    }
+
+    #[test]
+    fn cancellation_with_chunks_in_the_pool_answers_the_finished_prefix() {
+        let mut st = state(2);
+        let mut b = batch(6, None, Some(Duration::from_secs(3600)));
+        let Advance::Pool(first) = b.advance(&mut st, true) else { panic!("a pool chunk") };
+        let Advance::Pool(second) = b.advance(&mut st, false) else { panic!("a pool chunk") };
+        let first = st.pool.install(|| first.run());
+        // The deadline passes before the second chunk starts and before the batch's next step.
+        b.deadline = Some(Instant::now());
+        let second = st.pool.install(|| Chunk { deadline: b.deadline, ..second }.run());
+        assert!(matches!(b.advance(&mut st, false), Advance::Progress(Progress::Unfinished)));
+        assert!(!b.wants_step(), "stopped: only its chunks in the pool are awaited");
+        assert_eq!(b.complete(&mut st, second), Progress::Unfinished);
+        assert_eq!(b.complete(&mut st, first), Progress::Respond(BatchStatus::Cancelled));
+        assert_eq!(b.record_response(&mut st.stats, BatchStatus::Cancelled), 2 * NULL_RECORD_WIDTH);
+        assert_records(&b, 2);
+        // A client that disconnects while its chunk is in the pool: dropped when it comes back.
+        let mut b = batch(6, None, None);
+        let Advance::Pool(chunk) = b.advance(&mut st, true) else { panic!("a pool chunk") };
+        b.port.connected = false;
+        let chunk = st.pool.install(|| chunk.run());
+        assert_eq!(b.complete(&mut st, chunk), Progress::Dropped);
+    }
+
+    #[test]
+    fn the_pool_is_fed_from_both_clients_in_turn() {
+        // The I/O thread's loop over the queue: two clients with one batch each, chunks of 2,
+        // at most `POOL_DEPTH` chunks in the pool, one taken back whenever it is full.
+        let mut st = state(2);
+        let mut s = Queue::new(8);
+        s.push(1, Work::Eval(batch(6, None, None)));
+        s.push(2, Work::Eval(batch(4, None, None)));
+        let (mut pool, mut started, mut answered) = (VecDeque::new(), Vec::new(), Vec::new());
+        while answered.len() < 2 {
+            let ready = if pool.len() < POOL_DEPTH { s.next_ready() } else { None };
+            if let Some(i) = ready {
+                let q = s.get_mut(i).unwrap();
+                let client = q.client;
+                let Work::Eval(b) = &mut q.work else { unreachable!("batches only") };
+                match b.advance(&mut st, pool.is_empty()) {
+                    Advance::Pool(chunk) => {
+                        started.push(client);
+                        pool.push_back((client, chunk));
+                    }
+                    Advance::Progress(p) => assert_eq!(p, Progress::Unfinished),
+                }
+                s.rotate(client);
+                continue;
+            }
+            let (client, chunk) = pool.pop_front().expect("a chunk in the pool");
+            let done = st.pool.install(|| chunk.run());
+            let i = s.find_batch(done.seq).unwrap();
+            let Work::Eval(b) = &mut s.get_mut(i).unwrap().work else { unreachable!("batches only") };
+            if let Progress::Respond(status) = b.complete(&mut st, done) {
+                assert_eq!(status, BatchStatus::Ok);
+                assert_records(b, b.n());
+                answered.push(client);
+                s.take(i);
+            }
+        }
+        assert_eq!(started, [1, 2, 1, 2, 1], "chunks start in round robin");
+        assert_eq!(answered, [2, 1]);
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! `response_ready` notifications, and the graceful shutdown on SIGINT/SIGTERM.
 
 use std::sync::Arc;
+use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
 
 use iceoryx2::identifiers::UniqueClientId;
@@ -19,7 +20,7 @@ use crate::ipc::{
 };
 use crate::model::ModelFactory;
 use crate::protocol::{control_reply, response_header, unix_now_ns, validate_request};
-use crate::scheduler::{Batch, Progress, Scheduler, Work};
+use crate::scheduler::{Advance, Batch, Chunk, ChunkDone, POOL_DEPTH, Progress, Queued, Scheduler, Work};
 use crate::state::ServerState;
 
 /// WaitSet interval: dead-node cleanup and a fallback poll of the request queues; also the
@@ -28,6 +29,14 @@ const TICK: Duration = Duration::from_secs(1);
 /// Requests the scheduler holds at most: every client port of both request-response services
 /// with all its active requests (QoS, README §1).
 const QUEUE_CAPACITY: usize = 2 * qos::MAX_CLIENTS * qos::MAX_ACTIVE_REQUESTS_PER_CLIENT;
+/// Longest wait for a chunk in the pool before the ports are polled again: a request that
+/// arrives while the pool is busy is received after at most this long.
+const POOL_POLL: Duration = Duration::from_micros(500);
+/// How long the I/O thread polls the request queues after its last step before it blocks on the
+/// WaitSet: a client that sends its next request right after a response (a benchmark loop, an
+/// optimizer's next iteration) is served without the wake-up of a blocked thread. Bounded, so
+/// an idle server uses no CPU.
+const IDLE_SPIN: Duration = Duration::from_micros(20);
 
 /// The request queue of the I/O thread over the iceoryx2 ports.
 type Queue = Scheduler<UniqueClientId, IpcBatch, ControlActive>;
@@ -101,6 +110,10 @@ struct Io<'a> {
     state: ServerState,
     queue: Queue,
     last_cleanup: Instant,
+    /// Chunks in the pool (at most [`POOL_DEPTH`]).
+    in_pool: usize,
+    /// Where the pool sends finished chunks, and where the I/O thread takes them.
+    chunks: (Sender<ChunkDone>, Receiver<ChunkDone>),
 }
 
 impl Io<'_> {
@@ -158,16 +171,6 @@ impl Io<'_> {
         }
         self.state.stats.record_failed_batch(status);
         self.send_eval_error(&req, &h, status, received.elapsed().as_nanos() as u64);
-        None
-    }
-
-    /// Evaluates the next chunk of `job` unless it is cancelled; returns it if unfinished.
-    fn advance(&mut self, mut job: IpcJob) -> Option<IpcJob> {
-        match job.advance(&mut self.state) {
-            Progress::Unfinished => return Some(job),
-            Progress::Respond(status) => self.finish(job, status),
-            Progress::Dropped => {}
-        }
         None
     }
 
@@ -258,21 +261,88 @@ impl Io<'_> {
         }
     }
 
-    /// One scheduling step (`crate::scheduler`); false when there was nothing to do.
+    /// One scheduling step (`crate::scheduler`): serves the first request with a step to take
+    /// (a control command, or a chunk of a batch: on this thread or handed to the pool); false
+    /// when the pool is full or no queued request has a step to take.
     fn step(&mut self) -> bool {
         self.collect();
-        let Some(queued) = self.queue.pop() else {
+        if self.in_pool >= POOL_DEPTH {
+            return false;
+        }
+        let Some(i) = self.queue.next_ready() else {
             return false;
         };
-        let unfinished = match queued.work {
-            Work::Control(req) => {
-                self.serve_control(req, false);
-                None
-            }
-            Work::Eval(job) => self.advance(job).map(Work::Eval),
+        let Some(queued) = self.queue.get_mut(i) else {
+            return false;
         };
-        self.queue.rotate(queued.client, unfinished);
+        let client = queued.client;
+        match &mut queued.work {
+            Work::Control(_) => {
+                if let Some(Queued { work: Work::Control(req), .. }) = self.queue.take(i) {
+                    self.serve_control(req, false);
+                }
+            }
+            Work::Eval(job) => match job.advance(&mut self.state, self.in_pool == 0) {
+                Advance::Pool(chunk) => self.spawn(chunk),
+                Advance::Progress(progress) => self.settle(i, progress),
+            },
+        }
+        self.queue.rotate(client);
         true
+    }
+
+    /// Hands `chunk` to the pool; its result comes back on `self.chunks`.
+    fn spawn(&mut self, chunk: Chunk) {
+        let done = self.chunks.0.clone();
+        self.in_pool += 1;
+        self.state.pool.spawn(move || {
+            // The receiver lives as long as the server loop; a send after it is gone is moot.
+            let _ = done.send(chunk.run());
+        });
+    }
+
+    /// Takes back a chunk from the pool into its batch (discarded if the batch was dropped or
+    /// answered meanwhile).
+    fn complete(&mut self, chunk: ChunkDone) {
+        self.in_pool -= 1;
+        let Some(i) = self.queue.find_batch(chunk.seq) else {
+            return;
+        };
+        if let Some(Queued { work: Work::Eval(job), .. }) = self.queue.get_mut(i) {
+            let progress = job.complete(&mut self.state, chunk);
+            self.settle(i, progress);
+        }
+    }
+
+    /// Answers (or drops) the batch at queue index `i` if `progress` says it is done.
+    fn settle(&mut self, i: usize, progress: Progress) {
+        if progress == Progress::Unfinished {
+            return;
+        }
+        if let Some(Queued { work: Work::Eval(job), .. }) = self.queue.take(i)
+            && let Progress::Respond(status) = progress
+        {
+            self.finish(job, status);
+        }
+    }
+
+    /// Whether a request arrived within [`IDLE_SPIN`] (polling the request queues).
+    fn spin_for_request(&self) -> bool {
+        if let Err(e) = self.ports.listener.try_wait(|_| {}) {
+            warn!(error = ?e, "draining request_ready failed");
+        }
+        let until = Instant::now() + IDLE_SPIN;
+        loop {
+            if self.ports.eval.has_requests().unwrap_or(false)
+                || self.ports.control.has_requests().unwrap_or(false)
+            {
+                return true;
+            }
+            if Instant::now() >= until {
+                return false;
+            }
+            std::hint::spin_loop();
+        }
     }
 
     /// Cleans up dead nodes and restarts the [`TICK`] interval.
@@ -281,8 +351,11 @@ impl Io<'_> {
         self.last_cleanup = Instant::now();
     }
 
-    /// Serves until the queue and the ports are empty; returns the shutdown reason if SIGINT or
-    /// SIGTERM arrived (checked between steps). Cleans up dead nodes every [`TICK`] meanwhile.
+    /// Serves until the queue, the pool and the ports are empty; returns the shutdown reason if
+    /// SIGINT or SIGTERM arrived (checked between steps). While chunks are in the pool and no
+    /// step can be taken it waits for one of them, polling the ports every [`POOL_POLL`]; once
+    /// idle it polls them for [`IDLE_SPIN`] before returning. Cleans up dead nodes every
+    /// [`TICK`] meanwhile.
     fn serve(&mut self) -> Option<Shutdown> {
         loop {
             if let Some(reason) = termination::requested() {
@@ -291,8 +364,21 @@ impl Io<'_> {
             if self.last_cleanup.elapsed() >= TICK {
                 self.cleanup();
             }
-            if !self.step() {
+            while let Ok(chunk) = self.chunks.1.try_recv() {
+                self.complete(chunk);
+            }
+            if self.step() {
+                continue;
+            }
+            if self.in_pool == 0 {
+                if self.spin_for_request() {
+                    continue;
+                }
                 return None;
+            }
+            // Never disconnected: the I/O thread holds a sender.
+            if let Ok(chunk) = self.chunks.1.recv_timeout(POOL_POLL) {
+                self.complete(chunk);
             }
         }
     }
@@ -357,6 +443,8 @@ pub fn run(config: ServerConfig, factory: Arc<dyn ModelFactory>) -> Result<Shutd
         state,
         queue: Scheduler::new(QUEUE_CAPACITY),
         last_cleanup: Instant::now(),
+        in_pool: 0,
+        chunks: channel(),
     };
     let reason = if let Some(e) = early {
         info!(reason = ?e, "termination requested during setup");
