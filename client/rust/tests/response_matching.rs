@@ -48,9 +48,10 @@ fn eval_loop_binary() -> &'static Path {
 /// How the server evaluates the abandoned batch.
 #[derive(Clone, Copy)]
 enum Chunking {
-    /// The whole batch as one chunk: the server notices no disconnect before the batch is done
-    /// and sends the orphaned response, as a server without chunking does. This is the case the
-    /// client's checks must catch.
+    /// The whole batch as one chunk on a pool of one worker, which the serving thread evaluates
+    /// itself: the server notices no disconnect before the batch is done, serves the next
+    /// client's request only after it and sends the orphaned response first, as a server
+    /// without chunking does. This is the case the client's checks must catch.
     Whole,
     /// The server's automatic chunks: it checks between chunks whether the client is still
     /// connected and drops an abandoned batch; an orphan reaches a client only by a race.
@@ -64,13 +65,13 @@ impl Server {
     fn start(tag: &str, chunking: Chunking) -> Self {
         let service = format!("prfit-match-{tag}-{}", std::process::id());
         let config = std::env::temp_dir().join(format!("{service}.toml"));
-        let chunk = match chunking {
-            Chunking::Whole => 1 << 20,
-            Chunking::Automatic => 0,
+        let (chunk, threads) = match chunking {
+            Chunking::Whole => (1 << 20, "1"),
+            Chunking::Automatic => (0, "2"),
         };
         std::fs::write(&config, format!("chunk_particles = {chunk}\n")).expect("server config");
         let config = config.display().to_string();
-        let server = Self(ServerProcess::spawn(service, &["--threads", "2", "--config", &config]));
+        let server = Self(ServerProcess::spawn(service, &["--threads", threads, "--config", &config]));
         // Wait until it serves and compile the model once, outside the scenarios.
         server
             .client(Duration::from_secs(60))

@@ -277,7 +277,8 @@ impl<P: BatchPort> Batch<P> {
     }
 
     /// Takes back a chunk of this batch from the pool: its finished records go into the response
-    /// records, its particles and time per stage group to the statistics.
+    /// records, its particles and time per stage group to the statistics. The connection is
+    /// checked before the next chunk only, as for a chunk on the serving thread.
     pub fn complete(&mut self, state: &mut ServerState, chunk: ChunkDone) -> Progress {
         let w = self.width();
         let k = chunk.records.len() / w.max(1);
@@ -286,9 +287,6 @@ impl<P: BatchPort> Batch<P> {
         self.port.params_and_records_mut().1[lo * w..end * w].copy_from_slice(&chunk.records[..finished * w]);
         self.in_pool -= 1;
         self.finish_chunk(state, lo, k, chunk.stopped, chunk.ns);
-        if !self.port.is_connected() {
-            return self.drop_disconnected(state);
-        }
         self.settled()
     }
 
@@ -754,12 +752,13 @@ mod tests {
         assert_eq!(b.complete(&mut st, first), Progress::Respond(BatchStatus::Cancelled));
         assert_eq!(b.record_response(&mut st.stats, BatchStatus::Cancelled), 2 * NULL_RECORD_WIDTH);
         assert_records(&b, 2);
-        // A client that disconnects while its chunk is in the pool: dropped when it comes back.
+        // A client that disconnects while its chunk is in the pool: dropped before the next one.
         let mut b = batch(6, None, None);
         let Advance::Pool(chunk) = b.advance(&mut st, true) else { panic!("a pool chunk") };
         b.port.connected = false;
         let chunk = st.pool.install(|| chunk.run());
-        assert_eq!(b.complete(&mut st, chunk), Progress::Dropped);
+        assert_eq!(b.complete(&mut st, chunk), Progress::Unfinished);
+        assert_eq!(step(&mut b, &mut st), Progress::Dropped);
     }
 
     #[test]
