@@ -37,10 +37,6 @@ type ControlFactory = SliceFactory<u8, ControlHeader, ControlHeader>;
 type EvalPort = IoxClient<Svc, [f64], EvalRequestHeader, [f64], EvalResponseHeader>;
 type ControlPort = IoxClient<Svc, [u8], ControlHeader, [u8], ControlHeader>;
 
-/// How long a wait for a response polls the response queue before it blocks on the listener:
-/// a cheap batch (the server answers in some µs) is collected without the wake-up of a blocked
-/// thread; a longer one costs this much CPU once per request.
-const RESPONSE_SPIN: Duration = Duration::from_micros(20);
 /// Longest single wait on the listener before re-checking the response queue.
 const WAIT_SLICE: Duration = Duration::from_millis(100);
 /// How long a request the server has let go of is still polled for its response before the
@@ -461,9 +457,8 @@ impl Client {
         tracing::warn!(service = %self.prefix, why, "discarded a {what} response that does not answer the request");
     }
 
-    /// Receives with `receive` until a response answers the request, polling for
-    /// [`RESPONSE_SPIN`] and then waiting on the `response_ready` listener in between; responses
-    /// that `receive` reports as
+    /// Receives with `receive` until a response answers the request, waiting on the
+    /// `response_ready` listener in between; responses that `receive` reports as
     /// [`Received::Foreign`] are discarded and the wait continues. Fails at `deadline_at` or when
     /// `connected` turns false without a response.
     fn wait_for<R>(
@@ -480,7 +475,6 @@ impl Client {
                 Received::Foreign(why) => client.discard(what, &why),
             }
         };
-        let spin_until = Instant::now() + RESPONSE_SPIN;
         loop {
             if let Some(r) = drain(self)? {
                 return Ok(r);
@@ -488,10 +482,6 @@ impl Client {
             let now = Instant::now();
             if now >= deadline_at {
                 return Err(ClientError::Timeout(self.deadline));
-            }
-            if now < spin_until {
-                std::hint::spin_loop();
-                continue;
             }
             if now.duration_since(self.last_cleanup) >= CLEANUP_INTERVAL {
                 self.last_cleanup = now;
