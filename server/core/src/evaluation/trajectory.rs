@@ -104,7 +104,8 @@ pub(super) fn follow(
             s.qdd[k][i] = vector_array(&state.motion[i].qdd);
         }
         s.frames[k] = state.frames;
-        s.jac[k] = Some(jac.clone());
+        // Moved, not copied: the next step forms its own Jacobians and needs only q, q̇, q̈.
+        s.jac[k] = state.jac.take();
         s.cond_bound[k] = state.cond;
         s.len = k + 1;
     }

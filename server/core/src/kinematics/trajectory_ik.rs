@@ -369,11 +369,22 @@ impl TrajIkState {
         if hit {
             events.insert(TrajEvent::ActuationSingularity);
         }
-        // Inverse of the leg rows of J_q,x: −Φ_x,i⁻¹Φ_q,i = [[I, [r]×], [0, T⁻¹]]·Φ_q,i.
+        // Inverse of the leg rows of J_q,x: −Φ_x,i⁻¹Φ_q,i = [[I, [r]×], [0, T⁻¹]]·Φ_q,i; and
+        // Φ_q,i⁻¹ = −J_q,x,i·Φ_x,i⁻¹ = J_q,x,i·[[I, [r]×], [0, T⁻¹]] without another solve.
         let t_inv = jac.t.try_inverse();
         for i in 0..6 {
             let phi_q = &jac.phi_q[i];
-            let phi_q_inv = jac.solve_phi_q_mat(i, &Matrix6::identity());
+            let phi_q_inv = match t_inv {
+                Some(t_inv) => {
+                    let j = &jac.j_qx[i];
+                    let mut inv = *j;
+                    let right =
+                        j.fixed_view::<6, 3>(0, 0) * skew(&jac.r[i]) + j.fixed_view::<6, 3>(0, 3) * t_inv;
+                    inv.fixed_view_mut::<6, 3>(0, 3).copy_from(&right);
+                    inv
+                }
+                None => jac.solve_phi_q_mat(i, &Matrix6::identity()),
+            };
             let (c, hit) = cond_above(phi_q, &phi_q_inv, limits.ik_singularity);
             self.cond_phi_q[i] = c;
             if hit {
