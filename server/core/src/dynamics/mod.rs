@@ -19,6 +19,10 @@ pub mod projection;
 pub mod rnea;
 pub mod stress;
 
+use nalgebra::{Matrix6, Vector6};
+
+use crate::kinematics::jacobian::Lu6;
+
 pub use crba::{leg_mass_matrix, leg_mass_matrix_with};
 pub use inertia::{
     BodyInertia, InertialModel, Payload, RobotInertia, TubeCoefficients, TubeSection, leg_inertia,
@@ -30,15 +34,15 @@ pub use pkm::{
 };
 pub use platform::{platform_inverse_dynamics, platform_mass_matrix};
 pub use projection::{
-    actuation_jacobian, actuator_torques, cartesian_mass_matrix, effective_mass, generalized_platform_force,
-    platform_wrench, reduced_mass_matrix,
+    actuation_factor, actuation_jacobian, actuator_torques, cartesian_mass_matrix, effective_mass,
+    generalized_platform_force, platform_wrench, reduced_mass_matrix,
 };
 pub use rnea::{
     LegKinematics, LegState, Wrench, leg_inverse_dynamics, leg_kinematics, leg_rnea, leg_rnea_with,
 };
 pub use stress::{
-    coupling_wrench, cut_consistency_residual, cuts_consistent, leg_cut_wrenches, leg_cut_wrenches_with,
-    leg_max_stress, leg_stress_ratio,
+    coupling_factor, coupling_wrench, coupling_wrench_factored, cut_consistency_residual, cuts_consistent,
+    leg_cut_wrenches, leg_cut_wrenches_with, leg_max_stress, leg_stress_ratio,
 };
 
 /// Failure of a dynamics computation on numerically singular or non-finite input.
@@ -58,25 +62,44 @@ pub enum DynamicsError {
     NonFinite,
 }
 
-/// Solves `m·x = rhs` by partial-pivot LU. Non-finite input or output is
-/// [`DynamicsError::NonFinite`]; a pivot below `1e-15` times the largest one (numerically
-/// singular) is `singular`.
-fn solve6(
-    m: &nalgebra::Matrix6<f64>,
-    rhs: &nalgebra::Vector6<f64>,
-    singular: DynamicsError,
-) -> Result<nalgebra::Vector6<f64>, DynamicsError> {
-    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-    if !finite(m.as_slice()) || !finite(rhs.as_slice()) {
-        return Err(DynamicsError::NonFinite);
+/// A 6×6 matrix `m` factored once (partial-pivot LU) for any number of solves `m·x = rhs`, with
+/// its checks done once (docs/model.md §10.2: every factorization once per sample): a non-finite
+/// `m` is [`DynamicsError::NonFinite`], a pivot below `1e-15` times the largest one (numerically
+/// singular) the given `singular` error.
+#[derive(Clone, Debug)]
+pub struct Factored6 {
+    lu: Lu6,
+    /// `m` is finite.
+    finite: bool,
+    /// The error of a numerically singular `m`, `None` if regular.
+    singular: Option<DynamicsError>,
+    /// The error a failed solve reports.
+    error: DynamicsError,
+}
+
+impl Factored6 {
+    /// Factors `m`; `singular` is the error of a numerically singular `m`.
+    pub fn new(m: &Matrix6<f64>, singular: DynamicsError) -> Self {
+        let lu = m.lu();
+        let finite = m.iter().all(|x| x.is_finite());
+        let pivots = lu.u().diagonal().abs();
+        let regular = finite && !(pivots.min() <= 1e-15 * pivots.max());
+        Self { lu, finite, singular: (!regular).then_some(singular), error: singular }
     }
-    let lu = m.lu();
-    let pivots = lu.u().diagonal().abs();
-    if pivots.min() <= 1e-15 * pivots.max() {
-        return Err(singular);
+
+    /// `m⁻¹·rhs`; non-finite input or output is [`DynamicsError::NonFinite`], a singular `m` its
+    /// error.
+    pub fn solve(&self, rhs: &Vector6<f64>) -> Result<Vector6<f64>, DynamicsError> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !self.finite || !finite(rhs.as_slice()) {
+            return Err(DynamicsError::NonFinite);
+        }
+        if let Some(e) = self.singular {
+            return Err(e);
+        }
+        let x = self.lu.solve(rhs).ok_or(self.error)?;
+        if finite(x.as_slice()) { Ok(x) } else { Err(DynamicsError::NonFinite) }
     }
-    let x = lu.solve(rhs).ok_or(singular)?;
-    if finite(x.as_slice()) { Ok(x) } else { Err(DynamicsError::NonFinite) }
 }
 
 #[cfg(test)]

@@ -3,14 +3,14 @@
 
 use nalgebra::{Matrix6, Vector6};
 
-use super::DynamicsError;
 use super::crba::{leg_mass_matrix, leg_mass_matrix_with};
 use super::inertia::RobotInertia;
 use super::platform::{platform_inverse_dynamics, platform_mass_matrix};
 use super::projection::{
-    actuator_torques, cartesian_mass_matrix, generalized_platform_force, platform_wrench,
+    actuation_factor, cartesian_mass_matrix, generalized_platform_force, platform_wrench,
 };
 use super::rnea::{LegKinematics, LegState, Wrench, leg_kinematics, leg_rnea_with};
+use super::{DynamicsError, Factored6};
 use crate::kinematics::FrameMotion;
 use crate::robot::Robot;
 
@@ -37,7 +37,8 @@ pub fn pkm_inverse_dynamics(
     legs: &[LegState; 6],
     platform: &FrameMotion,
 ) -> Result<PkmDynamics, DynamicsError> {
-    pkm_inverse_dynamics_with(robot, inertia, j_p, &pkm_leg_kinematics(robot, legs), platform)
+    let kin = pkm_leg_kinematics(robot, legs);
+    pkm_inverse_dynamics_with(robot, inertia, j_p, &actuation_factor(j_p), &kin, platform)
 }
 
 /// The outward Newton–Euler pass of every leg ([`leg_kinematics`], gravity `g_i`), shared by
@@ -47,11 +48,14 @@ pub fn pkm_leg_kinematics(robot: &Robot, legs: &[LegState; 6]) -> [LegKinematics
     std::array::from_fn(|i| leg_kinematics(&robot.legs[i], &legs[i], &robot.gravity_legs[i]))
 }
 
-/// [`pkm_inverse_dynamics`] over the legs' outward passes `kin` ([`pkm_leg_kinematics`]).
+/// [`pkm_inverse_dynamics`] over the legs' outward passes `kin` ([`pkm_leg_kinematics`]) and the
+/// factored `J_qa_x,Pᵀ` (`actuation`, [`actuation_factor`] of `j_p`), both formed once per sample
+/// for any inertial parameters.
 pub fn pkm_inverse_dynamics_with(
     robot: &Robot,
     inertia: &RobotInertia,
     j_p: &[Matrix6<f64>; 6],
+    actuation: &Factored6,
     kin: &[LegKinematics; 6],
     platform: &FrameMotion,
 ) -> Result<PkmDynamics, DynamicsError> {
@@ -67,7 +71,7 @@ pub fn pkm_inverse_dynamics_with(
     );
     let tau_x = generalized_platform_force(j_p, &tau_leg, &tau_plf);
     let f_x = platform_wrench(&tau_x, &platform.x)?;
-    let tau_a = actuator_torques(j_p, &tau_x)?;
+    let tau_a = actuation.solve(&tau_x)?;
     Ok(PkmDynamics { tau_leg, tau_x, f_x, tau_a })
 }
 

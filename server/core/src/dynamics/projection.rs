@@ -7,7 +7,7 @@
 
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector3, Vector6};
 
-use super::{DynamicsError, solve6};
+use super::{DynamicsError, Factored6};
 use crate::math::euler_xyz_matrix;
 
 /// Smallest admissible `|cos φ2|` of an Euler-angle pose (docs/model.md §1.1).
@@ -58,7 +58,13 @@ pub fn actuator_torques(
     j_p: &[Matrix6<f64>; 6],
     tau_x: &Vector6<f64>,
 ) -> Result<Vector6<f64>, DynamicsError> {
-    solve6(&actuation_jacobian(j_p).transpose(), tau_x, DynamicsError::SingularActuation)
+    actuation_factor(j_p).solve(tau_x)
+}
+
+/// `J_qa_x,Pᵀ` ([`actuation_jacobian`]) factored once per sample: its
+/// [`Factored6::solve`] of `τ_x` is [`actuator_torques`] for any inertial parameters.
+pub fn actuation_factor(j_p: &[Matrix6<f64>; 6]) -> Factored6 {
+    Factored6::new(&actuation_jacobian(j_p).transpose(), DynamicsError::SingularActuation)
 }
 
 /// Reduced mass matrix `R1ᵀ M_full R1 = Σ_i J_P,iᵀ M_leg,i J_P,i + M_plf` (symmetric, docs/model.md §3.1).

@@ -10,7 +10,7 @@ use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use super::inertia::{BodyInertia, TubeSection};
 use super::rnea::{LegKinematics, LegState, Wrench, leg_kinematics, leg_rnea_with};
-use super::{DynamicsError, solve6};
+use super::{DynamicsError, Factored6};
 use crate::robot::LegDh;
 
 /// Relative tolerance of the cut-wrench consistency test (docs/model.md §3.5).
@@ -24,9 +24,24 @@ pub fn coupling_wrench(
     tau_leg: &Vector6<f64>,
     tau_a: f64,
 ) -> Result<Wrench, DynamicsError> {
+    coupling_wrench_factored(&coupling_factor(phi_q), tau_leg, tau_a)
+}
+
+/// `Φ_q,iᵀ` factored for [`coupling_wrench_factored`], once per leg and sample for any inertial
+/// parameters.
+pub fn coupling_factor(phi_q: &Matrix6<f64>) -> Factored6 {
+    Factored6::new(&phi_q.transpose(), DynamicsError::SingularLeg)
+}
+
+/// [`coupling_wrench`] with `Φ_q,iᵀ` factored ([`coupling_factor`]).
+pub fn coupling_wrench_factored(
+    phi_q_t: &Factored6,
+    tau_leg: &Vector6<f64>,
+    tau_a: f64,
+) -> Result<Wrench, DynamicsError> {
     let mut rhs = *tau_leg;
     rhs[0] -= tau_a;
-    solve6(&phi_q.transpose(), &rhs, DynamicsError::SingularLeg).map(|w| Wrench::from_vector(&w))
+    phi_q_t.solve(&rhs).map(|w| Wrench::from_vector(&w))
 }
 
 /// Cut wrenches of a leg loaded by the coupling wrench `w` (frame 0, from [`coupling_wrench`]):

@@ -10,14 +10,11 @@ use super::design::{
     UNIT_RADIAL_PER_LENGTH,
 };
 use super::particle::Particle;
-use super::samples::{DynamicsTotals, SampleDynamics, dynamics_with, sample_motion};
+use super::samples::{DynamicsTotals, SampleDynamics, SampleKinematics, dynamics_with, sample_motion};
 use super::workspace::{DesignStore, Workspace};
 use crate::collision::{CollisionMeasure, CollisionPoints};
-use crate::dynamics::{
-    RobotInertia, TubeCoefficients, TubeSection, Wrench, leg_stress_ratio, pkm_leg_kinematics,
-};
+use crate::dynamics::{RobotInertia, TubeCoefficients, TubeSection, Wrench, leg_stress_ratio};
 use crate::kinematics::assembly::AssemblyMode;
-use crate::kinematics::platform_motion;
 use crate::math::Pose;
 use crate::math::fold::max_propagating_nan;
 use crate::robot::LegDh;
@@ -35,15 +32,16 @@ pub(super) fn design_search(
     let robot = &pt.robot;
     let parts = [TubeCoefficients::ZERO, UNIT_MASS_PER_LENGTH, UNIT_RADIAL_PER_LENGTH]
         .map(|c| RobotInertia::with_tube(robot, &pt.inertial, &c));
+    let mut sk = SampleKinematics::new(pt);
     for k in 0..ws.samples.len {
         let ee = sample_motion(pt, ws, k);
         let jac = ws.samples.jac[k].as_ref()?;
-        let platform = platform_motion(robot, &ee)?;
-        let j_p = jac.platform_blocks(robot, &platform.x);
-        let kin = pkm_leg_kinematics(robot, &ws.samples.states(k));
+        if !sk.set(pt, jac, &ee, &ws.samples.states(k)) {
+            return None;
+        }
         let mut out: [Option<SampleDynamics>; 3] = [None, None, None];
         for (o, inertia) in out.iter_mut().zip(&parts) {
-            *o = dynamics_with(pt, inertia, jac, &platform, &j_p, &kin);
+            *o = dynamics_with(pt, inertia, &sk);
         }
         let [Some(d0), Some(dl), Some(dk)] = out else { return Some(DesignOutcome::Error) };
         for i in 0..6 {
@@ -56,7 +54,7 @@ pub(super) fn design_search(
         ws.design.mass[k] = affine(block(&d0.m_x), block(&dl.m_x), block(&dk.m_x));
     }
     let n = ws.samples.len;
-    let mut stress = StressScan::new(pt, &ws.design, n);
+    let mut stress = StressScan::new(pt, &mut ws.design, n);
     let stress_ratio = |section: &TubeSection, precision| stress.ratio(section, precision);
     let self_collision = pt.task.options().self_collision;
     let (assembly, samples, model) = (&ws.assembly, &ws.samples, &mut ws.design_collision);
@@ -93,10 +91,55 @@ pub(super) fn design_search(
 /// scan applies: no sum of three products can overflow to `±∞`, so no stress is NaN.
 const CUT_BOUND: f64 = 1e100;
 
+/// Bounds of the cut norms of one leg at one sample over its rated cuts `c`:
+/// `force[0] = max_c ‖f₀‖`, `force[1] = max_c ‖f_λ‖`, `force[2] = max_c ‖f_κ‖` and the same for the
+/// moments, so that `σ_c ≤ (force₀ + λ·force₁ + κ·force₂)/A + (moment₀ + …)/W` for every rated
+/// cut and section (triangle inequality, docs/model.md §3.5, §7.3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct LegCutBound {
+    /// Bounds of the force parts (N).
+    pub force: [f64; 3],
+    /// Bounds of the moment parts (N·m).
+    pub moment: [f64; 3],
+}
+
+impl LegCutBound {
+    /// No cut.
+    pub(super) const ZERO: Self = Self { force: [0.0; 3], moment: [0.0; 3] };
+
+    /// The bound over the rated cuts of `cuts`.
+    fn of(cuts: &[SectionAffine<Wrench>; 6], rated: &[bool; 6]) -> Self {
+        let mut b = Self::ZERO;
+        for (c, _) in cuts.iter().zip(rated).filter(|(_, r)| **r) {
+            for (k, w) in [c.fixed, c.per_mass, c.per_radial].iter().enumerate() {
+                b.force[k] = b.force[k].max(w.force.norm());
+                b.moment[k] = b.moment[k].max(w.moment.norm());
+            }
+        }
+        b
+    }
+
+    /// Upper bound of `σ` (Pa) of the rated cuts for the line densities `(λ, κ)` = `tube` and the
+    /// inverse area and section modulus.
+    #[inline]
+    fn sigma(&self, tube: &TubeCoefficients, inv_a: f64, inv_w: f64) -> f64 {
+        let (l, k) = (tube.mass_per_length.abs(), tube.radial_per_length.abs());
+        let f = self.force[0] + l * self.force[1] + k * self.force[2];
+        let n = self.moment[0] + l * self.moment[1] + k * self.moment[2];
+        f * inv_a + n * inv_w
+    }
+}
+
+/// Relative margin of a [`LegCutBound::sigma`] over the rounding of the exact stresses: a leg is
+/// skipped only if its bound times `1 + BOUND_MARGIN` cannot raise the maximum.
+const BOUND_MARGIN: f64 = 1e-9;
+
 /// The stress ratio `f_ms/f_lim` of candidate sections over the stored affine cuts (docs/model.md
 /// §3.5, §7.3), bit-identical to [`leg_stress_ratio`] over the composed cuts.
 ///
-/// Without a possible NaN it rates only the cuts of segment ends and, for a
+/// Without a possible NaN it rates only the cuts of segment ends, skips the legs whose
+/// [`LegCutBound`] cannot raise the maximum so far (the maximum after every sample is unchanged),
+/// starts an exact query at the sample of the last maximum and, for a
 /// [`StressPrecision::Feasibility`] query, stops at the first sample that exceeds the limit,
 /// starting at the sample that did so last.
 struct StressScan<'a> {
@@ -109,18 +152,24 @@ struct StressScan<'a> {
     bounded: bool,
     /// The sample that exceeded the limit in the last feasibility query.
     first: usize,
+    /// The sample of the maximum in the last exact query.
+    argmax: usize,
 }
 
 impl<'a> StressScan<'a> {
-    fn new(pt: &'a Particle<'a>, design: &'a DesignStore, n: usize) -> Self {
+    /// Over the first `n` samples of `design`, whose cut bounds it fills.
+    fn new(pt: &'a Particle<'a>, design: &'a mut DesignStore, n: usize) -> Self {
         let bounded_wrench = |w: &Wrench| w.force.iter().chain(w.moment.iter()).all(|x| x.abs() <= CUT_BOUND);
         let bounded = design.cuts[..n]
             .iter()
             .flatten()
             .flatten()
             .all(|a| [a.fixed, a.per_mass, a.per_radial].iter().all(bounded_wrench));
-        let rated = std::array::from_fn(|i| rated_cuts(&pt.robot.legs[i]));
-        Self { pt, design, n, rated, bounded, first: 0 }
+        let rated: [[bool; 6]; 6] = std::array::from_fn(|i| rated_cuts(&pt.robot.legs[i]));
+        for (bounds, cuts) in design.bounds[..n].iter_mut().zip(&design.cuts[..n]) {
+            *bounds = std::array::from_fn(|i| LegCutBound::of(&cuts[i], &rated[i]));
+        }
+        Self { pt, design, n, rated, bounded, first: 0, argmax: 0 }
     }
 
     /// `f_ms/f_lim` of `section`; above [`MAX_STRESS_RATIO`] a lower bound for a feasibility
@@ -137,18 +186,29 @@ impl<'a> StressScan<'a> {
             return self.composed_ratio(section) / f_lim;
         }
         // No stress is NaN: the maximum over the rated cuts is `leg_max_stress`'s, and it does
-        // not depend on the order of the samples.
+        // not depend on the order of the samples nor on legs that cannot raise it.
         let sigma = |c: &SectionAffine<Wrench>| {
             let w = c.at(&tube);
             w.force.norm() * inv_a + w.moment.norm() * inv_w
         };
         let early = precision == StressPrecision::Feasibility;
+        let start = if early { self.first } else { self.argmax };
         let mut f_ms = 0.0_f64;
         for step in 0..self.n {
-            let k = if early { (self.first + step) % self.n } else { step };
-            for (cuts, rated) in self.design.cuts[k].iter().zip(&self.rated) {
+            let k = (start + step) % self.n;
+            let legs = self.design.cuts[k].iter().zip(&self.rated).zip(&self.design.bounds[k]);
+            for ((cuts, rated), bound) in legs {
+                if bound.sigma(&tube, inv_a, inv_w) * (1.0 + BOUND_MARGIN) / yield_strength <= f_ms {
+                    continue;
+                }
                 let sigma_max = (0..6).filter(|&c| rated[c]).fold(0.0_f64, |m, c| m.max(sigma(&cuts[c])));
-                f_ms = f_ms.max(sigma_max / yield_strength);
+                let r = sigma_max / yield_strength;
+                if r > f_ms {
+                    f_ms = r;
+                    if !early {
+                        self.argmax = k;
+                    }
+                }
             }
             if early && f_ms / f_lim > MAX_STRESS_RATIO {
                 self.first = k;
@@ -217,6 +277,7 @@ pub(super) fn section_dynamics(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dynamics::leg_max_stress;
     use crate::evaluation::objective_values::sample_pass;
     use crate::evaluation::testing::{VALID, chosen_mode, custom_model, hrc_model, mode_after_trajectory};
     use crate::task::Limit;
@@ -252,13 +313,23 @@ mod tests {
         let mut m = mode_after_trajectory(&model, &VALID[1], index).expect("mode passes groups 3-4");
         design_search(&m.pt, &mut m.ws, &m.mode).expect("finite kinematics");
         let f_lim = m.pt.task.limits().material_stress.value;
-        let mut scan = StressScan::new(&m.pt, &m.ws.design, m.ws.samples.len);
+        let mut scan = StressScan::new(&m.pt, &mut m.ws.design, m.ws.samples.len);
         assert!(scan.bounded);
         let (mut feasible, mut infeasible) = (0, 0);
         for (d, e) in [(0.0266667, 0.0016667), (0.03, 0.002), (0.05, 0.01), (0.079, 0.0395), (0.027, 0.0001)]
         {
             let s = TubeSection { outer_diameter: d, wall_thickness: e };
             let exact = scan.composed_ratio(&s) / f_lim;
+            // Every leg's cut bound holds at every sample.
+            let tube = s.coefficients(m.pt.inertial.density);
+            let (inv_a, inv_w) = (1.0 / s.area(), 1.0 / s.section_modulus());
+            for k in 0..scan.n {
+                for (i, dh) in m.pt.robot.legs.iter().enumerate() {
+                    let cuts: [Wrench; 6] = std::array::from_fn(|c| scan.design.cuts[k][i][c].at(&tube));
+                    let sigma = leg_max_stress(dh, &cuts, &s);
+                    assert!(scan.design.bounds[k][i].sigma(&tube, inv_a, inv_w) >= sigma, "{s:?} {k} {i}");
+                }
+            }
             assert_eq!(scan.ratio(&s, StressPrecision::Exact), exact, "{s:?}");
             let bound = scan.ratio(&s, StressPrecision::Feasibility);
             if exact <= MAX_STRESS_RATIO {

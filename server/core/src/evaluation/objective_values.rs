@@ -12,7 +12,7 @@ use super::detection::{
 };
 use super::objectives::normalize;
 use super::particle::{ModeValues, Particle};
-use super::samples::{DynamicsTotals, sample_dynamics, sample_geometry};
+use super::samples::{DynamicsTotals, SampleKinematics, dynamics_with, sample_geometry};
 use super::stage::{NumericErrorGroup, Penalty};
 use super::workspace::Workspace;
 use crate::collision::{CollisionPoints, DistanceRange, min_dropping_constant};
@@ -130,6 +130,7 @@ pub(super) fn sample_pass(pt: &Particle<'_>, ws: &mut Workspace) -> SampleTotals
     let (section, yield_strength, ts) = (pt.inertial.section, pt.inertial.yield_strength, pt.ts());
     let mut frames = [LegFrames::default(); 6];
     let mut points = CollisionPoints::default();
+    let mut sk = SampleKinematics::new(pt);
     for k in 0..ws.samples.len {
         let motion = sample_geometry(pt, ws, k, &mut frames, &mut points);
         let qd_a = ws.samples.actuator_rates(k);
@@ -171,7 +172,8 @@ pub(super) fn sample_pass(pt: &Particle<'_>, ws: &mut Workspace) -> SampleTotals
         }
         if let Some(d) = dynamics.as_mut() {
             let states = ws.samples.states(k);
-            match sample_dynamics(pt, &pt.inertia, jac, &motion, &states) {
+            let sample = sk.set(pt, jac, &motion, &states).then(|| dynamics_with(pt, &pt.inertia, &sk));
+            match sample.flatten() {
                 Some(s) => {
                     d.add(&s.tau_a, &qd_a, &s.m_x, ts);
                     for i in 0..6 {

@@ -9,8 +9,9 @@ use super::particle::Particle;
 use super::workspace::Workspace;
 use crate::collision::CollisionPoints;
 use crate::dynamics::{
-    LegKinematics, LegState, RobotInertia, Wrench, coupling_wrench, effective_mass, leg_cut_wrenches_with,
-    pkm_inverse_dynamics_with, pkm_leg_kinematics, pkm_mass_matrix_with,
+    DynamicsError, Factored6, LegKinematics, LegState, RobotInertia, Wrench, actuation_factor,
+    coupling_factor, coupling_wrench_factored, effective_mass, leg_cut_wrenches_with, leg_kinematics,
+    pkm_inverse_dynamics_with, pkm_mass_matrix_with,
 };
 use crate::kinematics::{FrameMotion, LegFrames, PkmJacobians, platform_motion};
 use crate::math::Pose;
@@ -63,6 +64,61 @@ pub(super) struct SampleDynamics {
     pub cuts: [[Wrench; 6]; 6],
 }
 
+/// The kinematics one sample's dynamics needs for any inertial parameters, formed once per
+/// sample (docs/model.md §3.1, §10.2): the platform motion, `J_P`, the factored `J_qa_x,Pᵀ` and
+/// `Φ_q,iᵀ` (actuator torques and coupling wrenches) and the legs' outward Newton–Euler passes
+/// ([`crate::dynamics::pkm_leg_kinematics`]), written in place for every sample.
+pub(super) struct SampleKinematics {
+    /// Platform motion (frame 0).
+    pub platform: FrameMotion,
+    /// Leg blocks of `J_P` ([`PkmJacobians::platform_blocks`]).
+    pub j_p: [Matrix6<f64>; 6],
+    /// `J_qa_x,Pᵀ` factored ([`actuation_factor`]).
+    pub actuation: Factored6,
+    /// `Φ_q,iᵀ` factored per leg ([`coupling_factor`]).
+    pub coupling: [Factored6; 6],
+    /// Outward Newton–Euler pass per leg.
+    pub kin: [LegKinematics; 6],
+}
+
+impl SampleKinematics {
+    /// Scratch for [`Self::set`], reused over the samples (values of no sample: the legs at
+    /// rest at zero joint angles, identity factors).
+    pub(super) fn new(pt: &Particle<'_>) -> Self {
+        let robot = &pt.robot;
+        let identity = Factored6::new(&Matrix6::identity(), DynamicsError::SingularLeg);
+        let rest = LegState::default();
+        Self {
+            platform: FrameMotion::default(),
+            j_p: [Matrix6::zeros(); 6],
+            actuation: identity.clone(),
+            coupling: std::array::from_fn(|_| identity.clone()),
+            kin: std::array::from_fn(|i| leg_kinematics(&robot.legs[i], &rest, &robot.gravity_legs[i])),
+        }
+    }
+
+    /// Sets the kinematics of the sample with the Jacobians `jac` of the end-effector motion `ee`
+    /// and the leg states, in place; false if the platform motion has no regular Euler angles.
+    pub(super) fn set(
+        &mut self,
+        pt: &Particle<'_>,
+        jac: &PkmJacobians,
+        ee: &FrameMotion,
+        states: &[LegState; 6],
+    ) -> bool {
+        let robot = &pt.robot;
+        let Some(platform) = platform_motion(robot, ee) else { return false };
+        self.platform = platform;
+        self.j_p = jac.platform_blocks(robot, &platform.x);
+        self.actuation = actuation_factor(&self.j_p);
+        for i in 0..6 {
+            self.coupling[i] = coupling_factor(&jac.phi_q[i]);
+            self.kin[i] = leg_kinematics(&robot.legs[i], &states[i], &robot.gravity_legs[i]);
+        }
+        true
+    }
+}
+
 /// Inverse dynamics, `M_x` and cut wrenches of one sample with the inertial parameters `inertia`,
 /// from the Jacobians of the end-effector pose of `ee` and the leg states; `None` on a singular
 /// or non-finite result.
@@ -73,29 +129,25 @@ pub(super) fn sample_dynamics(
     ee: &FrameMotion,
     states: &[LegState; 6],
 ) -> Option<SampleDynamics> {
-    let robot = &pt.robot;
-    let platform = platform_motion(robot, ee)?;
-    let j_p = jac.platform_blocks(robot, &platform.x);
-    dynamics_with(pt, inertia, jac, &platform, &j_p, &pkm_leg_kinematics(robot, states))
+    let mut sk = SampleKinematics::new(pt);
+    sk.set(pt, jac, ee, states).then(|| dynamics_with(pt, inertia, &sk))?
 }
 
-/// [`sample_dynamics`] with the platform motion, `J_P` and the legs' outward Newton–Euler passes
-/// ([`pkm_leg_kinematics`]) given: one pass per leg serves the free-leg torques, the mass matrix
-/// and the cut wrenches of any inertial parameters.
+/// [`sample_dynamics`] from the sample's kinematics `sk`: one set of leg passes and
+/// factorizations serves the free-leg torques, the mass matrix and the cut wrenches of any
+/// inertial parameters.
 pub(super) fn dynamics_with(
     pt: &Particle<'_>,
     inertia: &RobotInertia,
-    jac: &PkmJacobians,
-    platform: &FrameMotion,
-    j_p: &[Matrix6<f64>; 6],
-    kin: &[LegKinematics; 6],
+    sk: &SampleKinematics,
 ) -> Option<SampleDynamics> {
     let robot = &pt.robot;
-    let d = pkm_inverse_dynamics_with(robot, inertia, j_p, kin, platform).ok()?;
-    let m_x = pkm_mass_matrix_with(inertia, j_p, kin, &platform.x).ok()?;
+    let (j_p, kin) = (&sk.j_p, &sk.kin);
+    let d = pkm_inverse_dynamics_with(robot, inertia, j_p, &sk.actuation, kin, &sk.platform).ok()?;
+    let m_x = pkm_mass_matrix_with(inertia, j_p, kin, &sk.platform.x).ok()?;
     let mut cuts = [[Wrench::ZERO; 6]; 6];
     for i in 0..6 {
-        let w = coupling_wrench(&jac.phi_q[i], &d.tau_leg[i], d.tau_a[i]).ok()?;
+        let w = coupling_wrench_factored(&sk.coupling[i], &d.tau_leg[i], d.tau_a[i]).ok()?;
         let rot_0_a = &robot.base_frames[i].rot;
         leg_cut_wrenches_with(&kin[i], &inertia.legs[i], rot_0_a, &w, &mut cuts[i]);
     }
@@ -143,7 +195,7 @@ impl DynamicsTotals {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dynamics::{leg_cut_wrenches, pkm_inverse_dynamics, pkm_mass_matrix};
+    use crate::dynamics::{coupling_wrench, leg_cut_wrenches, pkm_inverse_dynamics, pkm_mass_matrix};
     use crate::evaluation::testing::{VALID, chosen_mode, hrc_model, mode_after_trajectory};
 
     /// The dynamics of the stored samples over one outward Newton–Euler pass per leg are bit for

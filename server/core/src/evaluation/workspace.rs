@@ -9,6 +9,7 @@ use nalgebra::{Matrix3, Vector6};
 
 use super::design::SectionAffine;
 use super::detection::DetectionKernel;
+use super::link_design::LegCutBound;
 use super::model::Model;
 use super::particle::ModeRecord;
 use super::selection::ModeSummary;
@@ -266,6 +267,9 @@ pub(super) struct DesignStore {
     pub tau: Vec<SectionAffine<Vector6<f64>>>,
     /// Translational block `M_x[1:3, 1:3]` per sample (kg).
     pub mass: Vec<SectionAffine<Matrix3<f64>>>,
+    /// Per sample and leg, bounds of the norms of the rated cuts' affine parts
+    /// ([`LegCutBound`], for skipping legs in the stress scan).
+    pub bounds: Vec<[LegCutBound; 6]>,
 }
 
 impl DesignStore {
@@ -285,14 +289,17 @@ impl DesignStore {
             cuts: try_vec("design cut wrenches", n, [[wrench; 6]; 6])?,
             tau: try_vec("design actuator torques", n, vector)?,
             mass: try_vec("design mass blocks", n, matrix)?,
+            bounds: try_vec("design cut bounds", n, [LegCutBound::ZERO; 6])?,
         })
     }
 
-    /// Heap bytes for `n` samples: per sample 36 cut wrenches, `τ_a` and `M_x`, each affine.
+    /// Heap bytes for `n` samples: per sample 36 cut wrenches, `τ_a` and `M_x`, each affine, and
+    /// the cut bounds of the six legs.
     fn heap_bytes(n: usize) -> u64 {
         bytes_of::<[[SectionAffine<Wrench>; 6]; 6]>(n)
             + bytes_of::<SectionAffine<Vector6<f64>>>(n)
             + bytes_of::<SectionAffine<Matrix3<f64>>>(n)
+            + bytes_of::<[LegCutBound; 6]>(n)
     }
 }
 
@@ -471,7 +478,7 @@ impl Workspace {
     ///   conditions and span angles;
     /// * per trajectory sample `M`: the end-effector motion in frame 0;
     /// * per evaluated sample `max(M, N)`: `q`, `q̇`, `q̈`, the leg frames, the Jacobians, the
-    ///   condition bound and the affine design data (36 cut wrenches, `τ_a`, `M_x`).
+    ///   condition bound and the affine design data (36 cut wrenches, `τ_a`, `M_x`, cut bounds).
     ///
     /// Modes do not multiply it: the per-mode data is kept for the mode being evaluated only.
     pub fn bytes_for(task: &Task) -> u64 {
@@ -537,6 +544,7 @@ mod tests {
             + bytes_of::<[[SectionAffine<Wrench>; 6]; 6]>(ws.design.cuts.capacity())
             + bytes_of::<SectionAffine<Vector6<f64>>>(ws.design.tau.capacity())
             + bytes_of::<SectionAffine<Matrix3<f64>>>(ws.design.mass.capacity())
+            + bytes_of::<[LegCutBound; 6]>(ws.design.bounds.capacity())
             + bytes_of::<FrameMotion>(ws.trajectory.capacity())
     }
 
@@ -713,6 +721,7 @@ mod tests {
             + bytes_of_slice(&ws.design.cuts)
             + bytes_of_slice(&ws.design.tau)
             + bytes_of_slice(&ws.design.mass)
+            + bytes_of_slice(&ws.design.bounds)
             + bytes_of_slice(&ws.trajectory);
         assert!(
             sample_bytes < need.workspace_bytes && need.workspace_bytes < sample_bytes + (4 << 20),
