@@ -113,10 +113,12 @@ def fresh_server(spawn) -> Iterator[Server]:
 
 @pytest.fixture
 def whole_batch_server(spawn) -> Iterator[Server]:
-    """A server of its own that evaluates every batch as one chunk (config `chunk_particles`):
-    it notices a vanished client only after the batch, like a server without chunking, so the
-    response of an abandoned batch is sent and reaches whichever client holds the slot next."""
-    s = spawn(config="chunk_particles = 1048576\n")
+    """A server of its own that evaluates every batch as one chunk (config `chunk_particles`) on
+    a pool of one worker, which the serving thread runs itself: it notices a vanished client only
+    after the batch and serves the next request only after it, like a server without chunking, so
+    the response of an abandoned batch is sent and reaches whichever client holds the slot next.
+    (With more workers the pool is fed across requests and the next small batch finishes first.)"""
+    s = spawn(threads=1, config="chunk_particles = 1048576\n")
     yield s
     s.stop()
 
